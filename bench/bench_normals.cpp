@@ -3,6 +3,7 @@
 //
 //  * BM_Normals/dense_dual/r4          dual triangulation at every pixel, neighbours 4 px away
 //  * BM_Normals/dense_dual_smooth/r4s2 the same on a box-smoothed cloud (5 × 5 mean)
+//  * BM_Normals/*_ws/...             the same with a DenseNormalWorkspace kept across frames
 //  * BM_Normals/dense_pca/r4           PCA over 9 × 9 windows by integral images
 //  * BM_Normals/grid_dual, grid_pca    the scan-line grid of the same cloud (30 lines, 2 mm step)
 //  * BM_Normals/pcl_*                  PCL NormalEstimation (k = 16, kd-tree, 1 thread) and
@@ -65,6 +66,21 @@ void BM_dense_dual(benchmark::State& state, int radius, int smoothing) {
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * c.size()));
 }
 
+// The same with one workspace and output kept across frames (a camera stream): no allocation.
+void BM_dense_dual_ws(benchmark::State& state, int radius, int smoothing) {
+  const auto& c = five_people();
+  scrubplan::DenseNormalOptions<double> o;
+  o.radius = radius;
+  o.smoothing = smoothing;
+  scrubplan::DenseNormalWorkspace<double> ws;
+  scrubplan::DenseNormals<double> n;
+  for (auto _ : state) {
+    scrubplan::dense_dual_triangulation_normals(c, o, ws, n);
+    benchmark::DoNotOptimize(n.normals.data());
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * c.size()));
+}
+
 void BM_dense_pca(benchmark::State& state, int radius) {
   const auto& c = five_people();
   scrubplan::DenseNormalOptions<double> o;
@@ -99,6 +115,12 @@ BENCHMARK_CAPTURE(BM_dense_dual, r4, 4, 0)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_dense_dual, r4s2, 4, 2)
     ->Name("BM_Normals/dense_dual_smooth/r4s2")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_dense_dual_ws, r4, 4, 0)
+    ->Name("BM_Normals/dense_dual_ws/r4")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_dense_dual_ws, r4s2, 4, 2)
+    ->Name("BM_Normals/dense_dual_smooth_ws/r4s2")
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_dense_pca, r4, 4)
     ->Name("BM_Normals/dense_pca/r4")

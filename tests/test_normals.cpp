@@ -233,3 +233,29 @@ TEST_CASE("compare_normals measures known angles and skips missing normals") {
   CHECK(scrubplan::compare_normals(down, up).max_deg == Approx(180.0));
   CHECK(scrubplan::compare_normals(down, up, true).max_deg == Approx(0.0).margin(1e-12));
 }
+
+TEST_CASE("four triangles: the one-cross-product path equals the explicit sum of eq. 7") {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> d(-1.0, 1.0);
+  const auto rnd = [&] { return Eigen::Vector3d(d(rng), d(rng), d(rng)); };
+  for (int trial = 0; trial < 200; ++trial) {
+    const Eigen::Vector3d P = rnd();
+    const Eigen::Vector3d nb[4] = {rnd(), rnd(), rnd(), rnd()};
+    // Independent: the paper's four triangles (P, n_k, n_{k+1}), each (b − a) × (c − b).
+    Eigen::Vector3d expected = Eigen::Vector3d::Zero();
+    for (int k = 0; k < 4; ++k) {
+      const Eigen::Vector3d& b = nb[k];
+      const Eigen::Vector3d& c = nb[(k + 1) % 4];
+      expected += (b - P).cross(c - b);
+    }
+    const bool all[4] = {true, true, true, true};
+    Eigen::Vector3d sum;
+    CHECK(scrubplan::detail::four_triangles(P, nb, all, sum) == 4);
+    CHECK((sum - expected).norm() <= 1e-14 * (1 + expected.norm()));
+    // Three neighbours: two triangles, by the loop.
+    const bool three[4] = {true, true, true, false};
+    const Eigen::Vector3d two = (nb[0] - P).cross(nb[1] - nb[0]) + (nb[1] - P).cross(nb[2] - nb[1]);
+    CHECK(scrubplan::detail::four_triangles(P, nb, three, sum) == 2);
+    CHECK((sum - two).norm() <= 1e-14 * (1 + two.norm()));
+  }
+}

@@ -100,5 +100,26 @@ TEST_CASE("auto_region reports an empty scene as a value") {
   scrubplan::PointCloud<double> empty(40, 30);
   const auto a = scrubplan::auto_region(empty);
   CHECK_FALSE(a.region);
-  CHECK(a.message.find("no connected") != std::string::npos);
+  CHECK(a.message.find("no valid point") != std::string::npos);
+  // Valid points, but no component reaches min_pixels: a 40 × 30 fronto-parallel plate.
+  scrubplan::PointCloud<double> plate(40, 30);
+  for (std::size_t v = 0; v < 30; ++v) {
+    for (std::size_t u = 0; u < 40; ++u) {
+      plate.points[v * 40 + u] =
+          Eigen::Vector3d((double(u) - 20) * 0.002, (double(v) - 15) * 0.002, 0.8);
+    }
+  }
+  scrubplan::AutoRegionOptions<double> o;
+  o.min_pixels = 40 * 30 + 1;
+  const auto b = scrubplan::auto_region(plate, o);
+  CHECK_FALSE(b.region);
+  CHECK(b.message.find("no connected") != std::string::npos);
+  o.min_pixels = 40 * 30;
+  o.inset = 2;
+  const auto c = scrubplan::auto_region(plate, o);
+  REQUIRE(c.region);
+  // Inset 2 from the plate's own border (the image border): (40 − 4) × (30 − 4) pixels.
+  CHECK(c.region->count == 36 * 26);
+  CHECK(c.region->bounds.u0 == 2);
+  CHECK(c.region->bounds.v1 == 28);
 }

@@ -105,6 +105,12 @@ std::vector<Eigen::Index> nearest_by_merge(const Eigen::Matrix<Scalar, 3, Eigen:
 template <typename Scalar>
 int four_triangles(const Eigen::Matrix<Scalar, 3, 1>& P, const Eigen::Matrix<Scalar, 3, 1> (&nb)[4],
                    const bool (&have)[4], Eigen::Matrix<Scalar, 3, 1>& sum) {
+  if (have[0] && have[1] && have[2] && have[3]) {
+    // All four triangles: Σ_k (n_k − P) × (n_{k+1} − P) telescopes to (R − L) × (U − D), the
+    // same sum with one cross product instead of four.
+    sum = (nb[0] - nb[2]).cross(nb[1] - nb[3]);
+    return 4;
+  }
   sum.setZero();
   int used = 0;
   for (int k = 0; k < 4; ++k) {
@@ -392,14 +398,14 @@ bool depth_continuous(const Eigen::Matrix<Scalar, 3, 1>& a, const Eigen::Matrix<
   return std::abs(a.z() - b.z()) <= o.max_depth_jump_abs + o.max_depth_jump_rel * a.z();
 }
 
-// The dense dual-triangulation normal at valid pixel (u, v) of a W × H grid of points, from
-// the pixels r away (R, U = image up, L, D: the grid estimator's cyclic order), skipping
-// invalid neighbours and neighbours across a depth discontinuity. Returns the triangles used
-// (0: no normal, n untouched).
+// The dense dual-triangulation sum at valid pixel (u, v) of a W × H grid of points: Σ of the
+// triangles' cross products (twice the area-weighted normal, unoriented) from the pixels r away
+// (R, U = image up, L, D: the grid estimator's cyclic order), skipping invalid neighbours and
+// neighbours across a depth discontinuity. Returns the triangles used (0: none, sum = 0).
 template <typename Scalar>
-int dual_at_pixel(const std::vector<Eigen::Matrix<Scalar, 3, 1>>& pts, std::size_t W, std::size_t H,
-                  std::size_t u, std::size_t v, std::size_t r,
-                  const DenseNormalOptions<Scalar>& options, Eigen::Matrix<Scalar, 3, 1>& n) {
+int dual_sum_at_pixel(const std::vector<Eigen::Matrix<Scalar, 3, 1>>& pts, std::size_t W,
+                      std::size_t H, std::size_t u, std::size_t v, std::size_t r,
+                      const DenseNormalOptions<Scalar>& options, Eigen::Matrix<Scalar, 3, 1>& sum) {
   using Point = Eigen::Matrix<Scalar, 3, 1>;
   const std::size_t idx = v * W + u;
   const Point& P = pts[idx];
@@ -417,20 +423,40 @@ int dual_at_pixel(const std::vector<Eigen::Matrix<Scalar, 3, 1>>& pts, std::size
   take(1, v >= r, idx - r * W);
   take(2, u >= r, idx - r);
   take(3, v + r < H, idx + r * W);
-  Point sum;
-  const int used = four_triangles(P, nb, have, sum);
-  if (used == 0 || !orient_and_normalize(sum, P, options.viewpoint)) return 0;
+  return four_triangles(P, nb, have, sum);
+}
+
+// The dense dual-triangulation normal at valid pixel (u, v): the sum above, unit and oriented
+// toward options.viewpoint. Returns the triangles used (0: no normal, n untouched).
+template <typename Scalar>
+int dual_at_pixel(const std::vector<Eigen::Matrix<Scalar, 3, 1>>& pts, std::size_t W, std::size_t H,
+                  std::size_t u, std::size_t v, std::size_t r,
+                  const DenseNormalOptions<Scalar>& options, Eigen::Matrix<Scalar, 3, 1>& n) {
+  Eigen::Matrix<Scalar, 3, 1> sum;
+  const int used = dual_sum_at_pixel(pts, W, H, u, v, r, options, sum);
+  if (used == 0 || !orient_and_normalize(sum, pts[v * W + u], options.viewpoint)) return 0;
   n = sum;
   return used;
 }
 
 }  // namespace detail
 
-/// Dual-triangulation normals at every valid pixel of an organized cloud (see the file comment).
+/// Reusable buffers of the dense estimators (the smoothed cloud, the summed-area tables): keep
+/// one per camera stream so that repeated frames allocate nothing (fresh multi-megabyte buffers
+/// cost a page fault per 4 KiB page, more than the arithmetic; docs/PERFORMANCE.md).
+template <typename Scalar>
+struct DenseNormalWorkspace {
+  detail::IntegralImages tables;
+  std::vector<Eigen::Matrix<Scalar, 3, 1>> smoothed;
+};
+
+/// Dual-triangulation normals at every valid pixel of an organized cloud (see the file comment),
+/// into `out`, reusing `ws` and out's storage.
 /// @throws scrubplan::Error if the cloud is not organized or radius < 1, smoothing < 0.
 template <typename Scalar>
-DenseNormals<Scalar> dense_dual_triangulation_normals(
-    const PointCloud<Scalar>& cloud, const DenseNormalOptions<Scalar>& options = {}) {
+void dense_dual_triangulation_normals(const PointCloud<Scalar>& cloud,
+                                      const DenseNormalOptions<Scalar>& options,
+                                      DenseNormalWorkspace<Scalar>& ws, DenseNormals<Scalar>& out) {
   using Point = Eigen::Matrix<Scalar, 3, 1>;
   cloud.check();
   detail::require(cloud.organized(),
@@ -440,12 +466,11 @@ DenseNormals<Scalar> dense_dual_triangulation_normals(
                   options.radius, ", ", options.smoothing);
   const std::size_t W = cloud.width, H = cloud.height;
   const std::vector<Point>* pts = &cloud.points;
-  std::vector<Point> smoothed;
   if (options.smoothing > 0) {
-    detail::IntegralImages ii;
+    detail::IntegralImages& ii = ws.tables;
     ii.build(cloud, false);
     const auto r = static_cast<std::size_t>(options.smoothing);
-    smoothed.assign(cloud.points.size(), Point::Constant(PointCloud<Scalar>::quiet_nan()));
+    ws.smoothed.assign(cloud.points.size(), Point::Constant(PointCloud<Scalar>::quiet_nan()));
     // Smoothed points are needed in the window and `radius` around it.
     const auto m = static_cast<std::size_t>(options.radius);
     const std::size_t sv0 = options.v_begin > m ? options.v_begin - m : 0;
@@ -459,16 +484,16 @@ DenseNormals<Scalar> dense_dual_triangulation_normals(
         if (!PointCloud<Scalar>::is_valid(p)) continue;
         const std::size_t u0 = u >= r ? u - r : 0, u1 = std::min(W, u + r + 1);
         const double k = ii.box(ii.n, u0, v0, u1, v1);
-        smoothed[v * W + u] = Point(Scalar(ii.box(ii.s[0], u0, v0, u1, v1) / k),
-                                    Scalar(ii.box(ii.s[1], u0, v0, u1, v1) / k),
-                                    Scalar(ii.box(ii.s[2], u0, v0, u1, v1) / k));
+        ws.smoothed[v * W + u] = Point(Scalar(ii.box(ii.s[0], u0, v0, u1, v1) / k),
+                                       Scalar(ii.box(ii.s[1], u0, v0, u1, v1) / k),
+                                       Scalar(ii.box(ii.s[2], u0, v0, u1, v1) / k));
       }
     }
-    pts = &smoothed;
+    pts = &ws.smoothed;
   }
-  DenseNormals<Scalar> out;
   out.width = W;
   out.height = H;
+  out.missing = 0;
   out.normals.assign(cloud.points.size(), Point::Zero());
   out.count.assign(cloud.points.size(), 0);
   const auto r = static_cast<std::size_t>(options.radius);
@@ -487,6 +512,16 @@ DenseNormals<Scalar> dense_dual_triangulation_normals(
       }
     }
   }
+}
+
+/// Dual-triangulation normals at every valid pixel of an organized cloud (see the file comment).
+/// @throws scrubplan::Error if the cloud is not organized or radius < 1, smoothing < 0.
+template <typename Scalar>
+DenseNormals<Scalar> dense_dual_triangulation_normals(
+    const PointCloud<Scalar>& cloud, const DenseNormalOptions<Scalar>& options = {}) {
+  DenseNormalWorkspace<Scalar> ws;
+  DenseNormals<Scalar> out;
+  dense_dual_triangulation_normals(cloud, options, ws, out);
   return out;
 }
 

@@ -172,43 +172,75 @@ AutoRegion auto_region(const PointCloud<Scalar>& cloud, const AutoRegionOptions<
   no.radius = o.normal_radius;
   no.max_depth_jump_abs = o.max_depth_jump_abs;
   no.max_depth_jump_rel = o.max_depth_jump_rel;
-  const Scalar cos_max = std::cos(o.max_incidence);
+  const Scalar cos_max = std::cos(o.max_incidence), cos2_max = cos_max * cos_max;
   const auto nr = static_cast<std::size_t>(o.normal_radius);
-  std::vector<std::uint8_t> usable(cloud.size(), 0);
-  for (std::size_t i = 0; i < cloud.size(); ++i) {
-    const auto& p = cloud.points[i];
-    if (!cloud.valid(i) || p.z() < o.near || p.z() > o.far) continue;
-    if (o.box && !o.box->contains(o.box_frame_T_camera * p)) continue;
-    // Incidence: angle between the normal and the direction back to the camera (−p); the
-    // normal only where the cheaper tests pass.
-    Eigen::Matrix<Scalar, 3, 1> n;
-    if (detail::dual_at_pixel(cloud.points, W, H, i % W, i / W, nr, no, n) == 0) continue;
-    usable[i] = (-p.normalized()).dot(n) >= cos_max ? 1 : 0;
+  // Pass 1 over the image: the cheap tests (valid, depth range, box) and their bounding box; the
+  // rest works on that window only (labels, normals, erosion: O(window), not O(image)).
+  std::vector<std::uint8_t> candidate(cloud.size(), 0);
+  std::size_t bu0 = W, bv0 = H, bu1 = 0, bv1 = 0;
+  for (std::size_t v = 0; v < H; ++v) {
+    for (std::size_t u = 0; u < W; ++u) {
+      const std::size_t i = v * W + u;
+      const auto& p = cloud.points[i];
+      if (!cloud.valid(i) || p.z() < o.near || p.z() > o.far) continue;
+      if (o.box && !o.box->contains(o.box_frame_T_camera * p)) continue;
+      candidate[i] = 1;
+      bu0 = std::min(bu0, u);
+      bv0 = std::min(bv0, v);
+      bu1 = std::max(bu1, u + 1);
+      bv1 = std::max(bv1, v + 1);
+    }
+  }
+  AutoRegion out;
+  if (bu1 <= bu0) {
+    out.message = "auto_region: no valid point within the depth range" +
+                  std::string(o.box ? " and the box" : "");
+    return out;
+  }
+  const std::size_t bw = bu1 - bu0, bh = bv1 - bv0;
+  // Incidence: angle between the normal and the direction back to the camera (−p); the normal
+  // only where the cheaper tests passed. Neighbours outside the window still count. `depth`
+  // keeps the window's z contiguous for the connectivity test.
+  std::vector<std::uint8_t> usable(bw * bh, 0);
+  std::vector<Scalar> depth(bw * bh, Scalar(0));
+  for (std::size_t v = 0; v < bh; ++v) {
+    for (std::size_t u = 0; u < bw; ++u) {
+      const std::size_t i = (bv0 + v) * W + bu0 + u, k = v * bw + u;
+      if (!candidate[i]) continue;
+      // cos(incidence) = |p·n| / (|p| |n|) ≥ cos_max, squared: no square roots, and the
+      // orientation of n does not matter.
+      Eigen::Matrix<Scalar, 3, 1> n;
+      if (detail::dual_sum_at_pixel(cloud.points, W, H, bu0 + u, bv0 + v, nr, no, n) == 0) continue;
+      const auto& p = cloud.points[i];
+      const Scalar pn = p.dot(n), nn = n.squaredNorm();
+      if (!(nn > Scalar(0)) || !std::isfinite(nn)) continue;
+      usable[k] = (cos_max <= Scalar(0) || pn * pn >= cos2_max * p.squaredNorm() * nn) ? 1 : 0;
+      depth[k] = p.z();
+    }
   }
   const auto connected = [&](std::size_t a, std::size_t b) {
-    const Scalar za = cloud.points[a].z(), zb = cloud.points[b].z();
-    return usable[b] && std::abs(za - zb) <= o.max_depth_jump_abs + o.max_depth_jump_rel * za;
+    return usable[b] &&
+           std::abs(depth[a] - depth[b]) <= o.max_depth_jump_abs + o.max_depth_jump_rel * depth[a];
   };
-  std::vector<std::int32_t> label(cloud.size(), -1);
-  std::vector<std::size_t> members;
+  std::vector<std::int32_t> label(usable.size(), -1);
   std::vector<std::size_t> queue;
-  AutoRegion out;
   std::int32_t best_label = -1;
   double best_depth = 0;
   std::int32_t next = 0;
-  for (std::size_t start = 0; start < cloud.size(); ++start) {
+  std::vector<Scalar> depths;
+  for (std::size_t start = 0; start < usable.size(); ++start) {
     if (!usable[start] || label[start] >= 0) continue;
     const std::int32_t id = next++;
     queue.clear();
     queue.push_back(start);
     label[start] = id;
     for (std::size_t q = 0; q < queue.size(); ++q) {
-      const std::size_t i = queue[q];
-      const std::size_t u = i % W, v = i / W;
-      const std::size_t nbs[4] = {u + 1 < W ? i + 1 : i, u > 0 ? i - 1 : i, v + 1 < H ? i + W : i,
-                                  v > 0 ? i - W : i};
+      const std::size_t k = queue[q];
+      const std::size_t u = k % bw, v = k / bw;
+      const std::size_t nbs[4] = {u + 1 < bw ? k + 1 : k, u > 0 ? k - 1 : k,
+                                  v + 1 < bh ? k + bw : k, v > 0 ? k - bw : k};
       for (std::size_t j : nbs) {
-        if (j != i && label[j] < 0 && connected(i, j)) {
+        if (j != k && label[j] < 0 && connected(k, j)) {
           label[j] = id;
           queue.push_back(j);
         }
@@ -216,13 +248,14 @@ AutoRegion auto_region(const PointCloud<Scalar>& cloud, const AutoRegionOptions<
     }
     if (queue.size() < o.min_pixels) continue;
     if (o.seed) {
-      const std::size_t s = o.seed->second * W + o.seed->first;
-      if (o.seed->first >= W || o.seed->second >= H || label[s] != id) continue;
+      const std::size_t su = o.seed->first, sv = o.seed->second;
+      if (su < bu0 || su >= bu1 || sv < bv0 || sv >= bv1) continue;
+      if (label[(sv - bv0) * bw + (su - bu0)] != id) continue;
     }
     ++out.components;
-    std::vector<Scalar> depths;
+    depths.clear();
     depths.reserve(queue.size());
-    for (std::size_t i : queue) depths.push_back(cloud.points[i].z());
+    for (std::size_t k : queue) depths.push_back(depth[k]);
     std::nth_element(depths.begin(), depths.begin() + depths.size() / 2, depths.end());
     const double med = double(depths[depths.size() / 2]);
     if (best_label < 0 || med < best_depth) {
@@ -235,9 +268,14 @@ AutoRegion auto_region(const PointCloud<Scalar>& cloud, const AutoRegionOptions<
                   std::to_string(o.min_pixels) + " pixels";
     return out;
   }
+  // Erode in the window (outside it the mask is 0, as at the image border), then place it.
+  std::vector<std::uint8_t> window(usable.size(), 0);
+  for (std::size_t k = 0; k < window.size(); ++k) window[k] = label[k] == best_label ? 1 : 0;
+  detail::erode(window, bw, bh, static_cast<std::size_t>(o.inset));
   RegionMask r{W, H, std::vector<std::uint8_t>(cloud.size(), 0), 0, {}};
-  for (std::size_t i = 0; i < cloud.size(); ++i) r.mask[i] = label[i] == best_label ? 1 : 0;
-  detail::erode(r.mask, W, H, static_cast<std::size_t>(o.inset));
+  for (std::size_t v = 0; v < bh; ++v) {
+    std::copy_n(&window[v * bw], bw, &r.mask[(bv0 + v) * W + bu0]);
+  }
   r.update();
   out.median_depth = best_depth;
   if (r.count == 0) {
