@@ -15,6 +15,7 @@
 #include "scrubplan/region.hpp"
 #include "scrubplan/scan_lines.hpp"
 #include "scrubplan/subdivision.hpp"
+#include "scrubplan/timing.hpp"
 #include "scrubplan/tool_frame.hpp"
 #include "scrubplan/version.hpp"
 #include "scrubplan/virtual_camera.hpp"

@@ -1,0 +1,563 @@
+// scrubplan/timing.hpp — from planned scan lines to joint setpoints at the controller period.
+//
+// The whole back becomes one motion, a chain of phases (serpentine order is the scan lines'):
+//   approach  from the standoff above line i's first sample, along the tool axis K, to contact
+//             (the brush pressed by the planned δ);
+//   scrub     along the line's samples at the scrub speed (the TCP, i.e. the tool-frame origin);
+//   retreat   back along K to the standoff (the brush tip `standoff` above the skin);
+//   travel    from that standoff pose to the standoff above line i+1's first sample: positions
+//             interpolated, orientation slerped, lifted along the mean outward normal wherever the
+//             straight hop would bring the brush tip closer to the body than the standoff.
+// The motion starts at the first approach's standoff and ends at the last retreat's.
+//
+// Time parameterization (a conservative TOPP on a fine path): every phase is resampled at
+// `resolution` along σ, the arc length of the tool-frame origin plus rotation_radius × the
+// rotation angle (so that a pure re-orientation has a length; the phase speed bounds the TCP
+// speed and the rotation rate speed/rotation_radius), and solved by IK node by node
+// (branch continuity from the previous node). With q′ = dq/dσ and q″ by finite differences, the
+// path speed σ̇ is capped by
+//   the phase speed (scrub, approach, travel),
+//   every joint speed:        |q′_j| σ̇ ≤ m·q̇max_j,
+//   every joint acceleration: |q″_j| σ̇² ≤ m·q̈max_j / 2 (the path-curvature half of q̈),
+// and its rate by |σ̈| ≤ min(a_tcp, min_j m·q̈max_j / (2|q′_j|)) (the other half), in a forward
+// and a backward pass from rest to rest in each phase (every phase starts and ends at rest: the
+// corners between approach, scrub and retreat are 90° turns). m = speed_margin. Time follows by
+// the constant-acceleration integral over each node interval; setpoints are taken at t = k·T
+// over the whole motion (and at its end), each by interpolating the fine path (position linear,
+// orientation slerp) and solving IK from the previous setpoint's joints. The result is checked
+// afterwards by finite differences of the setpoints (max joint speed and acceleration against
+// the limits, reported as ratios) and the press depth at every setpoint (brush tip beyond the
+// skin along K) against [0, brush range] while in contact.
+//
+// The IK is the caller's: any callable
+//   std::optional<Eigen::VectorX<Scalar>> (const Pose3<Scalar>& base_T_flange,
+//                                          const Eigen::VectorX<Scalar>* previous)
+// that returns joints within the limits (nullptr previous: the first pose, no reference), e.g.
+// rm65::inverse + rm65::select_branch. An unreachable sample is a status naming its line and
+// index; nothing is half-returned.
+//
+// Units: m, rad, s. Violated preconditions (a non-positive period or speed, mismatched limit
+// sizes) throw scrubplan::Error.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "scrubplan/error.hpp"
+#include "scrubplan/pose.hpp"
+#include "scrubplan/tool_frame.hpp"
+
+namespace scrubplan {
+
+/// What a setpoint is doing.
+enum class Phase : std::uint8_t { scrub, approach, retreat, travel };
+
+inline const char* to_string(Phase p) {
+  switch (p) {
+    case Phase::scrub:
+      return "scrub";
+    case Phase::approach:
+      return "approach";
+    case Phase::retreat:
+      return "retreat";
+    case Phase::travel:
+      return "travel";
+  }
+  return "unknown";
+}
+
+/// Joint-space limits of an arm (rad, rad/s, rad/s²), one entry per joint.
+template <typename Scalar>
+struct ArmLimits {
+  Eigen::VectorX<Scalar> lower, upper, max_speed, max_accel;
+  Eigen::Index dof() const { return lower.size(); }
+  void check() const {
+    const Eigen::Index n = lower.size();
+    detail::require(n > 0 && upper.size() == n && max_speed.size() == n && max_accel.size() == n,
+                    "ArmLimits: lower, upper, max_speed, max_accel must have the same size > 0, "
+                    "got ",
+                    n, ", ", upper.size(), ", ", max_speed.size(), ", ", max_accel.size());
+    detail::require(lower.allFinite() && upper.allFinite() && (lower.array() < upper.array()).all(),
+                    "ArmLimits: need finite lower < upper");
+    detail::require((max_speed.array() > Scalar(0)).all() && (max_accel.array() > Scalar(0)).all(),
+                    "ArmLimits: speeds and accelerations must be > 0");
+  }
+};
+
+/// Options of time_parameterize().
+template <typename Scalar>
+struct TimingOptions {
+  Scalar scrub_speed = Scalar(0.05);     ///< TCP speed along the skin (m/s)
+  Scalar approach_speed = Scalar(0.02);  ///< along K, approach and retreat (m/s)
+  Scalar travel_speed = Scalar(0.10);    ///< between lines (m/s)
+  Scalar tcp_accel = Scalar(0.5);        ///< max |σ̈| (m/s²)
+  Scalar period = Scalar(0.01);          ///< controller period T (s)
+  Scalar standoff = Scalar(0.03);        ///< brush tip above the skin while travelling (m)
+  Scalar rotation_radius = Scalar(0.1);  ///< m of path per rad of rotation (σ)
+  Scalar resolution = Scalar(0.0005);    ///< fine-path spacing in σ (m)
+  Scalar speed_margin = Scalar(0.9);     ///< fraction of the joint limits used, in (0, 1]
+  /// Largest single-joint change between fine-path nodes before the IK is declared
+  /// discontinuous (a branch flip) (rad).
+  Scalar max_node_step = Scalar(0.2);
+  /// The tool: its length d gives the press depth of every setpoint.
+  ToolGeometry<Scalar> tool{};
+};
+
+/// One joint setpoint at the controller period.
+template <typename Scalar>
+struct Setpoint {
+  Scalar t = 0;      ///< s from the start of the motion
+  Scalar sigma = 0;  ///< path parameter σ from the start (m)
+  Phase phase = Phase::scrub;
+  std::size_t line = 0;   ///< scan line (the current or, while travelling, the previous one)
+  std::size_t index = 0;  ///< the sample at or before this setpoint on that line
+  Pose3<Scalar> base_T_flange = Pose3<Scalar>::Identity();
+  Eigen::VectorX<Scalar> q;  ///< joints (rad)
+  /// Brush tip beyond the undeformed skin along K (m): δ while scrubbing, negative in the air.
+  Scalar press = 0;
+};
+
+enum class TimingStatus {
+  ok,
+  empty,          ///< no line with a pose
+  unreachable,    ///< IK failed at (line, index)
+  discontinuous,  ///< the IK jumped between neighbouring nodes (branch flip) near (line, index)
+  press_out_of_range,  ///< a setpoint in contact outside [0, brush range]
+};
+
+inline const char* to_string(TimingStatus s) {
+  switch (s) {
+    case TimingStatus::ok:
+      return "ok";
+    case TimingStatus::empty:
+      return "empty";
+    case TimingStatus::unreachable:
+      return "unreachable";
+    case TimingStatus::discontinuous:
+      return "discontinuous";
+    case TimingStatus::press_out_of_range:
+      return "press out of range";
+  }
+  return "unknown";
+}
+
+/// The setpoints and what they respect.
+template <typename Scalar>
+struct JointTrajectory {
+  TimingStatus status = TimingStatus::ok;
+  std::string message;
+  std::size_t failed_line = 0, failed_index = 0;  ///< where, when status ≠ ok
+  Phase failed_phase = Phase::scrub;
+  std::vector<Setpoint<Scalar>> setpoints;  ///< at t = k·T (and the end); empty unless ok
+  Scalar duration = 0;                      ///< s
+  Scalar scrub_time = 0;                    ///< s spent scrubbing
+  /// Max over setpoints and joints of |Δq|/(T·q̇max) and |Δ²q|/(T²·q̈max): ≤ 1 means within.
+  Scalar max_speed_ratio = 0, max_accel_ratio = 0;
+  /// Fraction of scrub time with the TCP below 99 % of the scrub speed (slowed for the joints, or
+  /// accelerating at the ends of a line).
+  Scalar slowed_fraction = 0;
+  /// Min brush-tip clearance above the skin while travelling (m), and the press range in
+  /// contact (m).
+  Scalar min_travel_clearance = std::numeric_limits<Scalar>::infinity();
+  Scalar min_press = 0, max_press = 0;
+  std::size_t ik_calls = 0;
+  bool ok() const { return status == TimingStatus::ok; }
+};
+
+namespace detail {
+
+template <typename Scalar>
+struct PathNode {
+  Pose3<Scalar> base_T_flange;
+  Phase phase;
+  std::size_t line, index;
+  Scalar press;
+};
+
+// σ-distance between two flange poses: tool-origin travel plus rotation_radius × angle.
+template <typename Scalar>
+Scalar sigma_distance(const Pose3<Scalar>& a, const Pose3<Scalar>& b, const Pose3<Scalar>& f_T_t,
+                      Scalar rotation_radius) {
+  const Eigen::Vector3<Scalar> pa = (a * f_T_t).translation(), pb = (b * f_T_t).translation();
+  const Eigen::Quaternion<Scalar> qa(a.linear()), qb(b.linear());
+  return (pb - pa).norm() + rotation_radius * qa.angularDistance(qb);
+}
+
+template <typename Scalar>
+Pose3<Scalar> interpolate_pose(const Pose3<Scalar>& a, const Pose3<Scalar>& b, Scalar w) {
+  const Eigen::Quaternion<Scalar> qa(a.linear()), qb(b.linear());
+  Pose3<Scalar> out = Pose3<Scalar>::Identity();
+  out.linear() = qa.slerp(w, qb).toRotationMatrix();
+  out.translation() = (Scalar(1) - w) * a.translation() + w * b.translation();
+  return out;
+}
+
+// The flange pose with the brush tip at `press` beyond the contact point along K.
+template <typename Scalar>
+Pose3<Scalar> at_press(const PathSample<Scalar>& s, Scalar press, Scalar tool_length) {
+  Pose3<Scalar> p = s.base_T_flange;
+  const Eigen::Vector3<Scalar> K = s.base_T_tool.linear().col(2);
+  p.translation() = s.point - (tool_length - press) * K;
+  return p;
+}
+
+// Press of a flange pose against a contact point: (flange + d·K − contact)·K.
+template <typename Scalar>
+Scalar press_of(const Pose3<Scalar>& base_T_flange, const Eigen::Vector3<Scalar>& contact,
+                Scalar tool_length) {
+  const Eigen::Vector3<Scalar> K = base_T_flange.linear().col(2);
+  return (base_T_flange.translation() + tool_length * K - contact).dot(K);
+}
+
+// Signed height of `tip` above the body: along the normal of the nearest contact sample.
+template <typename Scalar>
+Scalar clearance(const Eigen::Vector3<Scalar>& tip,
+                 const std::vector<const PathSample<Scalar>*>& body) {
+  Scalar best = std::numeric_limits<Scalar>::infinity(), h = best;
+  for (const auto* s : body) {
+    const Scalar d = (tip - s->point).squaredNorm();
+    if (d < best) {
+      best = d;
+      h = (tip - s->point).dot(s->normal);
+    }
+  }
+  return h;
+}
+
+}  // namespace detail
+
+/// Joint setpoints for the planned lines (see the file comment). `lines[i].samples` in the base
+/// frame, as plan_tool_frames() returns them; lines without a pose are skipped; a sample
+/// without a pose inside a line is skipped. `ik(base_T_flange, previous)` → joints or nullopt.
+/// @throws scrubplan::Error on invalid options or limits.
+template <typename Scalar, typename Ik>
+JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>& lines, Ik&& ik,
+                                          const ArmLimits<Scalar>& limits,
+                                          const TimingOptions<Scalar>& o = {}) {
+  using Vec = Eigen::VectorX<Scalar>;
+  using Node = detail::PathNode<Scalar>;
+  limits.check();
+  detail::require(o.period > 0 && o.scrub_speed > 0 && o.approach_speed > 0 && o.travel_speed > 0 &&
+                      o.tcp_accel > 0 && o.standoff > 0 && o.resolution > 0 &&
+                      o.rotation_radius >= 0 && o.speed_margin > 0 && o.speed_margin <= 1 &&
+                      o.max_node_step > 0,
+                  "time_parameterize: period, speeds, accel, standoff, resolution, margin and "
+                  "max_node_step must be > 0 (margin ≤ 1), rotation_radius ≥ 0");
+  detail::require(std::isfinite(o.period + o.scrub_speed + o.approach_speed + o.travel_speed +
+                                o.tcp_accel + o.standoff + o.resolution + o.rotation_radius),
+                  "time_parameterize: non-finite option");
+  const Scalar d = o.tool.tool_length;
+  const Scalar brush = ToolGeometry<Scalar>::max_press_depth;
+  JointTrajectory<Scalar> out;
+
+  // 1. The phases as pose polylines (key poses), in order.
+  struct Key {
+    std::vector<Node> nodes;
+    Scalar speed;
+  };
+  std::vector<Key> phases;
+  std::vector<const PathSample<Scalar>*> body;
+  for (const auto& l : lines) {
+    for (const auto& s : l.samples) {
+      if (s.has_pose) body.push_back(&s);
+    }
+  }
+  if (body.empty()) {
+    out.status = TimingStatus::empty;
+    out.message = "no sample with a pose";
+    return out;
+  }
+  const Pose3<Scalar> f_T_t = flange_T_tool(o.tool);
+  const Pose3<Scalar>* last_air = nullptr;
+  Pose3<Scalar> last_air_pose;
+  std::size_t last_line = 0, last_index = 0;
+  for (std::size_t li = 0; li < lines.size(); ++li) {
+    std::vector<std::size_t> idx;
+    for (std::size_t k = 0; k < lines[li].samples.size(); ++k) {
+      if (lines[li].samples[k].has_pose) idx.push_back(k);
+    }
+    if (idx.empty()) continue;
+    const auto& first = lines[li].samples[idx.front()];
+    const auto& last = lines[li].samples[idx.back()];
+    const Pose3<Scalar> air_in = detail::at_press(first, -o.standoff, d);
+    const Pose3<Scalar> air_out = detail::at_press(last, -o.standoff, d);
+    if (last_air) {
+      // Travel, lifted until the tip keeps the standoff (checked every 2 mm).
+      Key travel{{}, o.travel_speed};
+      const Eigen::Vector3<Scalar> n_mean =
+          (last_air_pose.linear().col(2) + air_in.linear().col(2)).normalized() * Scalar(-1);
+      Scalar lift = 0;
+      for (int attempt = 0; attempt < 12; ++attempt) {
+        const Scalar len = (air_in.translation() - last_air_pose.translation()).norm();
+        const int m = std::max(2, int(std::ceil(len / Scalar(0.002))) + 1);
+        travel.nodes.clear();
+        Scalar worst = std::numeric_limits<Scalar>::infinity();
+        for (int k = 0; k <= m; ++k) {
+          const Scalar w = Scalar(k) / Scalar(m);
+          Pose3<Scalar> p = detail::interpolate_pose(last_air_pose, air_in, w);
+          p.translation() += lift * std::sin(Scalar(EIGEN_PI) * w) * n_mean;
+          travel.nodes.push_back({p, Phase::travel, last_line, last_index, -o.standoff});
+          const Eigen::Vector3<Scalar> tip = p.translation() + d * p.linear().col(2);
+          worst = std::min(worst, detail::clearance(tip, body));
+        }
+        out.min_travel_clearance = worst;
+        if (worst >= o.standoff * Scalar(0.999)) break;
+        lift += (o.standoff - worst) * Scalar(1.5) + Scalar(0.001);
+      }
+      phases.push_back(std::move(travel));
+    }
+    Key approach{{}, o.approach_speed};
+    approach.nodes.push_back({air_in, Phase::approach, li, idx.front(), -o.standoff});
+    approach.nodes.push_back({first.base_T_flange, Phase::approach, li, idx.front(),
+                              detail::press_of(first.base_T_flange, first.point, d)});
+    phases.push_back(std::move(approach));
+    Key scrub{{}, o.scrub_speed};
+    for (std::size_t k : idx) {
+      const auto& s = lines[li].samples[k];
+      scrub.nodes.push_back(
+          {s.base_T_flange, Phase::scrub, li, k, detail::press_of(s.base_T_flange, s.point, d)});
+    }
+    if (scrub.nodes.size() >= 2) phases.push_back(std::move(scrub));
+    Key retreat{{}, o.approach_speed};
+    retreat.nodes.push_back({last.base_T_flange, Phase::retreat, li, idx.back(),
+                             detail::press_of(last.base_T_flange, last.point, d)});
+    retreat.nodes.push_back({air_out, Phase::retreat, li, idx.back(), -o.standoff});
+    phases.push_back(std::move(retreat));
+    last_air_pose = air_out;
+    last_air = &last_air_pose;
+    last_line = li;
+    last_index = idx.back();
+  }
+  if (out.min_travel_clearance == std::numeric_limits<Scalar>::infinity()) {
+    out.min_travel_clearance = o.standoff;  // no travel: the motion starts and ends in the air
+  }
+
+  // Every key pose must be reachable: name the first that is not (line, index).
+  std::optional<Vec> prev;
+  const auto fail = [&](TimingStatus st, const Node& n, const std::string& what) {
+    out.status = st;
+    out.failed_line = n.line;
+    out.failed_index = n.index;
+    out.failed_phase = n.phase;
+    out.message = what + " at line " + std::to_string(n.line) + ", sample " +
+                  std::to_string(n.index) + " (" + to_string(n.phase) + ")";
+    out.setpoints.clear();
+    return out;
+  };
+  for (const auto& ph : phases) {
+    for (const auto& n : ph.nodes) {
+      auto q = ik(n.base_T_flange, prev ? &*prev : nullptr);
+      ++out.ik_calls;
+      if (!q) return fail(TimingStatus::unreachable, n, "unreachable pose");
+      prev = std::move(q);
+    }
+  }
+
+  // 2. Fine nodes per phase, IK, speed profile.
+  struct Fine {
+    Pose3<Scalar> pose;
+    Vec q;
+    Scalar sigma, v, press;
+    const Node* key;
+  };
+  const Vec qd = limits.max_speed * o.speed_margin;
+  const Vec qdd = limits.max_accel * o.speed_margin;
+  prev.reset();
+  std::vector<std::vector<Fine>> fine(phases.size());
+  Scalar sigma0 = 0;
+  for (std::size_t p = 0; p < phases.size(); ++p) {
+    const auto& keys = phases[p].nodes;
+    auto& f = fine[p];
+    for (std::size_t k = 0; k + 1 < keys.size(); ++k) {
+      const Scalar len = detail::sigma_distance(keys[k].base_T_flange, keys[k + 1].base_T_flange,
+                                                f_T_t, o.rotation_radius);
+      const int m = std::max(1, int(std::ceil(len / o.resolution)));
+      for (int j = 0; j < m; ++j) {
+        const Scalar w = Scalar(j) / Scalar(m);
+        f.push_back({detail::interpolate_pose(keys[k].base_T_flange, keys[k + 1].base_T_flange, w),
+                     Vec(), Scalar(0), Scalar(0), (1 - w) * keys[k].press + w * keys[k + 1].press,
+                     &keys[k]});
+      }
+    }
+    f.push_back(
+        {keys.back().base_T_flange, Vec(), Scalar(0), Scalar(0), keys.back().press, &keys.back()});
+    for (std::size_t k = 0; k < f.size(); ++k) {
+      f[k].sigma = k == 0 ? sigma0
+                          : f[k - 1].sigma + detail::sigma_distance(f[k - 1].pose, f[k].pose, f_T_t,
+                                                                    o.rotation_radius);
+      auto q = ik(f[k].pose, prev ? &*prev : nullptr);
+      ++out.ik_calls;
+      if (!q) return fail(TimingStatus::unreachable, *f[k].key, "unreachable pose");
+      if (prev && ((*q - *prev).cwiseAbs().maxCoeff() > o.max_node_step)) {
+        return fail(TimingStatus::discontinuous, *f[k].key,
+                    "IK jumps by " + std::to_string(double((*q - *prev).cwiseAbs().maxCoeff())) +
+                        " rad between neighbouring path nodes");
+      }
+      f[k].q = *q;
+      prev = std::move(q);
+    }
+    sigma0 = f.back().sigma;
+    // Caps.
+    const std::size_t n = f.size();
+    std::vector<Scalar> cap(n, phases[p].speed), acc(n, o.tcp_accel);
+    for (std::size_t k = 0; k < n; ++k) {
+      const std::size_t a = k > 0 ? k - 1 : k, b = k + 1 < n ? k + 1 : k;
+      const Scalar ds = f[b].sigma - f[a].sigma;
+      if (!(ds > 0)) continue;
+      // The phase speed bounds the TCP (tool-origin) speed, and the rotation rate by
+      // speed / rotation_radius: σ̇ ≤ v·Δσ/Δp and σ̇ ≤ (v/ρ)·Δσ/Δθ.
+      const Scalar dp =
+          ((f[b].pose * f_T_t).translation() - (f[a].pose * f_T_t).translation()).norm();
+      const Scalar dth = Eigen::Quaternion<Scalar>(f[a].pose.linear())
+                             .angularDistance(Eigen::Quaternion<Scalar>(f[b].pose.linear()));
+      const Scalar v = phases[p].speed;
+      cap[k] = std::numeric_limits<Scalar>::infinity();
+      if (dp > 0) cap[k] = std::min(cap[k], v * ds / dp);
+      if (dth > 0 && o.rotation_radius > 0)
+        cap[k] = std::min(cap[k], v / o.rotation_radius * ds / dth);
+      if (!std::isfinite(cap[k])) cap[k] = v;
+      const Vec q1 = (f[b].q - f[a].q) / ds;
+      Vec q2 = Vec::Zero(q1.size());
+      if (k > 0 && k + 1 < n) {
+        const Scalar h1 = f[k].sigma - f[k - 1].sigma, h2 = f[k + 1].sigma - f[k].sigma;
+        if (h1 > 0 && h2 > 0) {
+          q2 = Scalar(2) * ((f[k + 1].q - f[k].q) / h2 - (f[k].q - f[k - 1].q) / h1) / (h1 + h2);
+        }
+      }
+      for (Eigen::Index j = 0; j < q1.size(); ++j) {
+        const Scalar a1 = std::abs(q1[j]), a2 = std::abs(q2[j]);
+        if (a1 > 0) {
+          cap[k] = std::min(cap[k], qd[j] / a1);
+          acc[k] = std::min(acc[k], qdd[j] / (Scalar(2) * a1));
+        }
+        if (a2 > 0) cap[k] = std::min(cap[k], std::sqrt(qdd[j] / (Scalar(2) * a2)));
+      }
+    }
+    // Rest to rest, forward and backward passes on σ̇².
+    for (std::size_t k = 0; k < n; ++k) f[k].v = cap[k];
+    f.front().v = 0;
+    f.back().v = 0;
+    for (std::size_t k = 1; k < n; ++k) {
+      const Scalar ds = f[k].sigma - f[k - 1].sigma;
+      f[k].v = std::min(f[k].v, std::sqrt(f[k - 1].v * f[k - 1].v +
+                                          Scalar(2) * std::min(acc[k], acc[k - 1]) * ds));
+    }
+    for (std::size_t k = n - 1; k-- > 0;) {
+      const Scalar ds = f[k + 1].sigma - f[k].sigma;
+      f[k].v = std::min(f[k].v, std::sqrt(f[k + 1].v * f[k + 1].v +
+                                          Scalar(2) * std::min(acc[k], acc[k + 1]) * ds));
+    }
+  }
+
+  // 3. Time along the fine nodes, setpoints at k·T.
+  struct Timed {
+    std::size_t phase, node;
+    Scalar t;
+  };
+  std::vector<Timed> clock;
+  Scalar t = 0;
+  for (std::size_t p = 0; p < fine.size(); ++p) {
+    for (std::size_t k = 0; k < fine[p].size(); ++k) {
+      if (k > 0) {
+        const Scalar ds = fine[p][k].sigma - fine[p][k - 1].sigma;
+        const Scalar vs = fine[p][k].v + fine[p][k - 1].v;
+        if (ds > 0) t += vs > 0 ? Scalar(2) * ds / vs : Scalar(0);
+      }
+      clock.push_back({p, k, t});
+    }
+  }
+  out.duration = t;
+  prev.reset();
+  std::size_t c = 0;
+  const std::size_t steps = static_cast<std::size_t>(std::floor(t / o.period));
+  for (std::size_t s = 0; s <= steps + 1; ++s) {
+    Scalar ts = s <= steps ? Scalar(s) * o.period : t;
+    if (s == steps + 1 && (t - Scalar(steps) * o.period) <= Scalar(1e-9)) break;
+    while (c + 1 < clock.size() && clock[c + 1].t <= ts) ++c;
+    const std::size_t c1 = std::min(c + 1, clock.size() - 1);
+    const auto& A = fine[clock[c].phase][clock[c].node];
+    const auto& B = fine[clock[c1].phase][clock[c1].node];
+    Setpoint<Scalar> sp;
+    sp.t = ts;
+    Scalar w = 0;
+    if (c1 != c && clock[c1].phase == clock[c].phase) {
+      const Scalar ds = B.sigma - A.sigma, dt = clock[c1].t - clock[c].t;
+      if (ds > 0 && dt > 0) {
+        // Constant acceleration over the node interval: σ(τ) = v_A τ + ½ a τ².
+        const Scalar tau = std::clamp(ts - clock[c].t, Scalar(0), dt);
+        const Scalar a = (B.v * B.v - A.v * A.v) / (Scalar(2) * ds);
+        w = std::clamp((A.v * tau + Scalar(0.5) * a * tau * tau) / ds, Scalar(0), Scalar(1));
+      }
+    }
+    sp.base_T_flange = detail::interpolate_pose(A.pose, B.pose, w);
+    sp.sigma = A.sigma + w * (B.sigma - A.sigma);
+    sp.press = (1 - w) * A.press + w * B.press;
+    sp.phase = A.key->phase;
+    sp.line = A.key->line;
+    sp.index = A.key->index;
+    auto q = ik(sp.base_T_flange, prev ? &*prev : (A.q.size() ? &A.q : nullptr));
+    ++out.ik_calls;
+    if (!q) return fail(TimingStatus::unreachable, *A.key, "unreachable setpoint");
+    sp.q = *q;
+    prev = std::move(q);
+    out.setpoints.push_back(std::move(sp));
+  }
+
+  // 4. Checks on the setpoints.
+  const auto& sps = out.setpoints;
+  out.scrub_time = 0;
+  Scalar slowed = 0;
+  bool have_press = false;
+  for (std::size_t k = 0; k < sps.size(); ++k) {
+    if (k > 0) {
+      const Scalar dt = sps[k].t - sps[k - 1].t;
+      if (dt > 0) {
+        const Vec v = (sps[k].q - sps[k - 1].q) / dt;
+        out.max_speed_ratio = std::max(
+            out.max_speed_ratio, (v.cwiseAbs().array() / limits.max_speed.array()).maxCoeff());
+        if (sps[k].phase == Phase::scrub && sps[k - 1].phase == Phase::scrub) {
+          out.scrub_time += dt;
+          const Scalar speed = ((sps[k].base_T_flange * f_T_t).translation() -
+                                (sps[k - 1].base_T_flange * f_T_t).translation())
+                                   .norm() /
+                               dt;
+          if (speed < Scalar(0.99) * o.scrub_speed) slowed += dt;
+        }
+      }
+    }
+    if (k > 1) {
+      const Scalar dt1 = sps[k - 1].t - sps[k - 2].t, dt2 = sps[k].t - sps[k - 1].t;
+      if (dt1 > 0 && dt2 > 0) {
+        const Vec a = Scalar(2) *
+                      ((sps[k].q - sps[k - 1].q) / dt2 - (sps[k - 1].q - sps[k - 2].q) / dt1) /
+                      (dt1 + dt2);
+        out.max_accel_ratio = std::max(
+            out.max_accel_ratio, (a.cwiseAbs().array() / limits.max_accel.array()).maxCoeff());
+      }
+    }
+    if (sps[k].phase == Phase::scrub) {
+      out.min_press = have_press ? std::min(out.min_press, sps[k].press) : sps[k].press;
+      out.max_press = have_press ? std::max(out.max_press, sps[k].press) : sps[k].press;
+      have_press = true;
+    }
+    if (sps[k].press > brush + Scalar(1e-9) ||
+        (sps[k].phase == Phase::scrub && sps[k].press < -Scalar(1e-9))) {
+      Node n{sps[k].base_T_flange, sps[k].phase, sps[k].line, sps[k].index, sps[k].press};
+      return fail(TimingStatus::press_out_of_range, n,
+                  "press depth " + std::to_string(double(sps[k].press) * 1e3) + " mm outside [0, " +
+                      std::to_string(double(brush) * 1e3) + "] mm");
+    }
+  }
+  out.slowed_fraction = out.scrub_time > 0 ? slowed / out.scrub_time : Scalar(0);
+  return out;
+}
+
+}  // namespace scrubplan

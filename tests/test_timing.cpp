@@ -1,0 +1,289 @@
+// Tests of scrubplan/timing.hpp: joint setpoints at the controller period, on an analytic back
+// (a vertical cylinder facing the camera) and an arm with an exact inverse: a Cartesian gantry
+// with a roll-pitch-yaw wrist (q = x, y, z, roll, pitch, yaw of the flange), so that every
+// number can be checked against the geometry itself.
+#include "scrubplan/timing.hpp"
+
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <optional>
+#include <vector>
+
+#include "scrubplan/pose.hpp"
+#include "scrubplan/tool_frame.hpp"
+
+namespace {
+
+using Vec = Eigen::VectorXd;
+constexpr double kR = 0.2;                      // cylinder radius (m)
+const Eigen::Vector3d kAxis(0.0, 0.0, 0.9);     // axis along y through (0, ·, 0.9)
+constexpr double kPress = 0.005, kTool = 0.10;  // δ, d
+
+// Lines y = const over the front of the cylinder, x in [−w, w] (arc step h). `reverse` flips
+// every other line (serpentine); false keeps them all left to right.
+std::vector<scrubplan::PathFrames<double>> cylinder_lines(int n_lines, double w, double h,
+                                                          bool serpentine) {
+  std::vector<scrubplan::PathFrames<double>> out;
+  scrubplan::PathFrameOptions<double> fo;
+  fo.mode = scrubplan::OrientationMode::smooth;
+  fo.smooth_half_window = 0;
+  fo.flange_T_tool = scrubplan::flange_T_tool(scrubplan::ToolGeometry<double>{kTool, kPress});
+  const double phi_max = std::asin(w / kR);
+  const int m = static_cast<int>(std::ceil(2 * phi_max * kR / h));
+  for (int i = 0; i < n_lines; ++i) {
+    const double y = -0.1 + 0.2 * i / std::max(1, n_lines - 1);
+    std::vector<Eigen::Vector3d> p, t, n;
+    for (int k = 0; k <= m; ++k) {
+      double phi = -phi_max + 2 * phi_max * k / m;
+      if (serpentine && (i % 2 == 1)) phi = -phi;
+      const double dir = (serpentine && (i % 2 == 1)) ? -1.0 : 1.0;
+      p.emplace_back(kR * std::sin(phi), y, kAxis.z() - kR * std::cos(phi));
+      t.emplace_back(dir * std::cos(phi), 0.0, dir * std::sin(phi));
+      n.emplace_back(std::sin(phi), 0.0, -std::cos(phi));  // outward, toward the camera
+    }
+    out.push_back(scrubplan::plan_tool_frames(p, t, n, fo));
+  }
+  return out;
+}
+
+// Signed distance of a point from the cylinder surface (outside > 0).
+double surface_distance(const Eigen::Vector3d& p) {
+  return std::hypot(p.x() - kAxis.x(), p.z() - kAxis.z()) - kR;
+}
+
+// The gantry: exact inverse, the wrist angles continued from the previous solution.
+struct Gantry {
+  std::optional<Vec> operator()(const scrubplan::Pose3d& base_T_flange, const Vec* previous) const {
+    Vec q(6);
+    q.head<3>() = base_T_flange.translation();
+    const Eigen::Vector3d ref =
+        previous ? Eigen::Vector3d(previous->tail<3>()) : Eigen::Vector3d::Zero();
+    q.tail<3>() = scrubplan::rotation_to_rpy_near(Eigen::Matrix3d(base_T_flange.linear()), ref);
+    return q;
+  }
+};
+
+scrubplan::ArmLimits<double> gantry_limits() {
+  scrubplan::ArmLimits<double> l;
+  l.lower = Vec::Constant(6, -10.0);
+  l.upper = Vec::Constant(6, 10.0);
+  l.max_speed = (Vec(6) << 0.5, 0.5, 0.5, 2.0, 2.0, 2.0).finished();
+  l.max_accel = (Vec(6) << 2.0, 2.0, 2.0, 8.0, 8.0, 8.0).finished();
+  return l;
+}
+
+scrubplan::TimingOptions<double> options(double period) {
+  scrubplan::TimingOptions<double> o;
+  o.period = period;
+  o.tool = {kTool, kPress};
+  return o;
+}
+
+Eigen::Vector3d tool_origin(const scrubplan::Setpoint<double>& s) {
+  return (s.base_T_flange *
+          scrubplan::flange_T_tool(scrubplan::ToolGeometry<double>{kTool, kPress}))
+      .translation();
+}
+
+Eigen::Vector3d brush_tip(const scrubplan::Setpoint<double>& s) {
+  return s.base_T_flange.translation() + kTool * s.base_T_flange.linear().col(2);
+}
+
+}  // namespace
+
+TEST_CASE("setpoints at the period follow the skin at the scrub speed, within the limits") {
+  const auto lines = cylinder_lines(4, 0.1, 0.002, true);
+  for (double period : {0.002, 0.005, 0.01, 0.02}) {
+    CAPTURE(period);
+    const auto o = options(period);
+    const auto traj = scrubplan::time_parameterize(lines, Gantry{}, gantry_limits(), o);
+    REQUIRE(traj.ok());
+    const auto& sp = traj.setpoints;
+    REQUIRE(sp.size() > 100);
+    // Uniform period, the last one at the end of the motion.
+    for (std::size_t k = 1; k + 1 < sp.size(); ++k) {
+      REQUIRE(sp[k].t - sp[k - 1].t == Approx(period).margin(1e-12));
+    }
+    CHECK(sp.back().t == Approx(traj.duration).margin(1e-12));
+    CHECK(sp.back().t - sp[sp.size() - 2].t <= period + 1e-12);
+    // Phases in order: approach, scrub, retreat, (travel, approach, scrub, retreat)…
+    std::vector<scrubplan::Phase> order;
+    for (const auto& s : sp) {
+      if (order.empty() || order.back() != s.phase) order.push_back(s.phase);
+    }
+    using P = scrubplan::Phase;
+    REQUIRE(order.size() == 4 * 3 + 3);
+    for (std::size_t k = 0; k < order.size(); ++k) {
+      const P expect[4] = {P::approach, P::scrub, P::retreat, P::travel};
+      CHECK(order[k] == expect[k % 4]);
+    }
+    // Scrub setpoints lie on the skin (the tool origin is the contact point): the chord error of
+    // 2 mm samples on R = 0.2 m is h²/(8R) = 2.5 µm.
+    double worst_surface = 0, worst_press = 0;
+    std::vector<double> speeds;
+    for (std::size_t k = 0; k < sp.size(); ++k) {
+      if (sp[k].phase != P::scrub) continue;
+      worst_surface = std::max(worst_surface, std::abs(surface_distance(tool_origin(sp[k]))));
+      worst_press = std::max(worst_press, std::abs(sp[k].press - kPress));
+      // The press measured geometrically: the brush tip below the skin along K.
+      CHECK(-surface_distance(brush_tip(sp[k])) == Approx(kPress).margin(5e-6));
+      if (k > 0 && sp[k - 1].phase == P::scrub) {
+        speeds.push_back((tool_origin(sp[k]) - tool_origin(sp[k - 1])).norm() / period);
+      }
+    }
+    CHECK(worst_surface <= 5e-6);
+    CHECK(worst_press <= 1e-9);
+    std::sort(speeds.begin(), speeds.end());
+    CHECK(speeds[speeds.size() / 2] == Approx(o.scrub_speed).epsilon(1e-3));
+    // Never faster than the scrub speed, to the 1e-4 the flange-linear interpolation between
+    // nodes 0.5 mm apart leaves in the tool origin's speed (K turns by 2.5 mrad per node).
+    CHECK(speeds.back() <= o.scrub_speed * (1 + 1e-4));
+    // Joint speed and acceleration by finite differences, against the limits.
+    const auto L = gantry_limits();
+    double vr = 0, ar = 0;
+    for (std::size_t k = 2; k < sp.size(); ++k) {
+      const double dt1 = sp[k - 1].t - sp[k - 2].t, dt2 = sp[k].t - sp[k - 1].t;
+      const Vec v = (sp[k].q - sp[k - 1].q) / dt2;
+      const Vec a =
+          2.0 * ((sp[k].q - sp[k - 1].q) / dt2 - (sp[k - 1].q - sp[k - 2].q) / dt1) / (dt1 + dt2);
+      vr = std::max(vr, (v.cwiseAbs().array() / L.max_speed.array()).maxCoeff());
+      ar = std::max(ar, (a.cwiseAbs().array() / L.max_accel.array()).maxCoeff());
+    }
+    CHECK(vr <= 1.0);
+    CHECK(ar <= 1.0);
+    CHECK(traj.max_speed_ratio == Approx(vr).margin(1e-12));
+    CHECK(traj.max_accel_ratio == Approx(ar).margin(1e-12));
+    // While travelling the tip stays at least the standoff above the skin (analytic distance;
+    // the planner's estimate uses the samples' tangent planes).
+    double min_air = 1e9;
+    for (const auto& s : sp) {
+      if (s.phase == P::travel) min_air = std::min(min_air, surface_distance(brush_tip(s)));
+    }
+    CHECK(min_air >= o.standoff - 1e-4);
+    CHECK(traj.min_travel_clearance >= o.standoff * 0.999);
+    CHECK(traj.min_press == Approx(kPress).margin(1e-9));
+    CHECK(traj.max_press == Approx(kPress).margin(1e-9));
+  }
+}
+
+TEST_CASE("approach and retreat move along the tool axis between the standoff and the press") {
+  const auto lines = cylinder_lines(1, 0.08, 0.002, false);
+  const auto o = options(0.01);
+  const auto traj = scrubplan::time_parameterize(lines, Gantry{}, gantry_limits(), o);
+  REQUIRE(traj.ok());
+  const auto& sp = traj.setpoints;
+  REQUIRE(sp.front().phase == scrubplan::Phase::approach);
+  CHECK(sp.front().press == Approx(-o.standoff).margin(1e-12));
+  CHECK(surface_distance(brush_tip(sp.front())) == Approx(o.standoff).margin(1e-6));
+  CHECK(sp.back().phase == scrubplan::Phase::retreat);
+  CHECK(surface_distance(brush_tip(sp.back())) == Approx(o.standoff).margin(1e-6));
+  // Along the approach the tool origin stays on the line through the first contact point along
+  // K, and the orientation does not change.
+  const auto& first = lines[0].samples.front();
+  const Eigen::Vector3d K = first.base_T_tool.linear().col(2);
+  for (const auto& s : sp) {
+    if (s.phase != scrubplan::Phase::approach) break;
+    const Eigen::Vector3d off = tool_origin(s) - first.point;
+    CHECK((off - off.dot(K) * K).norm() <= 1e-9);
+    CHECK((s.base_T_flange.linear() - first.base_T_flange.linear()).norm() <= 1e-9);
+    CHECK(s.press >= -o.standoff - 1e-12);
+    CHECK(s.press <= kPress + 1e-12);
+  }
+}
+
+TEST_CASE("joint limits slow the path down locally; the checks stay within the limits") {
+  const auto lines = cylinder_lines(2, 0.1, 0.002, true);
+  const auto o = options(0.01);
+  const auto fast = scrubplan::time_parameterize(lines, Gantry{}, gantry_limits(), o);
+  auto tight = gantry_limits();
+  // The wrist's pitch turns by 1/R rad per metre along the skin: 0.25 rad/s at 0.05 m/s. Cap it
+  // at 0.1 rad/s: the scrub must slow to ≤ 0.1·R·margin = 0.018 m/s.
+  tight.max_speed[4] = 0.1;
+  const auto slow = scrubplan::time_parameterize(lines, Gantry{}, tight, o);
+  REQUIRE(fast.ok());
+  REQUIRE(slow.ok());
+  CHECK(fast.slowed_fraction < 0.2);
+  CHECK(slow.slowed_fraction > 0.95);
+  CHECK(slow.max_speed_ratio <= 1.0);
+  CHECK(slow.max_accel_ratio <= 1.0);
+  CHECK(slow.scrub_time > 2.5 * fast.scrub_time);
+  double vmax = 0;
+  for (std::size_t k = 1; k < slow.setpoints.size(); ++k) {
+    const auto& a = slow.setpoints[k - 1];
+    const auto& b = slow.setpoints[k];
+    if (a.phase == scrubplan::Phase::scrub && b.phase == scrubplan::Phase::scrub) {
+      vmax = std::max(vmax, (tool_origin(b) - tool_origin(a)).norm() / (b.t - a.t));
+    }
+  }
+  CHECK(vmax <= 0.1 * kR * o.speed_margin * 1.01);
+}
+
+TEST_CASE("a straight hop that would cut toward the body is lifted to keep the standoff") {
+  // Not serpentine: each line ends at x = +w and the next starts at x = −w. The straight chord
+  // between the two standoff points passes within R + standoff − (R + s)(1 − cos φ) of the axis.
+  const auto lines = cylinder_lines(2, 0.15, 0.002, false);
+  const auto o = options(0.01);
+  const auto traj = scrubplan::time_parameterize(lines, Gantry{}, gantry_limits(), o);
+  REQUIRE(traj.ok());
+  double min_air = 1e9;
+  std::size_t travelling = 0;
+  for (const auto& s : traj.setpoints) {
+    if (s.phase != scrubplan::Phase::travel) continue;
+    ++travelling;
+    min_air = std::min(min_air, surface_distance(brush_tip(s)));
+  }
+  REQUIRE(travelling > 10);
+  CHECK(min_air >= o.standoff - 1e-4);
+}
+
+TEST_CASE("an unreachable sample is named by line and index; a branch flip is refused") {
+  const auto lines = cylinder_lines(3, 0.1, 0.002, true);
+  const auto o = options(0.01);
+  // Nothing beyond x = 0.05 m is reachable: the first sample past it on line 0.
+  std::size_t expect_index = 0;
+  for (std::size_t k = 0; k < lines[0].samples.size(); ++k) {
+    if (lines[0].samples[k].base_T_flange.translation().x() > 0.05) {
+      expect_index = k;
+      break;
+    }
+  }
+  REQUIRE(expect_index > 0);
+  const auto limited = [](const scrubplan::Pose3d& T, const Vec* prev) -> std::optional<Vec> {
+    if (T.translation().x() > 0.05) return std::nullopt;
+    return Gantry{}(T, prev);
+  };
+  const auto bad = scrubplan::time_parameterize(lines, limited, gantry_limits(), o);
+  CHECK(bad.status == scrubplan::TimingStatus::unreachable);
+  CHECK(bad.failed_line == 0);
+  CHECK(bad.failed_index == expect_index);
+  CHECK(bad.setpoints.empty());
+  CHECK(bad.message.find("line 0, sample " + std::to_string(expect_index)) != std::string::npos);
+  // A solver that jumps its yaw by 2π·0.5 past x = 0: discontinuous.
+  const auto flipping = [](const scrubplan::Pose3d& T, const Vec* prev) -> std::optional<Vec> {
+    auto q = Gantry{}(T, prev);
+    if (q && T.translation().x() > 0.0) (*q)[5] += 3.0;
+    return q;
+  };
+  const auto flip = scrubplan::time_parameterize(lines, flipping, gantry_limits(), o);
+  CHECK(flip.status == scrubplan::TimingStatus::discontinuous);
+  CHECK(flip.setpoints.empty());
+  // No line with a pose at all.
+  const auto none = scrubplan::time_parameterize(std::vector<scrubplan::PathFrames<double>>{},
+                                                 Gantry{}, gantry_limits(), o);
+  CHECK(none.status == scrubplan::TimingStatus::empty);
+}
+
+TEST_CASE("invalid timing options and limits are misuse") {
+  const auto lines = cylinder_lines(1, 0.05, 0.002, false);
+  auto o = options(0.0);
+  CHECK_THROWS_AS(scrubplan::time_parameterize(lines, Gantry{}, gantry_limits(), o),
+                  scrubplan::Error);
+  o = options(0.01);
+  o.speed_margin = 1.5;
+  CHECK_THROWS_AS(scrubplan::time_parameterize(lines, Gantry{}, gantry_limits(), o),
+                  scrubplan::Error);
+  auto L = gantry_limits();
+  L.max_accel.resize(5);
+  CHECK_THROWS_AS(scrubplan::time_parameterize(lines, Gantry{}, L, options(0.01)),
+                  scrubplan::Error);
+}
