@@ -126,6 +126,155 @@ Result<std::vector<TrajectoryRow>> parse_trajectory_csv(std::string_view text,
   return R::success(std::move(rows));
 }
 
+std::vector<SetpointRow> setpoint_rows(const JointTrajectory<double>& trajectory,
+                                       const Pose3d& flange_T_tool) {
+  std::vector<SetpointRow> rows;
+  rows.reserve(trajectory.setpoints.size());
+  for (const auto& sp : trajectory.setpoints) {
+    const Pose3d base_T_tool = sp.base_T_flange * flange_T_tool;
+    SetpointRow r;
+    r.pose = {sp.line,
+              sp.index,
+              sp.sigma,
+              base_T_tool.translation(),
+              -base_T_tool.linear().col(2),
+              rotation_to_rpy(Eigen::Matrix3d(base_T_tool.linear())),
+              sp.base_T_flange.translation()};
+    r.t = sp.t;
+    r.phase = sp.phase;
+    r.press = sp.press;
+    r.q = sp.q;
+    rows.push_back(std::move(r));
+  }
+  return rows;
+}
+
+std::string format_setpoint_csv(const std::vector<SetpointRow>& rows) {
+  const Eigen::Index n = rows.empty() ? 6 : rows.front().q.size();
+  std::string out = std::string(kHeader) + ",t,phase,press";
+  for (Eigen::Index j = 0; j < n; ++j) out += ",q" + std::to_string(j + 1);
+  out += '\n';
+  out.reserve(out.size() + rows.size() * (300 + 24 * std::size_t(n)));
+  for (const auto& r : rows) {
+    detail::require(r.q.size() == n, "format_setpoint_csv: rows with ", r.q.size(), " and ", n,
+                    " joints");
+    std::string line = format_trajectory_csv({r.pose});
+    line.erase(0, line.find('\n') + 1);  // the row without the header
+    line.pop_back();
+    out += line;
+    out += ',';
+    append_number(out, r.t);
+    out += ',';
+    out += to_string(r.phase);
+    out += ',';
+    append_number(out, r.press);
+    for (Eigen::Index j = 0; j < n; ++j) {
+      out += ',';
+      append_number(out, r.q[j]);
+    }
+    out += '\n';
+  }
+  return out;
+}
+
+Result<std::vector<SetpointRow>> parse_setpoint_csv(std::string_view text,
+                                                    std::string_view source) {
+  using R = Result<std::vector<SetpointRow>>;
+  std::vector<SetpointRow> rows;
+  std::size_t pos = 0, line_no = 0;
+  std::size_t joints = 0;
+  const std::string prefix = std::string(kHeader) + ",t,phase,press";
+  while (pos < text.size()) {
+    const std::size_t end = std::min(text.find('\n', pos), text.size());
+    const std::string_view line = trim(text.substr(pos, end - pos));
+    pos = end + 1;
+    ++line_no;
+    if (line.empty()) continue;
+    const std::string at = std::string(source) + ":" + std::to_string(line_no) + ": ";
+    if (joints == 0) {
+      std::string expect = prefix;
+      bool ok = line.substr(0, prefix.size()) == prefix;
+      std::size_t n = 0;
+      if (ok) {
+        while (expect.size() < line.size() && n < 64) expect += ",q" + std::to_string(++n);
+        ok = n > 0 && line == expect;
+      }
+      if (!ok) {
+        return R::failure(at + "expected the header '" + prefix + ",q1,…,qN', got '" +
+                          std::string(line.substr(0, 120)) + "'");
+      }
+      joints = n;
+      continue;
+    }
+    // Split: 15 pose columns, t, phase, press, q1..qN.
+    std::vector<std::string_view> cells;
+    std::size_t p = 0;
+    while (p <= line.size() && cells.size() <= kColumns + 3 + joints) {
+      const std::size_t c = std::min(line.find(',', p), line.size());
+      cells.push_back(trim(line.substr(p, c - p)));
+      p = c + 1;
+    }
+    if (cells.size() != kColumns + 3 + joints) {
+      return R::failure(
+          at + "expected " + std::to_string(kColumns + 3 + joints) + " columns, got " +
+          (cells.size() > kColumns + 3 + joints ? "more" : std::to_string(cells.size())));
+    }
+    std::string pose_row;
+    for (std::size_t k = 0; k < kColumns; ++k) {
+      if (k) pose_row += ',';
+      pose_row += cells[k];
+    }
+    auto pose = parse_trajectory_csv(std::string(kHeader) + "\n" + pose_row, source);
+    if (!pose) {
+      // Re-point the message at this line of this file.
+      const std::string& e = pose.error();
+      const std::size_t cut = e.find(": ", source.size() + 1);
+      return R::failure(at + (cut == std::string::npos ? e : e.substr(cut + 2)));
+    }
+    SetpointRow r;
+    r.pose = pose.value().front();
+    const auto number = [](std::string_view cell, double& v) {
+      const auto res = std::from_chars(cell.data(), cell.data() + cell.size(), v);
+      return res.ec == std::errc() && res.ptr == cell.data() + cell.size() && std::isfinite(v);
+    };
+    const auto bad = [&](std::size_t column, std::string_view cell) {
+      return R::failure(at + "column " + std::to_string(column + 1) + " is not a finite number: '" +
+                        std::string(cell.substr(0, 40)) + "'");
+    };
+    if (!number(cells[kColumns], r.t)) return bad(kColumns, cells[kColumns]);
+    const std::string_view ph = cells[kColumns + 1];
+    bool known = false;
+    for (Phase cand : {Phase::scrub, Phase::approach, Phase::retreat, Phase::travel}) {
+      if (ph == to_string(cand)) {
+        r.phase = cand;
+        known = true;
+      }
+    }
+    if (!known) {
+      return R::failure(at + "unknown phase '" + std::string(ph.substr(0, 40)) +
+                        "' (scrub, approach, retreat, travel)");
+    }
+    if (!number(cells[kColumns + 2], r.press)) {
+      return bad(kColumns + 2, cells[kColumns + 2]);
+    }
+    r.q.resize(Eigen::Index(joints));
+    for (std::size_t j = 0; j < joints; ++j) {
+      if (!number(cells[kColumns + 3 + j], r.q[Eigen::Index(j)])) {
+        return bad(kColumns + 3 + j, cells[kColumns + 3 + j]);
+      }
+    }
+    rows.push_back(std::move(r));
+  }
+  if (joints == 0) return R::failure(std::string(source) + ": empty file (no header)");
+  return R::success(std::move(rows));
+}
+
+Result<std::vector<SetpointRow>> read_setpoint_csv(const std::string& path) {
+  auto text = read_text_file(path);
+  if (!text) return Result<std::vector<SetpointRow>>::failure(text.error());
+  return parse_setpoint_csv(text.value(), path);
+}
+
 Result<std::vector<TrajectoryRow>> read_trajectory_csv(const std::string& path) {
   auto text = read_text_file(path);
   if (!text) return Result<std::vector<TrajectoryRow>>::failure(text.error());

@@ -12,6 +12,13 @@
 //                        "max_axis_error": rad,
 //                        "samples": [{"index", "s", "point", "normal", "rpy", "flange",
 //                                     "base_T_flange": 4×4 rows}, ...]}, ...]}
+//
+// With joints (scrubplan-plan --robot): one row per setpoint at the controller period, header
+// `line,index,s,x,y,z,nx,ny,nz,roll,pitch,yaw,fx,fy,fz,t,phase,press,q1,…,qN`: the same first
+// columns (s is the path parameter σ from the start of the motion; x, y, z the tool-frame
+// origin — the contact point while scrubbing; n = −K as commanded; RPY of the tool frame), then
+// the time t (s), the phase (scrub, approach, retreat, travel), the press depth (m; negative in
+// the air) and the joints (rad).
 #pragma once
 
 #include <cstddef>
@@ -21,6 +28,7 @@
 
 #include "scrubplan/io/result.hpp"
 #include "scrubplan/plan.hpp"
+#include "scrubplan/timing.hpp"
 
 namespace scrubplan::io {
 
@@ -46,6 +54,25 @@ Result<std::vector<TrajectoryRow>> parse_trajectory_csv(std::string_view text,
                                                         std::string_view source);
 /// Reads traj.csv.
 Result<std::vector<TrajectoryRow>> read_trajectory_csv(const std::string& path);
+
+/// One row of a joint-setpoint traj.csv.
+struct SetpointRow {
+  TrajectoryRow pose;  ///< line, index, s = σ, tool origin, −K, tool RPY, flange position
+  double t = 0;
+  Phase phase = Phase::scrub;
+  double press = 0;
+  Eigen::VectorXd q;
+};
+
+/// The rows of a joint trajectory; `flange_T_tool` places the tool frame on the flange.
+std::vector<SetpointRow> setpoint_rows(const JointTrajectory<double>& trajectory,
+                                       const Pose3d& flange_T_tool);
+/// The joint-setpoint traj.csv text of `rows` (all rows must have the same number of joints).
+std::string format_setpoint_csv(const std::vector<SetpointRow>& rows);
+/// Parses a joint-setpoint traj.csv (the fuzzer entry); errors name `source` and the line.
+Result<std::vector<SetpointRow>> parse_setpoint_csv(std::string_view text, std::string_view source);
+/// Reads a joint-setpoint traj.csv.
+Result<std::vector<SetpointRow>> read_setpoint_csv(const std::string& path);
 
 /// The traj.json text of a plan.
 std::string format_trajectory_json(const Plan<double>& plan);
