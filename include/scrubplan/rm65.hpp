@@ -1,0 +1,492 @@
+// scrubplan/rm65.hpp — the RealMan RM-65 arm: built-in models, fast forward kinematics, the
+// closed-form inverse (all 8 branches) and continuous branch selection along a path (paper
+// eq. 14–15: Γ⁻¹ from the flange pose to joint angles; Fig. 13: smooth joint curves).
+//
+// Model (modified DH, Craig; DOCS RM65OntologyParameters, see docs/KINEMATICS.md):
+//
+//   i | α_{i−1} | a_{i−1} | d_i   | offset_i        θ_i = q_i + offset_i (model = joint + offset)
+//   1 |    0    |   0     | d1    |   0             d1 = 0.2405 m, a2 = 0.256 m, d4 = 0.210 m,
+//   2 |  +90°   |   0     |  0    | +90°            d6 = 0.144 m (RM-65-B) or 0.1725 m (RM-65-6F)
+//   3 |    0    |   a2    |  0    | +90°
+//   4 |  +90°   |   0     | d4    |   0
+//   5 |  −90°   |   0     |  0    |   0
+//   6 |  +90°   |   0     | d6    |   0
+//
+// Base frame = URDF base_link (mounting face), flange = URDF link_6 / MDH frame 6. At q = 0 the
+// arm stands straight up, flange at (0, 0, d1 + a2 + d4 + d6) with R = Rz(π).
+//
+// Closed form (Pieper; spherical wrist, J2 ∥ J3, no shoulder/elbow offsets):
+//   wrist centre C = p − d6·z6; in the plane of J1, u = ±ρ (ρ = hypot(Cx, Cy)), h = Cz − d1:
+//     u = a2·cos θ2 + d4·sin(θ2 + θ3),   h = a2·sin θ2 − d4·cos(θ2 + θ3)
+//   so cos q3 = (u² + h² − a2² − d4²)/(2·a2·d4) and θ2 = atan2(h, u) − atan2(d4 sin q3, a2 + d4 cos
+//   q3); the wrist: M = (R03·RotX(90°))ᵀ·R06 = Rz(q4)·Ry(q5)·Rz(q6) (a ZYZ triple).
+// Branch number b = shoulder + 2·elbow + 4·wrist with
+//   shoulder = 1 when u = +ρ (θ1 = atan2(Cy, Cx)), 0 when u = −ρ (θ1 = atan2(−Cy, −Cx): the
+//              side the arm leans to for q2 > 0 at q1 = 0, where every FACTS.md test pose lies);
+//   elbow    = 1 when q3 < 0, 0 when q3 ≥ 0;
+//   wrist    = 1 when q5 < 0, 0 when q5 ≥ 0.
+// Singular configurations (flags in IkSolution::singular; the free split is defined):
+//   shoulder: C within `singular_tolerance` (m) of the J1 axis — q1 is taken from the reference;
+//   elbow:    |sin q3| ≤ tolerance (arm stretched, q3 = 0) — q3 = 0 exactly, both elbow branches
+//   equal; wrist:    |sin q5| ≤ tolerance (J4 ∥ J6) — q4 is taken from the reference, q6 carries
+//   the rest.
+// The pose error introduced by a forced split is at most the tolerance (m or rad).
+//
+// Joint limits and speeds: the datasheet (FACTS.md §1.3): ±178°, ±130°, ±135°, ±178°, ±128°,
+// ±360°; 180, 180, 225, 225, 225, 225 °/s. Each solution is moved by multiples of 2π, joint by
+// joint, to the value inside the limits nearest to the reference (J6 has two such values);
+// `within_limits` says whether that was possible for all six joints.
+//
+// Units: metres, radians, seconds. A pose that is not rigid is misuse (scrubplan::Error); an
+// unreachable pose is IkStatus::unreachable, never NaN. inverse() does not allocate.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "scrubplan/error.hpp"
+#include "scrubplan/kinematics.hpp"
+#include "scrubplan/pose.hpp"
+
+namespace scrubplan::rm65 {
+
+/// Six joint angles (rad) or speeds (rad/s).
+template <typename Scalar>
+using Joints = Eigen::Matrix<Scalar, 6, 1>;
+using Jointsd = Joints<double>;
+
+/// An RM-65 variant: link lengths, limits, speeds, and the same arm as a generic SerialChain.
+template <typename Scalar>
+class Model {
+ public:
+  /// @param d1, a2, d4, d6  the MDH lengths (m), > 0.
+  /// @param lower, upper    joint limits (rad), lower < upper.
+  /// @param max_speed       joint speed limits (rad/s), > 0.
+  /// @throws Error on a violated precondition.
+  Model(std::string name, Scalar d1, Scalar a2, Scalar d4, Scalar d6, const Joints<Scalar>& lower,
+        const Joints<Scalar>& upper, const Joints<Scalar>& max_speed)
+      : name_(std::move(name)),
+        d1_(d1),
+        a2_(a2),
+        d4_(d4),
+        d6_(d6),
+        lower_(lower),
+        upper_(upper),
+        max_speed_(max_speed) {
+    detail::require(d1 > 0 && a2 > 0 && d4 > 0 && d6 > 0 && std::isfinite(d1 + a2 + d4 + d6),
+                    "rm65::Model: lengths must be finite and > 0, got d1 ", d1, ", a2 ", a2,
+                    ", d4 ", d4, ", d6 ", d6);
+    detail::require(lower.allFinite() && upper.allFinite() && (lower.array() < upper.array()).all(),
+                    "rm65::Model: need finite lower < upper, got ", lower.transpose(), " / ",
+                    upper.transpose());
+    detail::require((max_speed.array() > Scalar(0)).all(),
+                    "rm65::Model: max speeds must be > 0, got ", max_speed.transpose());
+    const Scalar h = Scalar(EIGEN_PI / 2);
+    const std::vector<MdhRow<Scalar>> rows{{0, 0, d1, 0}, {h, 0, 0, h},  {0, a2, 0, h},
+                                           {h, 0, d4, 0}, {-h, 0, 0, 0}, {h, 0, d6, 0}};
+    std::vector<JointLimits<Scalar>> limits(6);
+    for (int i = 0; i < 6; ++i) limits[std::size_t(i)] = {lower[i], upper[i], max_speed[i]};
+    chain_ = SerialChain<Scalar>::from_mdh(rows, limits);
+  }
+
+  const std::string& name() const { return name_; }
+  Scalar d1() const { return d1_; }
+  Scalar a2() const { return a2_; }
+  Scalar d4() const { return d4_; }
+  Scalar d6() const { return d6_; }
+  const Joints<Scalar>& lower() const { return lower_; }
+  const Joints<Scalar>& upper() const { return upper_; }
+  const Joints<Scalar>& max_speed() const { return max_speed_; }
+  /// The MDH table as a generic chain (for jacobian(), inverse_dls(), cross-checks).
+  const SerialChain<Scalar>& chain() const { return chain_; }
+
+  /// True when every joint is within [lower − tol, upper + tol].
+  bool within_limits(const Joints<Scalar>& q, Scalar tol = Scalar(0)) const {
+    return ((q.array() >= lower_.array() - tol) && (q.array() <= upper_.array() + tol)).all();
+  }
+
+ private:
+  std::string name_;
+  Scalar d1_, a2_, d4_, d6_;
+  Joints<Scalar> lower_, upper_, max_speed_;
+  SerialChain<Scalar> chain_;
+};
+
+namespace detail {
+template <typename Scalar>
+Model<Scalar> datasheet_model(std::string name, Scalar d6) {
+  const Scalar deg = Scalar(EIGEN_PI / 180);
+  Joints<Scalar> range, speed;
+  range << 178, 130, 135, 178, 128, 360;
+  speed << 180, 180, 225, 225, 225, 225;
+  return Model<Scalar>(std::move(name), Scalar(0.2405), Scalar(0.256), Scalar(0.210), d6,
+                       -range * deg, range * deg, speed * deg);
+}
+}  // namespace detail
+
+/// RM-65-B: d6 = 0.144 m (flange at z = 0.8505 m for q = 0), datasheet limits and speeds.
+template <typename Scalar = double>
+Model<Scalar> rm65_b() {
+  return detail::datasheet_model<Scalar>("RM65-B", Scalar(0.144));
+}
+
+/// RM-65-6F (six-axis force sensor): d6 = 0.1725 m (z = 0.879 m at q = 0), same limits.
+template <typename Scalar = double>
+Model<Scalar> rm65_6f() {
+  return detail::datasheet_model<Scalar>("RM65-6F", Scalar(0.1725));
+}
+
+namespace detail {
+
+// cos/sin of the joint-model angles and the (C, M) pieces shared by forward() and inverse():
+// A = R03·RotX(90°) = [(cψc1, cψs1, sψ) | (s1, −c1, 0) | (sψc1, sψs1, −cψ)], ψ = θ2 + θ3.
+template <typename Scalar>
+Eigen::Matrix3<Scalar> wrist_base(Scalar c1, Scalar s1, Scalar cpsi, Scalar spsi) {
+  Eigen::Matrix3<Scalar> A;
+  A << cpsi * c1, s1, spsi * c1,  //
+      cpsi * s1, -c1, spsi * s1,  //
+      spsi, 0, -cpsi;
+  return A;
+}
+
+// Rz(a)·Ry(b)·Rz(c) from cosines and sines.
+template <typename Scalar>
+Eigen::Matrix3<Scalar> zyz(Scalar ca, Scalar sa, Scalar cb, Scalar sb, Scalar cc, Scalar sc) {
+  Eigen::Matrix3<Scalar> M;
+  M << ca * cb * cc - sa * sc, -ca * cb * sc - sa * cc, ca * sb,  //
+      sa * cb * cc + ca * sc, -sa * cb * sc + ca * cc, sa * sb,   //
+      -sb * cc, sb * sc, cb;
+  return M;
+}
+
+}  // namespace detail
+
+/// base_T_flange of the RM-65 at joint angles q (rad), in closed form (the MDH product written
+/// out: C from the planar 2R, R06 = R03·RotX(90°)·Rz(q4)Ry(q5)Rz(q6)). Does not allocate.
+/// @throws Error if q is not finite.
+template <typename Scalar>
+Pose3<Scalar> forward(const Model<Scalar>& m, const Joints<Scalar>& q) {
+  scrubplan::detail::require(q.allFinite(), "rm65::forward: joints must be finite, got ",
+                             q.transpose());
+  // θ2 = q2 + π/2 (sin θ2 = cos q2, cos θ2 = −sin q2); ψ = θ2 + θ3 = q2 + q3 + π.
+  const Scalar c1 = std::cos(q[0]), s1 = std::sin(q[0]);
+  const Scalar c2 = -std::sin(q[1]), s2 = std::cos(q[1]);
+  const Scalar cpsi = -std::cos(q[1] + q[2]), spsi = -std::sin(q[1] + q[2]);
+  const Scalar u = m.a2() * c2 + m.d4() * spsi;
+  const Scalar h = m.a2() * s2 - m.d4() * cpsi;
+  const Eigen::Matrix3<Scalar> A = detail::wrist_base<Scalar>(c1, s1, cpsi, spsi);
+  const Eigen::Matrix3<Scalar> M =
+      detail::zyz<Scalar>(std::cos(q[3]), std::sin(q[3]), std::cos(q[4]), std::sin(q[4]),
+                          std::cos(q[5]), std::sin(q[5]));
+  Pose3<Scalar> T = Pose3<Scalar>::Identity();
+  T.linear() = A * M;
+  T.translation() = Eigen::Vector3<Scalar>(u * c1, u * s1, m.d1() + h) + m.d6() * T.linear().col(2);
+  return T;
+}
+
+/// The geometric Jacobian (base frame, linear rows on top; see kinematics.hpp) at q.
+template <typename Scalar>
+Eigen::Matrix<Scalar, 6, 6> jacobian(const Model<Scalar>& m, const Joints<Scalar>& q) {
+  Eigen::Matrix<Scalar, 6, 6> J;
+  m.chain().jacobian_into(q, J);
+  return J;
+}
+
+/// Singular configuration flags (bits of IkSolution::singular).
+enum Singularity : unsigned {
+  none = 0,
+  shoulder = 1,  ///< wrist centre on the J1 axis: q1 free
+  elbow = 2,     ///< q3 = 0: arm stretched, boundary of the workspace
+  wrist = 4,     ///< q5 = 0: J4 ∥ J6, only q4 + q6 defined
+};
+
+/// Whether the pose could be solved.
+enum class IkStatus {
+  ok,              ///< at least one solution within the joint limits
+  outside_limits,  ///< reachable, but every branch breaks a joint limit
+  unreachable,     ///< the wrist centre is out of the arm's reach
+};
+
+inline const char* to_string(IkStatus s) {
+  switch (s) {
+    case IkStatus::ok:
+      return "ok";
+    case IkStatus::outside_limits:
+      return "every solution outside the joint limits";
+    case IkStatus::unreachable:
+      return "unreachable";
+  }
+  return "unknown";
+}
+
+/// Options of inverse().
+template <typename Scalar>
+struct IkOptions {
+  /// The singular cases (see the file comment): distance of C from the J1 axis (m), |sin q3|
+  /// and |sin q5| at or below which the split is forced. Default 1000ε (2.2e-13 in double).
+  Scalar singular_tolerance = Scalar(1000) * std::numeric_limits<Scalar>::epsilon();
+  /// A joint value at most this far beyond a limit (rad) is put on the limit. Default 1000ε.
+  Scalar limit_tolerance = Scalar(1000) * std::numeric_limits<Scalar>::epsilon();
+};
+
+/// One branch of the inverse.
+template <typename Scalar>
+struct IkSolution {
+  Joints<Scalar> q = Joints<Scalar>::Zero();
+  std::uint8_t branch = 0;  ///< shoulder + 2·elbow + 4·wrist (see the file comment)
+  unsigned singular = Singularity::none;
+  bool within_limits = false;  ///< q (after 2π moves) inside every joint limit
+};
+
+/// All 8 branches of the inverse (duplicates at singular configurations) — empty
+/// (count = 0) when unreachable.
+template <typename Scalar>
+struct IkResult {
+  IkStatus status = IkStatus::unreachable;
+  int count = 0;
+  std::array<IkSolution<Scalar>, 8> solutions{};
+  bool ok() const { return status == IkStatus::ok; }
+  int count_within_limits() const {
+    int n = 0;
+    for (int i = 0; i < count; ++i) n += solutions[std::size_t(i)].within_limits ? 1 : 0;
+    return n;
+  }
+};
+
+namespace detail {
+
+// a + 2πk nearest to ref within [lo, hi] (values within tol beyond a limit are put on it);
+// returns false (and the unconstrained nearest) when no such k exists.
+template <typename Scalar>
+bool unwrap_into(Scalar a, Scalar ref, Scalar lo, Scalar hi, Scalar tol, Scalar& out) {
+  const Scalar two_pi = Scalar(2 * EIGEN_PI);
+  Scalar c = a + two_pi * std::round((ref - a) / two_pi);
+  if (c > hi + tol) {
+    c -= two_pi * std::ceil((c - hi - tol) / two_pi);
+  } else if (c < lo - tol) {
+    c += two_pi * std::ceil((lo - tol - c) / two_pi);
+  }
+  if (c >= lo - tol && c <= hi + tol) {
+    out = std::min(std::max(c, lo), hi);
+    return true;
+  }
+  out = a + two_pi * std::round((ref - a) / two_pi);
+  return false;
+}
+
+}  // namespace detail
+
+/// All closed-form solutions of base_T_flange (see the file comment for the branch numbering,
+/// singular splits and limits). `reference` (rad) supplies the free splits and the 2π choice:
+/// the previous joint angles along a path, or the zero vector.
+/// @throws Error if base_T_flange is not rigid or the reference not finite.
+template <typename Scalar>
+IkResult<Scalar> inverse(const Model<Scalar>& m, const Pose3<Scalar>& base_T_flange,
+                         const Joints<Scalar>& reference,
+                         const IkOptions<Scalar>& options = IkOptions<Scalar>()) {
+  scrubplan::detail::require(is_rigid<Scalar>(base_T_flange),
+                             "rm65::inverse: base_T_flange is not a rigid pose");
+  scrubplan::detail::require(reference.allFinite(), "rm65::inverse: reference must be finite, got ",
+                             reference.transpose());
+  IkResult<Scalar> out;
+  const Eigen::Matrix3<Scalar>& R = base_T_flange.linear();
+  const Eigen::Vector3<Scalar> C = base_T_flange.translation() - m.d6() * R.col(2);
+  const Scalar tol = options.singular_tolerance;
+  const Scalar pi = Scalar(EIGEN_PI), half_pi = Scalar(EIGEN_PI / 2);
+  const Scalar a2 = m.a2(), d4 = m.d4();
+  const Scalar h = C.z() - m.d1();
+  const Scalar rho = std::hypot(C.x(), C.y());
+  const bool shoulder_singular = rho <= tol;
+  // θ1 of shoulder = 1 (u = +ρ); shoulder = 0 is θ1 + π (u = −ρ).
+  const Scalar theta1_plus = shoulder_singular ? reference[0] : std::atan2(C.y(), C.x());
+  // cos q3 (the same for both shoulders: u² = ρ², or the projection in the singular case).
+  for (int sh = 0; sh < 2; ++sh) {
+    const Scalar theta1 = sh == 1 ? theta1_plus : theta1_plus + pi;
+    const Scalar c1 = std::cos(theta1), s1 = std::sin(theta1);
+    const Scalar u = C.x() * c1 + C.y() * s1;
+    const Scalar D = (u * u + h * h - a2 * a2 - d4 * d4) / (Scalar(2) * a2 * d4);
+    if (!(std::abs(D) <= Scalar(1) + tol)) {
+      out.count = 0;
+      out.status = IkStatus::unreachable;
+      return out;
+    }
+    const Scalar c3 = std::min(std::max(D, Scalar(-1)), Scalar(1));
+    Scalar s3_abs = std::sqrt(std::max(Scalar(0), (Scalar(1) - c3) * (Scalar(1) + c3)));
+    const bool elbow_singular = s3_abs <= tol;
+    if (elbow_singular) s3_abs = 0;
+    for (int el = 0; el < 2; ++el) {
+      const Scalar s3 = el == 1 ? -s3_abs : s3_abs;
+      const Scalar q3 = std::atan2(s3, c3);
+      const Scalar theta2 = std::atan2(h, u) - std::atan2(d4 * s3, a2 + d4 * c3);
+      const Scalar psi = theta2 + q3 + half_pi;  // θ2 + θ3, θ3 = q3 + π/2
+      const Scalar cpsi = std::cos(psi), spsi = std::sin(psi);
+      const Eigen::Matrix3<Scalar> M =
+          detail::wrist_base<Scalar>(c1, s1, cpsi, spsi).transpose() * R;
+      const Scalar s5_abs = std::hypot(M(0, 2), M(1, 2));
+      const bool wrist_singular = s5_abs <= tol;
+      const Scalar q5_abs = std::atan2(s5_abs, M(2, 2));
+      for (int wr = 0; wr < 2; ++wr) {
+        const Scalar q5 = wr == 1 ? -q5_abs : q5_abs;
+        const Scalar q4 = wrist_singular ? reference[3]
+                          : wr == 1      ? std::atan2(-M(1, 2), -M(0, 2))
+                                         : std::atan2(M(1, 2), M(0, 2));
+        // q6 from Ry(q5)ᵀ·Rz(q4)ᵀ·M = Rz(q6): consistent with the q4, q5 actually chosen.
+        const Scalar c4 = std::cos(q4), s4 = std::sin(q4), c5 = std::cos(q5), s5 = std::sin(q5);
+        const Scalar n00 = c5 * (c4 * M(0, 0) + s4 * M(1, 0)) - s5 * M(2, 0);
+        const Scalar n10 = -s4 * M(0, 0) + c4 * M(1, 0);
+        const Scalar q6 = std::atan2(n10, n00);
+        IkSolution<Scalar>& s = out.solutions[std::size_t(sh + 2 * el + 4 * wr)];
+        const Joints<Scalar> raw =
+            (Joints<Scalar>() << theta1, theta2 - half_pi, q3, q4, q5, q6).finished();
+        s.within_limits = true;
+        for (int j = 0; j < 6; ++j) {
+          s.within_limits &= detail::unwrap_into<Scalar>(
+              raw[j], reference[j], m.lower()[j], m.upper()[j], options.limit_tolerance, s.q[j]);
+        }
+        s.branch = std::uint8_t(sh + 2 * el + 4 * wr);
+        s.singular = (shoulder_singular ? Singularity::shoulder : 0u) |
+                     (elbow_singular ? Singularity::elbow : 0u) |
+                     (wrist_singular ? Singularity::wrist : 0u);
+      }
+    }
+  }
+  out.count = 8;
+  out.status = out.count_within_limits() > 0 ? IkStatus::ok : IkStatus::outside_limits;
+  return out;
+}
+
+/// inverse() with the zero vector as the reference.
+template <typename Scalar>
+IkResult<Scalar> inverse(const Model<Scalar>& m, const Pose3<Scalar>& base_T_flange,
+                         const IkOptions<Scalar>& options = IkOptions<Scalar>()) {
+  return inverse<Scalar>(m, base_T_flange, Joints<Scalar>::Zero(), options);
+}
+
+/// The branch chosen by select_branch().
+template <typename Scalar>
+struct BranchChoice {
+  int index = -1;  ///< into IkResult::solutions; −1 when no solution is within the limits
+  Joints<Scalar> q = Joints<Scalar>::Zero();  ///< unwrapped within the limits near `previous`
+  Scalar max_step = std::numeric_limits<Scalar>::infinity();  ///< max_j |q_j − previous_j| (rad)
+  int max_step_joint = -1;                                    ///< the joint of max_step (0-based)
+  bool ok() const { return index >= 0; }
+};
+
+/// The solution within the limits with the smallest LARGEST single-joint change from
+/// `previous` (each joint moved by 2π to the value nearest `previous` inside its limits) —
+/// the minimax criterion, never the summed distance (a sum would trade one big joint jump
+/// for several small ones). Ties go to the lower index.
+template <typename Scalar>
+BranchChoice<Scalar> select_branch(const Model<Scalar>& m, const IkResult<Scalar>& result,
+                                   const Joints<Scalar>& previous,
+                                   const IkOptions<Scalar>& options = IkOptions<Scalar>()) {
+  BranchChoice<Scalar> best;
+  for (int i = 0; i < result.count; ++i) {
+    const IkSolution<Scalar>& s = result.solutions[std::size_t(i)];
+    Joints<Scalar> q;
+    bool inside = true;
+    Scalar worst = 0;
+    int worst_j = 0;
+    for (int j = 0; j < 6 && inside; ++j) {
+      inside = detail::unwrap_into<Scalar>(s.q[j], previous[j], m.lower()[j], m.upper()[j],
+                                           options.limit_tolerance, q[j]);
+      const Scalar d = std::abs(q[j] - previous[j]);
+      if (d > worst) {
+        worst = d;
+        worst_j = j;
+      }
+    }
+    if (inside && worst < best.max_step) {
+      best.index = i;
+      best.q = q;
+      best.max_step = worst;
+      best.max_step_joint = worst_j;
+    }
+  }
+  return best;
+}
+
+/// The largest ratio |Δq_j| / (max_speed_j · period) of a step: > 1 means some joint would
+/// exceed its speed limit moving from `from` to `to` in `period` seconds.
+/// @throws Error if period ≤ 0.
+template <typename Scalar>
+Scalar speed_ratio(const Model<Scalar>& m, const Joints<Scalar>& from, const Joints<Scalar>& to,
+                   Scalar period) {
+  scrubplan::detail::require(period > Scalar(0), "rm65::speed_ratio: period must be > 0, got ",
+                             period);
+  return ((to - from).cwiseAbs().array() / (m.max_speed().array() * period)).maxCoeff();
+}
+
+/// A step of solve_path() that exceeds a joint-speed bound.
+template <typename Scalar>
+struct SpeedViolation {
+  std::size_t index = 0;  ///< the sample reached by the step (from index − 1, or the start)
+  int joint = 0;          ///< the joint with the largest ratio (0-based)
+  Scalar ratio = 0;       ///< |Δq| / (max_speed · period) of that joint, > 1
+};
+
+/// Joint angles along a sampled flange path.
+template <typename Scalar>
+struct PathSolution {
+  IkStatus status = IkStatus::ok;  ///< ok, or the failure at sample `failed_index`
+  std::size_t failed_index = 0;
+  std::vector<Joints<Scalar>> q;     ///< one per sample solved (all when ok)
+  std::vector<std::uint8_t> branch;  ///< the branch of each sample
+  std::size_t branch_changes = 0;    ///< samples whose branch differs from the previous one
+  Scalar max_step = 0;               ///< largest single-joint change of any step (rad)
+  std::size_t max_step_index = 0;    ///< the sample reached by that step
+  std::vector<SpeedViolation<Scalar>> over_speed;  ///< steps above a joint-speed bound
+  bool ok() const { return status == IkStatus::ok; }
+};
+
+/// Solves a path sample by sample: each sample's branch by select_branch() against the
+/// previous sample's solution (the first against `q_start`, the arm's current joints), with
+/// free splits taken from the previous solution. Steps whose joint change exceeds
+/// max_speed·period are reported in over_speed (the path is still solved: timing is the
+/// caller's job). Stops at the first sample that is unreachable or outside the limits.
+/// @throws Error if period ≤ 0, q_start is not finite, or a pose is not rigid.
+template <typename Scalar>
+PathSolution<Scalar> solve_path(const Model<Scalar>& m,
+                                const std::vector<Pose3<Scalar>>& base_T_flange,
+                                const Joints<Scalar>& q_start, Scalar period,
+                                const IkOptions<Scalar>& options = IkOptions<Scalar>()) {
+  scrubplan::detail::require(period > Scalar(0), "rm65::solve_path: period must be > 0, got ",
+                             period);
+  scrubplan::detail::require(q_start.allFinite(), "rm65::solve_path: q_start must be finite");
+  PathSolution<Scalar> out;
+  out.q.reserve(base_T_flange.size());
+  out.branch.reserve(base_T_flange.size());
+  Joints<Scalar> prev = q_start;
+  for (std::size_t i = 0; i < base_T_flange.size(); ++i) {
+    const IkResult<Scalar> r = inverse<Scalar>(m, base_T_flange[i], prev, options);
+    if (!r.ok()) {
+      out.status = r.status;
+      out.failed_index = i;
+      return out;
+    }
+    const BranchChoice<Scalar> c = select_branch<Scalar>(m, r, prev, options);
+    const std::uint8_t b = r.solutions[std::size_t(c.index)].branch;
+    if (!out.branch.empty() && out.branch.back() != b) ++out.branch_changes;
+    if (c.max_step > out.max_step) {
+      out.max_step = c.max_step;
+      out.max_step_index = i;
+    }
+    const Joints<Scalar> ratio = (c.q - prev).cwiseAbs().cwiseQuotient(m.max_speed() * period);
+    int j = 0;
+    if (ratio.maxCoeff(&j) > Scalar(1)) out.over_speed.push_back({i, j, ratio[j]});
+    out.q.push_back(c.q);
+    out.branch.push_back(b);
+    prev = c.q;
+  }
+  return out;
+}
+
+}  // namespace scrubplan::rm65
