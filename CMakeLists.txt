@@ -110,3 +110,6 @@ if(SCRUBPLAN_INSTALL)
   install(FILES ${CMAKE_CURRENT_BINARY_DIR}/scrubplanConfig.cmake
     ${CMAKE_CURRENT_BINARY_DIR}/scrubplanConfigVersion.cmake DESTINATION ${_sp_cmake_dir})
 endif()
+
+# URDF serial chains (issue 4, kinematics): tinyxml2 is already linked privately above.
+target_sources(scrubplan_io PRIVATE src/io/urdf.cpp)

@@ -63,6 +63,18 @@ template <typename Scalar>
 using Joints = Eigen::Matrix<Scalar, 6, 1>;
 using Jointsd = Joints<double>;
 
+namespace detail {
+template <typename T>
+struct identity {
+  using type = T;
+};
+}  // namespace detail
+
+/// Joints<Scalar> as a parameter that does not take part in deduction (Scalar comes from the
+/// Model), so that expressions such as Joints<double>::Zero() can be passed.
+template <typename Scalar>
+using JointsIn = typename detail::identity<Joints<Scalar>>::type;
+
 /// An RM-65 variant: link lengths, limits, speeds, and the same arm as a generic SerialChain.
 template <typename Scalar>
 class Model {
@@ -81,14 +93,16 @@ class Model {
         lower_(lower),
         upper_(upper),
         max_speed_(max_speed) {
-    detail::require(d1 > 0 && a2 > 0 && d4 > 0 && d6 > 0 && std::isfinite(d1 + a2 + d4 + d6),
-                    "rm65::Model: lengths must be finite and > 0, got d1 ", d1, ", a2 ", a2,
-                    ", d4 ", d4, ", d6 ", d6);
-    detail::require(lower.allFinite() && upper.allFinite() && (lower.array() < upper.array()).all(),
-                    "rm65::Model: need finite lower < upper, got ", lower.transpose(), " / ",
-                    upper.transpose());
-    detail::require((max_speed.array() > Scalar(0)).all(),
-                    "rm65::Model: max speeds must be > 0, got ", max_speed.transpose());
+    scrubplan::detail::require(
+        d1 > 0 && a2 > 0 && d4 > 0 && d6 > 0 && std::isfinite(d1 + a2 + d4 + d6),
+        "rm65::Model: lengths must be finite and > 0, got d1 ", d1, ", a2 ", a2, ", d4 ", d4,
+        ", d6 ", d6);
+    scrubplan::detail::require(
+        lower.allFinite() && upper.allFinite() && (lower.array() < upper.array()).all(),
+        "rm65::Model: need finite lower < upper, got ", lower.transpose(), " / ",
+        upper.transpose());
+    scrubplan::detail::require((max_speed.array() > Scalar(0)).all(),
+                               "rm65::Model: max speeds must be > 0, got ", max_speed.transpose());
     const Scalar h = Scalar(EIGEN_PI / 2);
     const std::vector<MdhRow<Scalar>> rows{{0, 0, d1, 0}, {h, 0, 0, h},  {0, a2, 0, h},
                                            {h, 0, d4, 0}, {-h, 0, 0, 0}, {h, 0, d6, 0}};
@@ -173,7 +187,7 @@ Eigen::Matrix3<Scalar> zyz(Scalar ca, Scalar sa, Scalar cb, Scalar sb, Scalar cc
 /// out: C from the planar 2R, R06 = R03·RotX(90°)·Rz(q4)Ry(q5)Rz(q6)). Does not allocate.
 /// @throws Error if q is not finite.
 template <typename Scalar>
-Pose3<Scalar> forward(const Model<Scalar>& m, const Joints<Scalar>& q) {
+Pose3<Scalar> forward(const Model<Scalar>& m, const JointsIn<Scalar>& q) {
   scrubplan::detail::require(q.allFinite(), "rm65::forward: joints must be finite, got ",
                              q.transpose());
   // θ2 = q2 + π/2 (sin θ2 = cos q2, cos θ2 = −sin q2); ψ = θ2 + θ3 = q2 + q3 + π.
@@ -194,7 +208,7 @@ Pose3<Scalar> forward(const Model<Scalar>& m, const Joints<Scalar>& q) {
 
 /// The geometric Jacobian (base frame, linear rows on top; see kinematics.hpp) at q.
 template <typename Scalar>
-Eigen::Matrix<Scalar, 6, 6> jacobian(const Model<Scalar>& m, const Joints<Scalar>& q) {
+Eigen::Matrix<Scalar, 6, 6> jacobian(const Model<Scalar>& m, const JointsIn<Scalar>& q) {
   Eigen::Matrix<Scalar, 6, 6> J;
   m.chain().jacobian_into(q, J);
   return J;
@@ -230,11 +244,14 @@ inline const char* to_string(IkStatus s) {
 /// Options of inverse().
 template <typename Scalar>
 struct IkOptions {
-  /// The singular cases (see the file comment): distance of C from the J1 axis (m), |sin q3|
-  /// and |sin q5| at or below which the split is forced. Default 1000ε (2.2e-13 in double).
-  Scalar singular_tolerance = Scalar(1000) * std::numeric_limits<Scalar>::epsilon();
-  /// A joint value at most this far beyond a limit (rad) is put on the limit. Default 1000ε.
-  Scalar limit_tolerance = Scalar(1000) * std::numeric_limits<Scalar>::epsilon();
+  /// The singular cases (see the file comment): distance of C from the J1 axis (m),
+  /// 1 − |cos q3| and |sin q5| at or below which the split is forced. Default 64ε (1.4e-14 in
+  /// double, 7.6e-6 in float: a few times the rounding of these quantities); the pose error a
+  /// forced split introduces is of the order of this value.
+  Scalar singular_tolerance = Scalar(64) * std::numeric_limits<Scalar>::epsilon();
+  /// A joint value at most this far beyond a limit (rad) is put on the limit (the pose then
+  /// moves by at most this angle times the reach). Default 64ε (1.4e-14 in double).
+  Scalar limit_tolerance = Scalar(64) * std::numeric_limits<Scalar>::epsilon();
 };
 
 /// One branch of the inverse.
@@ -290,7 +307,7 @@ bool unwrap_into(Scalar a, Scalar ref, Scalar lo, Scalar hi, Scalar tol, Scalar&
 /// @throws Error if base_T_flange is not rigid or the reference not finite.
 template <typename Scalar>
 IkResult<Scalar> inverse(const Model<Scalar>& m, const Pose3<Scalar>& base_T_flange,
-                         const Joints<Scalar>& reference,
+                         const JointsIn<Scalar>& reference,
                          const IkOptions<Scalar>& options = IkOptions<Scalar>()) {
   scrubplan::detail::require(is_rigid<Scalar>(base_T_flange),
                              "rm65::inverse: base_T_flange is not a rigid pose");
@@ -319,9 +336,12 @@ IkResult<Scalar> inverse(const Model<Scalar>& m, const Pose3<Scalar>& base_T_fla
       return out;
     }
     const Scalar c3 = std::min(std::max(D, Scalar(-1)), Scalar(1));
-    Scalar s3_abs = std::sqrt(std::max(Scalar(0), (Scalar(1) - c3) * (Scalar(1) + c3)));
-    const bool elbow_singular = s3_abs <= tol;
-    if (elbow_singular) s3_abs = 0;
+    // |sin q3| = √((1 − c3)(1 + c3)) is √ε-sensitive to D's rounding: the elbow test is on
+    // 1 − |cos q3| instead (the stretched arm's D is 1 − O(ε)).
+    const bool elbow_singular = Scalar(1) - std::abs(c3) <= tol;
+    const Scalar s3_abs = elbow_singular
+                              ? Scalar(0)
+                              : std::sqrt(std::max(Scalar(0), (Scalar(1) - c3) * (Scalar(1) + c3)));
     for (int el = 0; el < 2; ++el) {
       const Scalar s3 = el == 1 ? -s3_abs : s3_abs;
       const Scalar q3 = std::atan2(s3, c3);
@@ -386,7 +406,7 @@ struct BranchChoice {
 /// for several small ones). Ties go to the lower index.
 template <typename Scalar>
 BranchChoice<Scalar> select_branch(const Model<Scalar>& m, const IkResult<Scalar>& result,
-                                   const Joints<Scalar>& previous,
+                                   const JointsIn<Scalar>& previous,
                                    const IkOptions<Scalar>& options = IkOptions<Scalar>()) {
   BranchChoice<Scalar> best;
   for (int i = 0; i < result.count; ++i) {
@@ -414,11 +434,35 @@ BranchChoice<Scalar> select_branch(const Model<Scalar>& m, const IkResult<Scalar
   return best;
 }
 
+/// The solution within the limits farthest from them: the largest min_j distance of q_j to
+/// [lower_j, upper_j] (rad) — a start configuration for a path, with the most room on every
+/// joint (select_branch() then follows it). max_step holds that margin, max_step_joint the
+/// joint that sets it; index = −1 when no solution is within the limits.
+template <typename Scalar>
+BranchChoice<Scalar> select_most_central(const Model<Scalar>& m, const IkResult<Scalar>& result) {
+  BranchChoice<Scalar> best;
+  Scalar best_margin = -std::numeric_limits<Scalar>::infinity();
+  for (int i = 0; i < result.count; ++i) {
+    const IkSolution<Scalar>& s = result.solutions[std::size_t(i)];
+    if (!s.within_limits) continue;
+    int j = 0;
+    const Scalar margin = (s.q - m.lower()).cwiseMin(m.upper() - s.q).minCoeff(&j);
+    if (margin > best_margin) {
+      best_margin = margin;
+      best.index = i;
+      best.q = s.q;
+      best.max_step = margin;
+      best.max_step_joint = j;
+    }
+  }
+  return best;
+}
+
 /// The largest ratio |Δq_j| / (max_speed_j · period) of a step: > 1 means some joint would
 /// exceed its speed limit moving from `from` to `to` in `period` seconds.
 /// @throws Error if period ≤ 0.
 template <typename Scalar>
-Scalar speed_ratio(const Model<Scalar>& m, const Joints<Scalar>& from, const Joints<Scalar>& to,
+Scalar speed_ratio(const Model<Scalar>& m, const JointsIn<Scalar>& from, const JointsIn<Scalar>& to,
                    Scalar period) {
   scrubplan::detail::require(period > Scalar(0), "rm65::speed_ratio: period must be > 0, got ",
                              period);
@@ -456,7 +500,7 @@ struct PathSolution {
 template <typename Scalar>
 PathSolution<Scalar> solve_path(const Model<Scalar>& m,
                                 const std::vector<Pose3<Scalar>>& base_T_flange,
-                                const Joints<Scalar>& q_start, Scalar period,
+                                const JointsIn<Scalar>& q_start, Scalar period,
                                 const IkOptions<Scalar>& options = IkOptions<Scalar>()) {
   scrubplan::detail::require(period > Scalar(0), "rm65::solve_path: period must be > 0, got ",
                              period);
