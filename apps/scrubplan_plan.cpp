@@ -17,7 +17,9 @@
 #include <string>
 #include <vector>
 
+#include "scrubplan/arm.hpp"
 #include "scrubplan/depth_noise.hpp"
+#include "scrubplan/io/csv.hpp"
 #include "scrubplan/io/depth_image.hpp"
 #include "scrubplan/io/intrinsics.hpp"
 #include "scrubplan/io/obj.hpp"
@@ -25,6 +27,7 @@
 #include "scrubplan/io/ply.hpp"
 #include "scrubplan/io/pose_json.hpp"
 #include "scrubplan/io/trajectory.hpp"
+#include "scrubplan/io/urdf.hpp"
 #include "scrubplan/plan.hpp"
 #include "scrubplan/pose.hpp"
 #include "scrubplan/subdivision.hpp"
@@ -42,6 +45,11 @@ int bad_input(const std::string& message) {
   std::fprintf(stderr, "scrubplan-plan: error: %s\n", message.c_str());
   return 2;
 }
+
+// A region the arm cannot follow: exit code 3, nothing written.
+struct Unreachable {
+  std::string message;
+};
 
 template <typename T>
 T value_or_throw(scrubplan::io::Result<T> r) {
@@ -130,7 +138,10 @@ int run(int argc, char** argv) {
   double tool_length = 0.10, press_depth = 0.005;
   int median = 5;
   std::size_t lines = 20;
-  std::string normals = "dense", orientation = "deviation", line_orientation = "rows";
+  std::string normals = "dense", orientation, line_orientation = "rows";
+  std::string robot;
+  int smooth_window = -1;
+  double speed = 0.05, period_ms = 10.0, standoff = 0.03, max_incidence_deg = -1;
 
   auto* src = app.add_option_group("source",
                                    "one of --cloud, --depth, --mesh (default: the built-in scene)");
@@ -166,6 +177,10 @@ int run(int argc, char** argv) {
                   "3-D box in the camera frame: x0,y0,z0,x1,y1,z1 (m)");
   reg->add_option("--box-base", box_base_text, "3-D box in the base frame: x0,y0,z0,x1,y1,z1 (m)");
   reg->require_option(0, 2);
+  app.add_option("--max-incidence", max_incidence_deg,
+                 "auto region: leave out surface seen at more than this incidence (deg; default "
+                 "70, 60 with --robot: the flanks)")
+      ->check(CLI::Range(1.0, 90.0));
   app.add_option("--inset", o.auto_region.inset, "auto region: inset margin (px, default 4)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--lines", lines, "number of scan lines N (default 20)")
@@ -195,13 +210,29 @@ int run(int argc, char** argv) {
   app.add_option("--orientation", orientation,
                  "deviation (update where the frame turned by the threshold since the last "
                  "update; default), threshold (paper eq. 18 literally: consecutive chords), or "
-                 "smooth (centred moving average of the frames)")
+                 "smooth (centred moving average of the frames; default with --robot: the arm "
+                 "follows it without orientation steps)")
       ->check(CLI::IsMember({"deviation", "threshold", "smooth"}));
+  app.add_option("--smooth-window", smooth_window,
+                 "smooth orientation: half-window in samples (default 3; 10 with --robot)")
+      ->check(CLI::Range(0, 1000));
   app.add_option("--base-T-camera", base_T_camera_path,
                  "JSON {\"base_T_camera\": 4x4 rows, m}; default: base frame = camera frame");
   app.add_option("--out", out_path,
                  "trajectory CSV: line,index,s,x,y,z,nx,ny,nz,roll,pitch,yaw,fx,fy,fz")
       ->required();
+  app.add_option("--robot", robot,
+                 "rm65-b, rm65-6f or a URDF file: write joint setpoints at the controller period "
+                 "(t, phase, press, q1..qN columns; serpentine order)");
+  app.add_option("--speed", speed, "with --robot: scrub speed of the brush (m/s, default 0.05)")
+      ->check(CLI::PositiveNumber);
+  app.add_option(
+         "--period-ms", period_ms,
+         "with --robot: controller period (ms, default 10; RM-65 pass-through 2, 5, 10, 20)")
+      ->check(CLI::Range(0.5, 1000.0));
+  app.add_option("--standoff", standoff,
+                 "with --robot: brush-tip clearance above the skin between lines (m, default 0.03)")
+      ->check(CLI::PositiveNumber);
   app.add_option("--json", json_path, "also write the trajectory as JSON");
   app.add_option("--ply", ply_path, "also write the contact points with normals as PLY");
   try {
@@ -311,10 +342,16 @@ int run(int argc, char** argv) {
     o.region = scrubplan::RegionMode::automatic;
     o.box = *frame.default_crop;
   }
+  if (max_incidence_deg > 0) {
+    o.auto_region.max_incidence = max_incidence_deg * kPi / 180.0;
+  } else if (!robot.empty()) {
+    o.auto_region.max_incidence = 60.0 * kPi / 180.0;
+  }
   if (median % 2 == 0) throw BadInput{"--median-window must be odd"};
   o.scan.lines = lines;
   o.scan.median_window = median;
-  o.scan.serpentine = serpentine;
+  o.scan.serpentine = serpentine || !robot.empty();
+  o.symmetric_tool = !robot.empty();
   o.scan.orientation = line_orientation == "horizontal" ? scrubplan::LineOrientation::horizontal
                                                         : scrubplan::LineOrientation::image_rows;
   o.normals = normals == "pca"     ? scrubplan::GridNormalMethod::pca
@@ -337,10 +374,27 @@ int run(int argc, char** argv) {
       {"deviation", scrubplan::OrientationMode::deviation_threshold},
       {"threshold", scrubplan::OrientationMode::contour_threshold},
       {"smooth", scrubplan::OrientationMode::smooth}};
+  if (orientation.empty()) orientation = robot.empty() ? "deviation" : "smooth";
   o.frames.mode = modes.at(orientation);
+  o.frames.smooth_half_window = smooth_window >= 0 ? smooth_window : (robot.empty() ? 3 : 10);
+  bool default_placement = false;
   if (!base_T_camera_path.empty()) {
     o.base_T_camera =
         value_or_throw(scrubplan::io::read_pose_json(base_T_camera_path, "base_T_camera"));
+  } else if (!robot.empty() && frame.default_crop) {
+    // The default scene's robot (default_base_T_camera).
+    o.base_T_camera = scrubplan::default_base_T_camera(distance);
+    default_placement = true;
+  }
+  std::optional<scrubplan::Arm<double>> arm;
+  if (robot == "rm65-b") {
+    arm = scrubplan::Arm<double>::from_rm65(scrubplan::rm65::rm65_b());
+  } else if (robot == "rm65-6f") {
+    arm = scrubplan::Arm<double>::from_rm65(scrubplan::rm65::rm65_6f());
+  } else if (!robot.empty()) {
+    auto urdf = value_or_throw(scrubplan::io::read_urdf(robot));
+    arm = scrubplan::Arm<double>::from_chain(urdf.robot_name + " (" + robot + ")",
+                                             std::move(urdf.chain));
   }
   if (o.scan.orientation == scrubplan::LineOrientation::horizontal && base_T_camera_path.empty()) {
     throw BadInput{"--line-orientation horizontal needs --base-T-camera (z up in the base frame)"};
@@ -349,6 +403,37 @@ int run(int argc, char** argv) {
   // ---- plan ----
   const auto plan = scrubplan::plan_frame(frame.cloud, o);
   if (!plan.ok()) throw BadInput{frame.description + ": " + plan.message};
+
+  // ---- joints: setpoints at the controller period ----
+  std::optional<scrubplan::JointTrajectory<double>> joints;
+  double timing_seconds = 0;
+  scrubplan::TimingOptions<double> to;
+  if (arm) {
+    to.scrub_speed = speed;
+    to.period = period_ms * 1e-3;
+    to.standoff = standoff;
+    to.tool = {tool_length, press_depth};
+    const auto t_timing = std::chrono::steady_clock::now();
+    // Every IK branch of the first pose is a start candidate: the one that follows the whole
+    // back with the smallest largest joint step is kept.
+    std::vector<Eigen::VectorXd> starts;
+    for (const auto& f : plan.frames) {
+      for (const auto& smp : f.samples) {
+        if (!smp.has_pose || !starts.empty()) continue;
+        Eigen::Isometry3d air = smp.base_T_flange;
+        air.translation() -= (standoff + press_depth) * smp.base_T_tool.linear().col(2);
+        starts = arm->inverse_all(air);
+      }
+    }
+    joints = scrubplan::time_parameterize(plan.frames, arm->ik(), arm->limits(), to, starts);
+    timing_seconds = seconds_since(t_timing);
+    if (!joints->ok()) {
+      throw Unreachable{arm->name() + ": " + joints->message +
+                        (default_placement || !base_T_camera_path.empty()
+                             ? ""
+                             : " (no --base-T-camera: the base frame is the camera frame)")};
+    }
+  }
 
   // ---- against the truth (virtual camera): the true normal at each sample is the render's
   // smooth normal at the pixel its ray passes through (samples lie within a pixel of the
@@ -417,7 +502,15 @@ int run(int argc, char** argv) {
   }
 
   // ---- outputs ----
-  if (auto st = scrubplan::io::write_trajectory_csv(out_path, plan); !st) throw BadInput{st.error};
+  if (joints) {
+    const auto rows = scrubplan::io::setpoint_rows(*joints, o.frames.flange_T_tool);
+    if (auto st =
+            scrubplan::io::write_text_file(out_path, scrubplan::io::format_setpoint_csv(rows));
+        !st)
+      throw BadInput{st.error};
+  } else if (auto st = scrubplan::io::write_trajectory_csv(out_path, plan); !st) {
+    throw BadInput{st.error};
+  }
   if (!json_path.empty()) {
     if (auto st = scrubplan::io::write_trajectory_json(json_path, plan); !st)
       throw BadInput{st.error};
@@ -480,11 +573,37 @@ int run(int argc, char** argv) {
     }
     std::printf("\n");
   }
+  if (joints) {
+    const auto& j = *joints;
+    std::size_t scrub_rows = 0;
+    for (const auto& sp : j.setpoints) scrub_rows += sp.phase == scrubplan::Phase::scrub ? 1 : 0;
+    std::printf("  robot             %s%s\n", arm->name().c_str(),
+                default_placement ? " (default placement: base 0.50 m in front of the back, 0.25 m "
+                                    "below the camera, turned -0.5 rad)"
+                                  : "");
+    std::printf(
+        "  setpoints         %zu at %.3g ms (%zu scrubbing); motion %.2f s, scrubbing %.2f s at "
+        "%.3g m/s (%.1f%% of it slowed for joint limits or line ends)\n",
+        j.setpoints.size(), to.period * 1e3, scrub_rows, j.duration, j.scrub_time, speed,
+        j.slowed_fraction * 100);
+    std::printf(
+        "  joint limits      max speed %.1f%%, max acceleration %.1f%% of the limits "
+        "(acceleration limit = 1.5 x speed limit per second)\n",
+        j.max_speed_ratio * 100, j.max_accel_ratio * 100);
+    std::printf(
+        "  contact           press %.3g..%.3g mm while scrubbing (brush range 0..10 mm); "
+        "travel clearance >= %.3g mm (standoff %.3g mm)\n",
+        j.min_press * 1e3, j.max_press * 1e3, j.min_travel_clearance * 1e3, standoff * 1e3);
+  }
   std::printf(
       "  time              load %.2f ms | region %.3f ms, scan lines %.3f ms, normals %.3f ms, "
       "frames %.3f ms, plan total %.3f ms\n",
       frame.load_seconds * 1e3, plan.timings.region * 1e3, plan.timings.scan_lines * 1e3,
       plan.timings.normals * 1e3, plan.timings.frames * 1e3, plan.timings.total * 1e3);
+  if (joints) {
+    std::printf("                    joints (IK + timing, %zu IK calls) %.3f ms\n",
+                joints->ik_calls, timing_seconds * 1e3);
+  }
   std::printf("  wrote             %s%s%s%s%s\n", out_path.c_str(), json_path.empty() ? "" : ", ",
               json_path.c_str(), ply_path.empty() ? "" : ", ", ply_path.c_str());
   return 0;
@@ -497,6 +616,9 @@ int main(int argc, char** argv) {
     return run(argc, argv);
   } catch (const BadInput& e) {
     return bad_input(e.message);
+  } catch (const Unreachable& e) {
+    std::fprintf(stderr, "scrubplan-plan: unreachable: %s\n", e.message.c_str());
+    return 3;
   } catch (const scrubplan::Error& e) {
     return bad_input(e.what());
   } catch (const std::exception& e) {

@@ -83,6 +83,11 @@ struct PlanOptions {
   }();
   /// The camera in the robot base (hand-eye result); identity: the base frame is the camera's.
   Pose3<Scalar> base_T_camera = Pose3<Scalar>::Identity();
+  /// The brush is symmetric about its axis K: on lines that run backwards (serpentine) the
+  /// frames are turned by π about K (I → −I, J → −J), so that the tool keeps its roll about K
+  /// from line to line instead of the wrist spinning half a turn at every line change. The
+  /// contact points, K and the flange positions are unchanged.
+  bool symmetric_tool = false;
 };
 
 enum class PlanStatus { ok, no_region, no_lines, no_intrinsics };
@@ -293,6 +298,21 @@ Plan<Scalar> plan_frame(const PointCloud<Scalar>& camera_cloud, const PlanOption
     }
     plan.frames.push_back(
         plan_tool_frames(grid[i], tangents, plan.normals.normals[i], o.frames, o.base_T_camera));
+  }
+  if (o.symmetric_tool) {
+    const Pose3<Scalar> half_turn(
+        Eigen::AngleAxis<Scalar>(Scalar(EIGEN_PI), Eigen::Vector3<Scalar>::UnitZ()));
+    for (std::size_t i = 0; i < plan.frames.size(); ++i) {
+      if (!plan.lines.lines[i].reversed) continue;
+      for (auto& smp : plan.frames[i].samples) {
+        if (!smp.has_pose) continue;
+        // Rotating the tool about its own z keeps its origin and K; the flange follows.
+        const Pose3<Scalar> flange_T_tool = smp.base_T_flange.inverse() * smp.base_T_tool;
+        smp.base_T_tool = smp.base_T_tool * half_turn;
+        smp.base_T_flange = smp.base_T_tool * flange_T_tool.inverse();
+        smp.tool_rpy = rotation_to_rpy(Eigen::Matrix3<Scalar>(smp.base_T_tool.linear()));
+      }
+    }
   }
   const auto t4 = clock::now();
   plan.timings.frames = seconds(t3, t4);

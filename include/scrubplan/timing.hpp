@@ -46,6 +46,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <cstdio>
 #include <limits>
 #include <optional>
 #include <string>
@@ -164,8 +165,9 @@ struct JointTrajectory {
   /// Fraction of scrub time with the TCP below 99 % of the scrub speed (slowed for the joints, or
   /// accelerating at the ends of a line).
   Scalar slowed_fraction = 0;
-  /// Min brush-tip clearance above the skin while travelling (m), and the press range in
-  /// contact (m).
+  /// Min brush-tip clearance above the skin while travelling (m; the height over the nearest
+  /// contact sample's tangent plane, a slight underestimate on a convex back), and the press
+  /// range in contact (m).
   Scalar min_travel_clearance = std::numeric_limits<Scalar>::infinity();
   Scalar min_press = 0, max_press = 0;
   std::size_t ik_calls = 0;
@@ -238,10 +240,14 @@ Scalar clearance(const Eigen::Vector3<Scalar>& tip,
 /// frame, as plan_tool_frames() returns them; lines without a pose are skipped; a sample
 /// without a pose inside a line is skipped. `ik(base_T_flange, previous)` → joints or nullopt.
 /// @throws scrubplan::Error on invalid options or limits.
+/// `starts`: candidate joint vectors for the first pose (e.g. every IK branch of it,
+/// Arm::inverse_all); the one whose pass over the key poses has the smallest largest
+/// single-joint step (then the fewest IK failures) is used. Empty: ik(first pose, nullptr).
 template <typename Scalar, typename Ik>
 JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>& lines, Ik&& ik,
                                           const ArmLimits<Scalar>& limits,
-                                          const TimingOptions<Scalar>& o = {}) {
+                                          const TimingOptions<Scalar>& o = {},
+                                          const std::vector<Eigen::VectorX<Scalar>>& starts = {}) {
   using Vec = Eigen::VectorX<Scalar>;
   using Node = detail::PathNode<Scalar>;
   limits.check();
@@ -276,6 +282,7 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
     return out;
   }
   const Pose3<Scalar> f_T_t = flange_T_tool(o.tool);
+  Scalar travel_clearance = std::numeric_limits<Scalar>::infinity();
   const Pose3<Scalar>* last_air = nullptr;
   Pose3<Scalar> last_air_pose;
   std::size_t last_line = 0, last_index = 0;
@@ -294,23 +301,34 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
       Key travel{{}, o.travel_speed};
       const Eigen::Vector3<Scalar> n_mean =
           (last_air_pose.linear().col(2) + air_in.linear().col(2)).normalized() * Scalar(-1);
+      // The end points are `standoff` above their own samples; the clearance estimate (height
+      // over the nearest sample's tangent plane) reads a little less there on a convex back. The
+      // hop must stay at least as high as the blend of its end points' clearances (capped at
+      // the standoff): lift it by a sine bump along the mean outward normal until it does.
+      const Eigen::Vector3<Scalar> tip0 =
+          last_air_pose.translation() + d * last_air_pose.linear().col(2);
+      const Eigen::Vector3<Scalar> tip1 = air_in.translation() + d * air_in.linear().col(2);
+      const Scalar c0 = detail::clearance(tip0, body), c1 = detail::clearance(tip1, body);
       Scalar lift = 0;
-      for (int attempt = 0; attempt < 12; ++attempt) {
+      for (int attempt = 0; attempt < 16; ++attempt) {
         const Scalar len = (air_in.translation() - last_air_pose.translation()).norm();
         const int m = std::max(2, int(std::ceil(len / Scalar(0.002))) + 1);
         travel.nodes.clear();
-        Scalar worst = std::numeric_limits<Scalar>::infinity();
+        Scalar worst = std::numeric_limits<Scalar>::infinity(), shortfall = 0;
         for (int k = 0; k <= m; ++k) {
           const Scalar w = Scalar(k) / Scalar(m);
           Pose3<Scalar> p = detail::interpolate_pose(last_air_pose, air_in, w);
           p.translation() += lift * std::sin(Scalar(EIGEN_PI) * w) * n_mean;
           travel.nodes.push_back({p, Phase::travel, last_line, last_index, -o.standoff});
           const Eigen::Vector3<Scalar> tip = p.translation() + d * p.linear().col(2);
-          worst = std::min(worst, detail::clearance(tip, body));
+          const Scalar c = detail::clearance(tip, body);
+          worst = std::min(worst, c);
+          const Scalar target = std::min(o.standoff, (1 - w) * c0 + w * c1);
+          shortfall = std::max(shortfall, target - c);
         }
-        out.min_travel_clearance = worst;
-        if (worst >= o.standoff * Scalar(0.999)) break;
-        lift += (o.standoff - worst) * Scalar(1.5) + Scalar(0.001);
+        travel_clearance = std::min(travel_clearance, worst);
+        if (shortfall <= o.standoff * Scalar(1e-3)) break;
+        lift += shortfall * Scalar(1.5) + Scalar(0.001);
       }
       phases.push_back(std::move(travel));
     }
@@ -336,9 +354,8 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
     last_line = li;
     last_index = idx.back();
   }
-  if (out.min_travel_clearance == std::numeric_limits<Scalar>::infinity()) {
-    out.min_travel_clearance = o.standoff;  // no travel: the motion starts and ends in the air
-  }
+  // No travel: the motion starts and ends in the air, `standoff` above the skin.
+  out.min_travel_clearance = std::isfinite(travel_clearance) ? travel_clearance : o.standoff;
 
   // Every key pose must be reachable: name the first that is not (line, index).
   std::optional<Vec> prev;
@@ -347,19 +364,57 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
     out.failed_line = n.line;
     out.failed_index = n.index;
     out.failed_phase = n.phase;
+    const Eigen::Vector3<Scalar> f = n.base_T_flange.translation();
+    char where[96];
+    std::snprintf(where, sizeof where, "; flange at (%.4f, %.4f, %.4f) m", double(f.x()),
+                  double(f.y()), double(f.z()));
     out.message = what + " at line " + std::to_string(n.line) + ", sample " +
-                  std::to_string(n.index) + " (" + to_string(n.phase) + ")";
+                  std::to_string(n.index) + " (" + to_string(n.phase) + ")" + where;
     out.setpoints.clear();
     return out;
   };
-  for (const auto& ph : phases) {
-    for (const auto& n : ph.nodes) {
-      auto q = ik(n.base_T_flange, prev ? &*prev : nullptr);
-      ++out.ik_calls;
-      if (!q) return fail(TimingStatus::unreachable, n, "unreachable pose");
-      prev = std::move(q);
+  // The key-pose pass from a start (nullopt: the solver's own choice): the largest single-joint
+  // step, or the first unreachable node.
+  struct Pass {
+    Scalar max_step = 0;
+    const Node* failed = nullptr;
+    std::size_t reached = 0;  ///< key poses solved
+  };
+  const auto key_pass = [&](const std::optional<Vec>& start) {
+    Pass r;
+    std::optional<Vec> q_prev = start;
+    bool first = true;
+    for (const auto& ph : phases) {
+      for (const auto& n : ph.nodes) {
+        auto q = (first && start) ? std::optional<Vec>(*start)
+                                  : ik(n.base_T_flange, q_prev ? &*q_prev : nullptr);
+        first = false;
+        ++out.ik_calls;
+        if (!q) {
+          r.failed = &n;
+          return r;
+        }
+        if (q_prev) r.max_step = std::max(r.max_step, (*q - *q_prev).cwiseAbs().maxCoeff());
+        q_prev = std::move(q);
+        ++r.reached;
+      }
+    }
+    return r;
+  };
+  std::optional<Vec> start;
+  Pass best = key_pass(std::nullopt);
+  for (const auto& cand : starts) {
+    detail::require(cand.size() == limits.dof(), "time_parameterize: a start has ", cand.size(),
+                    " joints, the arm ", limits.dof());
+    const Pass r = key_pass(cand);
+    const bool better = best.failed ? (!r.failed || r.reached > best.reached)
+                                    : (!r.failed && r.max_step < best.max_step);
+    if (better) {
+      best = r;
+      start = cand;
     }
   }
+  if (best.failed) return fail(TimingStatus::unreachable, *best.failed, "unreachable pose");
 
   // 2. Fine nodes per phase, IK, speed profile.
   struct Fine {
@@ -372,6 +427,7 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
   const Vec qdd = limits.max_accel * o.speed_margin;
   prev.reset();
   std::vector<std::vector<Fine>> fine(phases.size());
+  std::vector<std::vector<Scalar>> caps(phases.size()), accs(phases.size());
   Scalar sigma0 = 0;
   for (std::size_t p = 0; p < phases.size(); ++p) {
     const auto& keys = phases[p].nodes;
@@ -393,7 +449,8 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
       f[k].sigma = k == 0 ? sigma0
                           : f[k - 1].sigma + detail::sigma_distance(f[k - 1].pose, f[k].pose, f_T_t,
                                                                     o.rotation_radius);
-      auto q = ik(f[k].pose, prev ? &*prev : nullptr);
+      auto q =
+          (!prev && start) ? std::optional<Vec>(*start) : ik(f[k].pose, prev ? &*prev : nullptr);
       ++out.ik_calls;
       if (!q) return fail(TimingStatus::unreachable, *f[k].key, "unreachable pose");
       if (prev && ((*q - *prev).cwiseAbs().maxCoeff() > o.max_node_step)) {
@@ -441,7 +498,15 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
         if (a2 > 0) cap[k] = std::min(cap[k], std::sqrt(qdd[j] / (Scalar(2) * a2)));
       }
     }
-    // Rest to rest, forward and backward passes on σ̇².
+    caps[p] = std::move(cap);
+    accs[p] = std::move(acc);
+  }
+  // Rest to rest, forward and backward passes on σ̇².
+  const auto profile = [&](std::size_t p) {
+    auto& f = fine[p];
+    const auto& cap = caps[p];
+    const auto& acc = accs[p];
+    const std::size_t n = f.size();
     for (std::size_t k = 0; k < n; ++k) f[k].v = cap[k];
     f.front().v = 0;
     f.back().v = 0;
@@ -455,60 +520,99 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
       f[k].v = std::min(f[k].v, std::sqrt(f[k + 1].v * f[k + 1].v +
                                           Scalar(2) * std::min(acc[k], acc[k + 1]) * ds));
     }
-  }
-
-  // 3. Time along the fine nodes, setpoints at k·T.
-  struct Timed {
-    std::size_t phase, node;
-    Scalar t;
   };
-  std::vector<Timed> clock;
-  Scalar t = 0;
-  for (std::size_t p = 0; p < fine.size(); ++p) {
-    for (std::size_t k = 0; k < fine[p].size(); ++k) {
-      if (k > 0) {
-        const Scalar ds = fine[p][k].sigma - fine[p][k - 1].sigma;
-        const Scalar vs = fine[p][k].v + fine[p][k - 1].v;
-        if (ds > 0) t += vs > 0 ? Scalar(2) * ds / vs : Scalar(0);
-      }
-      clock.push_back({p, k, t});
-    }
-  }
-  out.duration = t;
-  prev.reset();
-  std::size_t c = 0;
-  const std::size_t steps = static_cast<std::size_t>(std::floor(t / o.period));
-  for (std::size_t s = 0; s <= steps + 1; ++s) {
-    Scalar ts = s <= steps ? Scalar(s) * o.period : t;
-    if (s == steps + 1 && (t - Scalar(steps) * o.period) <= Scalar(1e-9)) break;
-    while (c + 1 < clock.size() && clock[c + 1].t <= ts) ++c;
-    const std::size_t c1 = std::min(c + 1, clock.size() - 1);
-    const auto& A = fine[clock[c].phase][clock[c].node];
-    const auto& B = fine[clock[c1].phase][clock[c1].node];
-    Setpoint<Scalar> sp;
-    sp.t = ts;
-    Scalar w = 0;
-    if (c1 != c && clock[c1].phase == clock[c].phase) {
-      const Scalar ds = B.sigma - A.sigma, dt = clock[c1].t - clock[c].t;
-      if (ds > 0 && dt > 0) {
-        // Constant acceleration over the node interval: σ(τ) = v_A τ + ½ a τ².
-        const Scalar tau = std::clamp(ts - clock[c].t, Scalar(0), dt);
-        const Scalar a = (B.v * B.v - A.v * A.v) / (Scalar(2) * ds);
-        w = std::clamp((A.v * tau + Scalar(0.5) * a * tau * tau) / ds, Scalar(0), Scalar(1));
+  for (std::size_t p = 0; p < phases.size(); ++p) profile(p);
+
+  // 3. Time along the fine nodes, setpoints at k·T. The caps bound q″ on the fine nodes' scale;
+  // setpoints a period apart can still see more where the path bends between nodes. Where the
+  // setpoints' finite-difference acceleration exceeds the margin, the caps around the node are
+  // lowered by √(ratio) and the profile redone (a few rounds).
+  for (int round = 0;; ++round) {
+    out.setpoints.clear();
+    struct Timed {
+      std::size_t phase, node;
+      Scalar t;
+    };
+    std::vector<Timed> clock;
+    std::vector<std::size_t> origin;  // per setpoint: its clock entry
+    Scalar t = 0;
+    for (std::size_t p = 0; p < fine.size(); ++p) {
+      for (std::size_t k = 0; k < fine[p].size(); ++k) {
+        if (k > 0) {
+          const Scalar ds = fine[p][k].sigma - fine[p][k - 1].sigma;
+          const Scalar vs = fine[p][k].v + fine[p][k - 1].v;
+          if (ds > 0) t += vs > 0 ? Scalar(2) * ds / vs : Scalar(0);
+        }
+        clock.push_back({p, k, t});
       }
     }
-    sp.base_T_flange = detail::interpolate_pose(A.pose, B.pose, w);
-    sp.sigma = A.sigma + w * (B.sigma - A.sigma);
-    sp.press = (1 - w) * A.press + w * B.press;
-    sp.phase = A.key->phase;
-    sp.line = A.key->line;
-    sp.index = A.key->index;
-    auto q = ik(sp.base_T_flange, prev ? &*prev : (A.q.size() ? &A.q : nullptr));
-    ++out.ik_calls;
-    if (!q) return fail(TimingStatus::unreachable, *A.key, "unreachable setpoint");
-    sp.q = *q;
-    prev = std::move(q);
-    out.setpoints.push_back(std::move(sp));
+    out.duration = t;
+    prev.reset();
+    std::size_t c = 0;
+    const std::size_t steps = static_cast<std::size_t>(std::floor(t / o.period));
+    for (std::size_t s = 0; s <= steps + 1; ++s) {
+      Scalar ts = s <= steps ? Scalar(s) * o.period : t;
+      if (s == steps + 1 && (t - Scalar(steps) * o.period) <= Scalar(1e-9)) break;
+      while (c + 1 < clock.size() && clock[c + 1].t <= ts) ++c;
+      const std::size_t c1 = std::min(c + 1, clock.size() - 1);
+      const auto& A = fine[clock[c].phase][clock[c].node];
+      const auto& B = fine[clock[c1].phase][clock[c1].node];
+      Setpoint<Scalar> sp;
+      sp.t = ts;
+      Scalar w = 0;
+      if (c1 != c && clock[c1].phase == clock[c].phase) {
+        const Scalar ds = B.sigma - A.sigma, dt = clock[c1].t - clock[c].t;
+        if (ds > 0 && dt > 0) {
+          // Constant acceleration over the node interval: σ(τ) = v_A τ + ½ a τ².
+          const Scalar tau = std::clamp(ts - clock[c].t, Scalar(0), dt);
+          const Scalar a = (B.v * B.v - A.v * A.v) / (Scalar(2) * ds);
+          w = std::clamp((A.v * tau + Scalar(0.5) * a * tau * tau) / ds, Scalar(0), Scalar(1));
+        }
+      }
+      sp.base_T_flange = detail::interpolate_pose(A.pose, B.pose, w);
+      sp.sigma = A.sigma + w * (B.sigma - A.sigma);
+      sp.press = (1 - w) * A.press + w * B.press;
+      sp.phase = A.key->phase;
+      sp.line = A.key->line;
+      sp.index = A.key->index;
+      auto q = (!prev && start)
+                   ? std::optional<Vec>(*start)
+                   : ik(sp.base_T_flange, prev ? &*prev : (A.q.size() ? &A.q : nullptr));
+      ++out.ik_calls;
+      if (!q) return fail(TimingStatus::unreachable, *A.key, "unreachable setpoint");
+      sp.q = *q;
+      prev = std::move(q);
+      out.setpoints.push_back(std::move(sp));
+      origin.push_back(c);
+    }
+
+    // Acceleration check against the margin; lower the caps where it is exceeded.
+    bool over = false;
+    const auto& sps = out.setpoints;
+    for (std::size_t k = 2; k < sps.size() && round < 12; ++k) {
+      const Scalar dt1 = sps[k - 1].t - sps[k - 2].t, dt2 = sps[k].t - sps[k - 1].t;
+      if (!(dt1 > 0 && dt2 > 0)) continue;
+      const Vec a = Scalar(2) *
+                    ((sps[k].q - sps[k - 1].q) / dt2 - (sps[k - 1].q - sps[k - 2].q) / dt1) /
+                    (dt1 + dt2);
+      const Scalar ratio = (a.cwiseAbs().array() / qdd.array()).maxCoeff();
+      if (!(ratio > 1)) continue;
+      over = true;
+      const Scalar scale = Scalar(0.9) / std::sqrt(ratio);
+      for (std::size_t j = k - 2; j <= k; ++j) {
+        const Timed& at = clock[origin[j]];
+        auto& cap = caps[at.phase];
+        auto& acc = accs[at.phase];
+        const std::size_t lo = at.node >= 4 ? at.node - 4 : 0;
+        const std::size_t hi = std::min(cap.size(), at.node + 6);
+        for (std::size_t m = lo; m < hi; ++m) {
+          cap[m] = std::min(cap[m], std::max(fine[at.phase][m].v, o.resolution) * scale);
+          acc[m] *= scale * scale;
+        }
+      }
+    }
+    if (!over) break;
+    for (std::size_t p = 0; p < phases.size(); ++p) profile(p);
   }
 
   // 4. Checks on the setpoints.

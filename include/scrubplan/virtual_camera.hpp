@@ -574,4 +574,37 @@ Eigen::Transform<Scalar, 3, Eigen::Isometry> default_back_camera(Scalar distance
   return look_at<Scalar>(Point(0, h, zb - distance), Point(0, h, zb), Point(0, -1, 0));
 }
 
+/// The default scene's robot: the camera fixed at the robot base (eye-to-hand) looking
+/// horizontally at the person; the base `reach_distance` in front of the back along the camera
+/// axis, `camera_height` below the camera, and turned by `base_yaw` about its vertical axis
+/// (the arm then reaches the back from the side of its workspace, away from the wrist
+/// singularity J5 = 0 that a brush pointing straight along the forearm would meet, and away
+/// from the ±178° limit of J4). Base frame: z up; camera optical frame: z forward, x right,
+/// y down. The defaults (0.50 m, 0.25 m, −0.5 rad) let the RM-65-B follow every scan line of
+/// the default scene's camera-facing back (incidence ≤ 60°) without a branch change, with a
+/// symmetric 0.10 m brush (PlanOptions::symmetric_tool). Returns base_T_camera (m).
+/// @throws scrubplan::Error unless 0 < reach_distance < camera_distance and all are finite.
+template <typename Scalar = double>
+Eigen::Transform<Scalar, 3, Eigen::Isometry> default_base_T_camera(
+    Scalar camera_distance = Scalar(0.7), Scalar reach_distance = Scalar(0.50),
+    Scalar camera_height = Scalar(0.25), Scalar base_yaw = Scalar(-0.5)) {
+  detail::require(std::isfinite(camera_distance) && std::isfinite(reach_distance) &&
+                      std::isfinite(camera_height) && std::isfinite(base_yaw) &&
+                      reach_distance > Scalar(0) && reach_distance < camera_distance,
+                  "default_base_T_camera: need 0 < reach_distance < camera_distance, got ",
+                  reach_distance, ", ", camera_distance);
+  Eigen::Transform<Scalar, 3, Eigen::Isometry> unturned =
+      Eigen::Transform<Scalar, 3, Eigen::Isometry>::Identity();
+  Eigen::Matrix<Scalar, 3, 3> R;
+  R << 0, 0, 1,  //
+      -1, 0, 0,  //
+      0, -1, 0;
+  unturned.linear() = R;
+  unturned.translation() =
+      Eigen::Matrix<Scalar, 3, 1>(-(camera_distance - reach_distance), 0, camera_height);
+  const Eigen::Transform<Scalar, 3, Eigen::Isometry> turn(
+      Eigen::AngleAxis<Scalar>(base_yaw, Eigen::Matrix<Scalar, 3, 1>::UnitZ()));
+  return turn * unturned;
+}
+
 }  // namespace scrubplan
