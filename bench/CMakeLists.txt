@@ -56,3 +56,15 @@ if(PCL_FOUND)
   target_link_libraries(scrubplan-accuracy PRIVATE pcl_common pcl_features pcl_search pcl_kdtree)
   target_compile_definitions(scrubplan-accuracy PRIVATE SCRUBPLAN_BENCH_HAVE_PCL=1)
 endif()
+
+# Kinematics (issue 4): bench_kinematics times the RM-65 closed form, the generic chain and DLS;
+# KDL (optional, Debian liborocos-kdl-dev) FK, Jacobian and ChainIkSolverPos_NR_JL beside them.
+target_sources(scrubplan-bench PRIVATE bench_kinematics.cpp)
+find_package(orocos_kdl QUIET)
+if(orocos_kdl_FOUND)
+  message(STATUS "scrubplan: KDL found; bench_kinematics times KDL beside scrubplan")
+  find_library(SCRUBPLAN_KDL_LIBRARY NAMES ${orocos_kdl_LIBRARIES} orocos-kdl)
+  target_include_directories(scrubplan-bench SYSTEM PRIVATE ${orocos_kdl_INCLUDE_DIRS})
+  target_link_libraries(scrubplan-bench PRIVATE ${SCRUBPLAN_KDL_LIBRARY})
+  target_compile_definitions(scrubplan-bench PRIVATE SCRUBPLAN_BENCH_HAVE_KDL=1)
+endif()

@@ -322,13 +322,18 @@ IkResult<Scalar> inverse(const Model<Scalar>& m, const Pose3<Scalar>& base_T_fla
   const Scalar h = C.z() - m.d1();
   const Scalar rho = std::hypot(C.x(), C.y());
   const bool shoulder_singular = rho <= tol;
-  // θ1 of shoulder = 1 (u = +ρ); shoulder = 0 is θ1 + π (u = −ρ).
+  // θ1 of shoulder = 1 (u = +ρ); shoulder = 0 is θ1 ± π (u = −ρ). Away from the J1 axis the
+  // cosine and sine are C's direction itself (no trigonometry).
   const Scalar theta1_plus = shoulder_singular ? reference[0] : std::atan2(C.y(), C.x());
-  // cos q3 (the same for both shoulders: u² = ρ², or the projection in the singular case).
+  const Scalar c1_plus = shoulder_singular ? std::cos(theta1_plus) : C.x() / rho;
+  const Scalar s1_plus = shoulder_singular ? std::sin(theta1_plus) : C.y() / rho;
+  const auto flip = [pi](Scalar a) { return a > Scalar(0) ? a - pi : a + pi; };
+  const unsigned flags_shoulder = shoulder_singular ? Singularity::shoulder : 0u;
   for (int sh = 0; sh < 2; ++sh) {
-    const Scalar theta1 = sh == 1 ? theta1_plus : theta1_plus + pi;
-    const Scalar c1 = std::cos(theta1), s1 = std::sin(theta1);
+    const Scalar theta1 = sh == 1 ? theta1_plus : flip(theta1_plus);
+    const Scalar c1 = sh == 1 ? c1_plus : -c1_plus, s1 = sh == 1 ? s1_plus : -s1_plus;
     const Scalar u = C.x() * c1 + C.y() * s1;
+    // cos q3 (the same for both shoulders: u² = ρ², or the projection in the singular case).
     const Scalar D = (u * u + h * h - a2 * a2 - d4 * d4) / (Scalar(2) * a2 * d4);
     if (!(std::abs(D) <= Scalar(1) + tol)) {
       out.count = 0;
@@ -342,10 +347,13 @@ IkResult<Scalar> inverse(const Model<Scalar>& m, const Pose3<Scalar>& base_T_fla
     const Scalar s3_abs = elbow_singular
                               ? Scalar(0)
                               : std::sqrt(std::max(Scalar(0), (Scalar(1) - c3) * (Scalar(1) + c3)));
+    const Scalar q3_abs = std::atan2(s3_abs, c3);
+    const Scalar to_centre = std::atan2(h, u);
+    const unsigned flags_elbow = flags_shoulder | (elbow_singular ? Singularity::elbow : 0u);
     for (int el = 0; el < 2; ++el) {
       const Scalar s3 = el == 1 ? -s3_abs : s3_abs;
-      const Scalar q3 = std::atan2(s3, c3);
-      const Scalar theta2 = std::atan2(h, u) - std::atan2(d4 * s3, a2 + d4 * c3);
+      const Scalar q3 = el == 1 ? -q3_abs : q3_abs;
+      const Scalar theta2 = to_centre - std::atan2(d4 * s3, a2 + d4 * c3);
       const Scalar psi = theta2 + q3 + half_pi;  // θ2 + θ3, θ3 = q3 + π/2
       const Scalar cpsi = std::cos(psi), spsi = std::sin(psi);
       const Eigen::Matrix3<Scalar> M =
@@ -353,28 +361,37 @@ IkResult<Scalar> inverse(const Model<Scalar>& m, const Pose3<Scalar>& base_T_fla
       const Scalar s5_abs = std::hypot(M(0, 2), M(1, 2));
       const bool wrist_singular = s5_abs <= tol;
       const Scalar q5_abs = std::atan2(s5_abs, M(2, 2));
-      for (int wr = 0; wr < 2; ++wr) {
-        const Scalar q5 = wr == 1 ? -q5_abs : q5_abs;
-        const Scalar q4 = wrist_singular ? reference[3]
-                          : wr == 1      ? std::atan2(-M(1, 2), -M(0, 2))
-                                         : std::atan2(M(1, 2), M(0, 2));
+      // wrist = 0: q5 ≥ 0, (cos q4, sin q4) = (M02, M12)/sin q5; wrist = 1 is (q4 ± π, −q5,
+      // q6 ± π), the same M. At the singularity q4 comes from the reference.
+      Scalar q4, q6, q6_turned = 0;
+      if (wrist_singular) {
+        q4 = reference[3];
+        const Scalar c4 = std::cos(q4), s4 = std::sin(q4);
+        const Scalar c5 = std::cos(q5_abs), s5 = std::sin(q5_abs);
+        const Scalar n10 = -s4 * M(0, 0) + c4 * M(1, 0), a = c4 * M(0, 0) + s4 * M(1, 0);
+        q6 = std::atan2(n10, c5 * a - s5 * M(2, 0));
+        q6_turned = std::atan2(n10, c5 * a + s5 * M(2, 0));  // q5 → −q5, same q4
+      } else {
+        q4 = std::atan2(M(1, 2), M(0, 2));
+        const Scalar c4 = M(0, 2) / s5_abs, s4 = M(1, 2) / s5_abs;
         // q6 from Ry(q5)ᵀ·Rz(q4)ᵀ·M = Rz(q6): consistent with the q4, q5 actually chosen.
-        const Scalar c4 = std::cos(q4), s4 = std::sin(q4), c5 = std::cos(q5), s5 = std::sin(q5);
-        const Scalar n00 = c5 * (c4 * M(0, 0) + s4 * M(1, 0)) - s5 * M(2, 0);
-        const Scalar n10 = -s4 * M(0, 0) + c4 * M(1, 0);
-        const Scalar q6 = std::atan2(n10, n00);
+        q6 = std::atan2(-s4 * M(0, 0) + c4 * M(1, 0),
+                        M(2, 2) * (c4 * M(0, 0) + s4 * M(1, 0)) - s5_abs * M(2, 0));
+      }
+      const unsigned flags = flags_elbow | (wrist_singular ? Singularity::wrist : 0u);
+      for (int wr = 0; wr < 2; ++wr) {
         IkSolution<Scalar>& s = out.solutions[std::size_t(sh + 2 * el + 4 * wr)];
-        const Joints<Scalar> raw =
-            (Joints<Scalar>() << theta1, theta2 - half_pi, q3, q4, q5, q6).finished();
+        const bool turn = wr == 1 && !wrist_singular;
+        const Scalar q6_w = wr == 0 ? q6 : wrist_singular ? q6_turned : flip(q6);
+        const Scalar raw[6] = {
+            theta1, theta2 - half_pi, q3, turn ? flip(q4) : q4, wr == 1 ? -q5_abs : q5_abs, q6_w};
         s.within_limits = true;
         for (int j = 0; j < 6; ++j) {
           s.within_limits &= detail::unwrap_into<Scalar>(
               raw[j], reference[j], m.lower()[j], m.upper()[j], options.limit_tolerance, s.q[j]);
         }
         s.branch = std::uint8_t(sh + 2 * el + 4 * wr);
-        s.singular = (shoulder_singular ? Singularity::shoulder : 0u) |
-                     (elbow_singular ? Singularity::elbow : 0u) |
-                     (wrist_singular ? Singularity::wrist : 0u);
+        s.singular = flags;
       }
     }
   }
@@ -416,9 +433,17 @@ BranchChoice<Scalar> select_branch(const Model<Scalar>& m, const IkResult<Scalar
     Scalar worst = 0;
     int worst_j = 0;
     for (int j = 0; j < 6 && inside; ++j) {
-      inside = detail::unwrap_into<Scalar>(s.q[j], previous[j], m.lower()[j], m.upper()[j],
-                                           options.limit_tolerance, q[j]);
-      const Scalar d = std::abs(q[j] - previous[j]);
+      // Already the nearest 2π value and inside the limits (the usual case when inverse() had
+      // `previous` as its reference): no unwrapping needed.
+      Scalar d = std::abs(s.q[j] - previous[j]);
+      if (d <= Scalar(EIGEN_PI) && s.q[j] >= m.lower()[j] && s.q[j] <= m.upper()[j]) {
+        q[j] = s.q[j];
+      } else {
+        inside = detail::unwrap_into<Scalar>(s.q[j], previous[j], m.lower()[j], m.upper()[j],
+                                             options.limit_tolerance, q[j]);
+        d = std::abs(q[j] - previous[j]);
+      }
+      if (d >= best.max_step) inside = false;  // cannot beat the best: prune
       if (d > worst) {
         worst = d;
         worst_j = j;
