@@ -499,6 +499,17 @@ TEST_CASE("A scrub path is solved sample to sample with no branch flip", "[rm65]
     const auto start = rm65::select_most_central(m, rm65::inverse(m, path.front()));
     REQUIRE(start.ok());
     CHECK(start.max_step > 0.3);  // ≥ 17° from every limit
+    {
+      // The margin is the smallest distance to a limit, and no in-limit solution has more.
+      const auto all = rm65::inverse(m, path.front());
+      const rm65::Jointsd& q0 = all.solutions[std::size_t(start.index)].q;
+      CHECK(start.max_step == (q0 - m.lower()).cwiseMin(m.upper() - q0).minCoeff());
+      for (const auto& s : all.solutions) {
+        if (s.within_limits) {
+          CHECK((s.q - m.lower()).cwiseMin(m.upper() - s.q).minCoeff() <= start.max_step);
+        }
+      }
+    }
     const auto s = rm65::solve_path(m, path, start.q, 0.01);
     INFO(rm65::to_string(s.status) << " at sample " << s.failed_index);
     REQUIRE(s.ok());

@@ -79,7 +79,12 @@ template <typename Scalar>
 void rotate_about(Eigen::Matrix3<Scalar>& R, int kind, const Eigen::Vector3<Scalar>& axis, Scalar c,
                   Scalar s) {
   if (kind == 2) {
-    R = R * Eigen::AngleAxis<Scalar>(std::atan2(s, c), axis).toRotationMatrix();
+    // Rodrigues: Rot(k, q) = c·I + s·[k]× + (1 − c)·k·kᵀ.
+    Eigen::Matrix3<Scalar> K;
+    K << 0, -axis.z(), axis.y(), axis.z(), 0, -axis.x(), -axis.y(), axis.x(), 0;
+    const Eigen::Matrix3<Scalar> rot =
+        c * Eigen::Matrix3<Scalar>::Identity() + s * K + (Scalar(1) - c) * axis * axis.transpose();
+    R = R * rot;
     return;
   }
   if (kind == 1) s = -s;
