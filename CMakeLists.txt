@@ -80,6 +80,24 @@ target_link_libraries(scrubplan_io
   PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json> $<BUILD_INTERFACE:scrubplan_warnings>
     liblzf::liblzf PNG::PNG TIFF::TIFF tinyobjloader::tinyobjloader tinyxml2::tinyxml2)
 
+# ---- scrubplan::robot: the RM-65 JSON/TCP codec, client and loopback simulator (compiled) -----
+# POSIX sockets + poll(); nlohmann-json3 stays private (header-only, kept out of the export).
+find_package(Threads REQUIRED)
+add_library(scrubplan_robot
+  src/robot/framing.cpp
+  src/robot/protocol.cpp
+  src/robot/client.cpp
+  src/robot/sim_core.cpp
+  src/robot/sim_server.cpp)
+add_library(scrubplan::robot ALIAS scrubplan_robot)
+set_target_properties(scrubplan_robot PROPERTIES EXPORT_NAME robot POSITION_INDEPENDENT_CODE ON)
+target_include_directories(scrubplan_robot PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(scrubplan_robot
+  PUBLIC scrubplan_core Threads::Threads
+  PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json> $<BUILD_INTERFACE:scrubplan_warnings>)
+
 if(SCRUBPLAN_BUILD_APPS)
   add_subdirectory(apps)
 endif()
@@ -97,7 +115,7 @@ endif()
 # ---- install / export --------------------------------------------------------------------------
 if(SCRUBPLAN_INSTALL)
   install(DIRECTORY include/scrubplan DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-  install(TARGETS scrubplan_core scrubplan_io EXPORT scrubplanTargets
+  install(TARGETS scrubplan_core scrubplan_io scrubplan_robot EXPORT scrubplanTargets
     ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
     LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
     RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -226,3 +226,5 @@ if(TARGET scrubplan-plan)
     "-DARGS=--mesh|${PROJECT_SOURCE_DIR}/data/makehuman/base.obj|--mesh-scale|0.1|--mesh-group|body|--camera-pose|0,0.4,-0.8,0,0,3.14159265358979|--noise|none|--box-camera|-0.15,-0.1,0.5,0.15,0.3,1.2|--out|${_plan_dir}/mesh.csv"
     "-DEXPECT_STDOUT=(19|20) kept")
 endif()
+# ---- scrubplan::robot: codec, client against the in-process simulator, simulator model ------
+scrubplan_add_test(test_robot_protocol scrubplan::robot nlohmann_json::nlohmann_json)
