@@ -1,1 +1,279 @@
-// placeholder
+// The simulator's TCP side: one client at a time, poll()-driven, faults injected here
+// (see include/scrubplan/robot/simulator.hpp).
+#include <poll.h>
+
+#include <chrono>
+#include <limits>
+
+#include "scrubplan/robot/framing.hpp"
+#include "scrubplan/robot/simulator.hpp"
+#include "socket_util.hpp"
+
+namespace scrubplan::robot {
+
+namespace {
+constexpr std::size_t kMaxQueuedBytes = 4u << 20;  // a client that never reads is dropped
+constexpr double kNever = std::numeric_limits<double>::infinity();
+}  // namespace
+
+struct SimServer::Impl {
+  SimConfig cfg;
+  SimFaults faults;
+  mutable std::mutex mu;
+  SimCore core;
+  FrameSplitter splitter;
+  int listen_fd = -1;
+  int client_fd = -1;
+  std::uint16_t bound_port = 0;
+  std::thread thread;
+  std::atomic<bool> running{false};
+  std::chrono::steady_clock::time_point t0 = std::chrono::steady_clock::now();
+
+  struct Out {
+    double t_send;
+    std::string bytes;
+  };
+  std::deque<Out> outq;
+  std::size_t queued_bytes = 0;
+  double last_send_t = 0;
+  std::uint64_t msg_count = 0;
+  bool stalled = false;
+  double stall_until = 0;
+
+  explicit Impl(SimConfig c)
+      : cfg(c), faults(c.faults), core(std::move(c)), splitter(limits(cfg)) {}
+
+  static FramingLimits limits(const SimConfig& c) {
+    FramingLimits l;
+    l.max_message_bytes = c.max_message_bytes;
+    l.crlf_ends_unclosed = false;  // commands may be pretty-printed
+    return l;
+  }
+
+  double now() const {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  }
+
+  void drop_client() {
+    sock::close_fd(client_fd);
+    splitter.reset();
+    outq.clear();
+    queued_bytes = 0;
+    stalled = false;
+  }
+
+  void enqueue(std::vector<std::string> msgs, double t) {
+    for (std::string& m : msgs) {
+      const double ts = std::max(t + faults.ack_delay_seconds, last_send_t);
+      last_send_t = ts;
+      queued_bytes += m.size() + 2;
+      outq.push_back({ts, std::move(m) + "\r\n"});
+    }
+    if (queued_bytes > kMaxQueuedBytes) drop_client();
+  }
+
+  // Sends what is due; false if the link broke.
+  bool flush(double t, bool ignore_timing) {
+    while (client_fd >= 0 && !outq.empty() && (ignore_timing || outq.front().t_send <= t)) {
+      Out& o = outq.front();
+      std::size_t n = o.bytes.size();
+      if (faults.split_replies > 0 && !ignore_timing) n = std::min(n, faults.split_replies);
+      const ssize_t w = ::send(client_fd, o.bytes.data(), n, MSG_NOSIGNAL);
+      if (w < 0) {
+        if (errno == EAGAIN || errno == EWOULDBLOCK) return true;
+        if (errno == EINTR) continue;
+        return false;
+      }
+      const auto sent = static_cast<std::size_t>(w);
+      queued_bytes -= std::min(queued_bytes, sent);
+      o.bytes.erase(0, sent);
+      if (o.bytes.empty()) {
+        outq.pop_front();
+      } else if (faults.split_replies > 0 && !ignore_timing) {
+        o.t_send = t + 0.001;  // the rest in a later segment
+        return true;
+      }
+    }
+    return true;
+  }
+
+  void on_readable(double t) {
+    char buf[4096];
+    const ssize_t r = ::recv(client_fd, buf, sizeof buf, 0);
+    if (r == 0 || (r < 0 && errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR)) {
+      drop_client();
+      return;
+    }
+    if (r < 0) return;
+    splitter.feed(std::string_view(buf, static_cast<std::size_t>(r)));
+    process_events(t);
+  }
+
+  void process_events(double t) {
+    while (client_fd >= 0 && !stalled) {
+      auto ev = splitter.next();
+      if (!ev) return;
+      const std::uint64_t k = ++msg_count;
+      std::vector<std::string> replies;
+      {
+        std::lock_guard<std::mutex> lock(mu);
+        if (ev->is_message()) {
+          const int injected = k == faults.error_at ? faults.error_code : 0;
+          replies = core.handle(ev->text, t, k, injected);
+        } else {
+          ++core.counters().framing_errors;
+        }
+      }
+      if (k == faults.malformed_reply_at) {
+        if (replies.empty()) {
+          replies.push_back(R"({"state":"joint_state","joint":[0,0,)");
+        } else {
+          replies.front().resize(replies.front().size() / 2);
+        }
+      }
+      enqueue(std::move(replies), t);
+      if (faults.drop_after != 0 && k == faults.drop_after) {
+        flush(t, true);
+        drop_client();
+        return;
+      }
+      if (faults.stall_after != 0 && k == faults.stall_after) {
+        stalled = true;
+        stall_until = faults.stall_seconds > 0 ? t + faults.stall_seconds : kNever;
+        return;
+      }
+    }
+  }
+
+  void accept_client() {
+    sockaddr_in addr{};
+    socklen_t len = sizeof addr;
+    const int fd = ::accept(listen_fd, reinterpret_cast<sockaddr*>(&addr), &len);
+    if (fd < 0) return;
+    drop_client();  // one client at a time: the newest wins
+    client_fd = fd;
+    sock::set_nonblocking(client_fd);
+    sock::set_nodelay(client_fd);
+    std::lock_guard<std::mutex> lock(mu);
+    ++core.counters().connections;
+  }
+
+  void loop() {
+    while (running.load()) {
+      double t = now();
+      if (stalled && t >= stall_until) {
+        stalled = false;
+        process_events(t);
+      }
+      pollfd fds[2];
+      nfds_t n = 0;
+      fds[n++] = {listen_fd, POLLIN, 0};
+      const bool want_out = !stalled && !outq.empty() && outq.front().t_send <= t;
+      if (client_fd >= 0) {
+        short ev = 0;
+        ev = static_cast<short>(ev | (stalled ? POLLRDHUP : POLLIN));
+        if (want_out) ev = static_cast<short>(ev | POLLOUT);
+        fds[n++] = {client_fd, ev, 0};
+      }
+      int timeout_ms = 1;
+      if (want_out) timeout_ms = 0;
+      const int rc = ::poll(fds, n, timeout_ms);
+      t = now();
+      if (rc > 0) {
+        if ((fds[0].revents & POLLIN) != 0) accept_client();
+        if (n > 1 && client_fd == fds[1].fd) {
+          if ((fds[1].revents & (POLLERR | POLLHUP | POLLNVAL | POLLRDHUP)) != 0 &&
+              (fds[1].revents & POLLIN) == 0) {
+            drop_client();
+          } else if ((fds[1].revents & POLLIN) != 0 && !stalled) {
+            on_readable(t);
+          }
+        }
+      }
+      std::vector<std::string> pushes;
+      {
+        std::lock_guard<std::mutex> lock(mu);
+        pushes = core.advance(t);
+      }
+      if (client_fd >= 0) {
+        enqueue(std::move(pushes), t);
+        if (!stalled && !flush(t, false)) drop_client();
+      }
+    }
+  }
+};
+
+SimServer::SimServer(SimConfig config) : impl_(std::make_unique<Impl>(std::move(config))) {}
+
+SimServer::~SimServer() {
+  stop();
+}
+
+Status SimServer::start(const std::string& host, std::uint16_t port) {
+  detail::require(!impl_->running.load() && impl_->listen_fd < 0,
+                  "SimServer::start: already started");
+  std::string err;
+  const auto addr = sock::resolve(host, port, err);
+  if (!addr) return Status::failure(StatusCode::connect_failed, err);
+  int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  if (fd < 0) return Status::failure(StatusCode::connect_failed, sock::errno_text(errno));
+  int one = 1;
+  ::setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+  if (::bind(fd, reinterpret_cast<const sockaddr*>(&*addr), sizeof *addr) != 0 ||
+      ::listen(fd, 4) != 0) {
+    const int e = errno;
+    sock::close_fd(fd);
+    return Status::failure(
+        StatusCode::connect_failed,
+        "cannot listen on " + host + ":" + std::to_string(port) + ": " + sock::errno_text(e));
+  }
+  sock::set_nonblocking(fd);
+  sockaddr_in bound{};
+  socklen_t len = sizeof bound;
+  ::getsockname(fd, reinterpret_cast<sockaddr*>(&bound), &len);
+  impl_->bound_port = ntohs(bound.sin_port);
+  impl_->listen_fd = fd;
+  impl_->t0 = std::chrono::steady_clock::now();
+  impl_->running = true;
+  impl_->thread = std::thread([this] { impl_->loop(); });
+  return Status::success();
+}
+
+std::uint16_t SimServer::port() const {
+  return impl_->bound_port;
+}
+
+void SimServer::stop() {
+  if (impl_->running.exchange(false) && impl_->thread.joinable()) impl_->thread.join();
+  impl_->drop_client();
+  sock::close_fd(impl_->listen_fd);
+  std::lock_guard<std::mutex> lock(impl_->mu);
+  impl_->core.flush_logs();
+}
+
+Joints SimServer::joints() const {
+  std::lock_guard<std::mutex> lock(impl_->mu);
+  return impl_->core.joints();
+}
+int SimServer::arm_error() const {
+  std::lock_guard<std::mutex> lock(impl_->mu);
+  return impl_->core.arm_error();
+}
+bool SimServer::moving() const {
+  std::lock_guard<std::mutex> lock(impl_->mu);
+  return impl_->core.moving();
+}
+SimCounters SimServer::counters() const {
+  std::lock_guard<std::mutex> lock(impl_->mu);
+  return impl_->core.counters();
+}
+std::vector<ExecRecord> SimServer::executed() const {
+  std::lock_guard<std::mutex> lock(impl_->mu);
+  return impl_->core.executed();
+}
+std::vector<CommandRecord> SimServer::commands() const {
+  std::lock_guard<std::mutex> lock(impl_->mu);
+  return impl_->core.commands();
+}
+
+}  // namespace scrubplan::robot

@@ -1,0 +1,182 @@
+// scrubplan/robot/simulator.hpp — a loopback simulator of the RM-65 controller (rm65-sim).
+//
+// SimCore is the controller without sockets: it takes framed JSON commands with their arrival
+// time and returns the replies, and advances the arm in fixed ticks (deterministic, virtual time:
+// the model tests drive it directly). SimServer puts it behind a TCP listener on loopback and adds
+// the injectable faults. The protocol subset, the motion model and the faults are documented in
+// docs/PROTOCOL.md; the facts behind them are FACTS.md §3–§5.
+//
+// Motion model (SI inside; wire units only in the JSON):
+//   movej  joint-space straight line, one trapezoidal profile for all joints: the path speed is
+//          the largest at which no joint exceeds v% of its max speed, the acceleration is
+//          `accel_per_speed` (s⁻¹) times that speed (max joint acceleration is not documented).
+//   movel  straight tool line + slerp, trapezoid at v% of the configured line speed 0.25 m/s and
+//          acceleration 1.6 m/s² (and 0.6 rad/s, 4 rad/s² for the rotation; set_arm_init
+//          defaults), joints through the IK along the line, slowed so no joint exceeds its speed.
+//   Planned moves queue (10 deep on generation 2, 300 on 3); each end pushes
+//   current_trajectory_state (true on arrival, false when stopped).
+//   movej_canfd / movep_canfd (pass-through, not planned): high follow reaches each setpoint in
+//          the interval since the previous one (a one-period lag, speed-capped); low follow is a
+//          first-order lag (`low_follow_time_constant_s`), speed-capped.
+//   Errors: targets beyond a joint limit → 0x1002, unreachable → 0x1003 (ack false / arm_err in
+//          the 2nd-gen reply / arm_err and err[] in current_arm_state); errors persist until
+//          clear_system_err or the next accepted motion command.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <deque>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <string_view>
+#include <thread>
+#include <vector>
+
+#include "scrubplan/pose.hpp"
+#include "scrubplan/robot/arm_model.hpp"
+#include "scrubplan/robot/endpoint.hpp"
+#include "scrubplan/robot/status.hpp"
+#include "scrubplan/robot/wire.hpp"
+
+namespace scrubplan::robot {
+
+/// Which error fields current_arm_state carries (FACTS.md §3.5).
+enum class StateForm {
+  err_array,  ///< "err":[...] (WEB / ROS1 V2.6)
+  codes,      ///< "arm_err" + "sys_err" (DOCS v3.7.4)
+  both,       ///< both (the FACTS.md §3.5 advice; default)
+};
+
+/// Injectable faults of SimServer. Messages are counted from 1 over the server's lifetime (all
+/// connections), framing errors included. 0 disables a fault.
+struct SimFaults {
+  std::uint64_t drop_after = 0;    ///< close the link after handling message N (its replies sent)
+  std::uint64_t stall_after = 0;   ///< after message N: stop reading and answering
+  double stall_seconds = 0.0;      ///< how long a stall lasts; 0 = until the link closes
+  double ack_delay_seconds = 0.0;  ///< every reply and push leaves this late (order kept)
+  std::uint64_t malformed_reply_at = 0;  ///< the reply to message K is cut in half (+ CRLF)
+  std::uint64_t error_at = 0;            ///< message K raises `error_code` instead of executing
+  int error_code = 0x1001;               ///< the code raised at `error_at` (joint comm. error)
+  std::size_t split_replies = 0;  ///< write replies in chunks of this many bytes, ≥1 ms apart
+};
+
+struct SimConfig {
+  int generation = 3;  ///< 2: a joint_state/pose_state reply per pass-through frame; 3: none
+  StateForm state_form = StateForm::both;
+  std::shared_ptr<const ArmModel> arm;  ///< required
+  Joints initial_q = Joints::Zero();    ///< rad
+  double tick_s = 0.002;                ///< motion integration step (s)
+  double accel_per_speed = 5.0;         ///< joint acceleration = this × speed (s⁻¹), movej
+  double line_speed = 0.25;             ///< m/s at v = 100 (movel)
+  double line_accel = 1.6;              ///< m/s²
+  double angular_speed = 0.6;           ///< rad/s
+  double angular_accel = 4.0;           ///< rad/s²
+  double low_follow_time_constant_s = 0.05;
+  double max_frame_interval_s = 0.1;  ///< high follow: longest interval used to pace one setpoint
+  std::size_t max_message_bytes = 16384;
+  std::string exec_log_path;     ///< CSV of executed motion (t, mode, joints, flange pose); "" none
+  std::string command_log_path;  ///< CSV of received motion commands; "" none
+  bool keep_logs_in_memory = true;
+  std::size_t max_log_records = 2000000;  ///< in-memory bound (oldest kept, later dropped)
+  SimFaults faults;
+};
+
+/// One executed tick: time (s since start), mode ("movej", "movel", "canfd", "stop", "idle"),
+/// joints (rad) and base_T_flange of those joints.
+struct ExecRecord {
+  double t = 0;
+  std::string mode;
+  Joints q = Joints::Zero();
+  Pose3d base_T_flange = Pose3d::Identity();
+};
+
+/// One received motion command: its message number, name, whether it was accepted, and its
+/// joint target (rad; the IK solution for pose commands, zero when none).
+struct CommandRecord {
+  double t = 0;
+  std::uint64_t seq = 0;
+  std::string command;
+  bool accepted = false;
+  int error_code = 0;
+  Joints target = Joints::Zero();
+};
+
+struct SimCounters {
+  std::uint64_t messages = 0;        ///< framed messages handled
+  std::uint64_t framing_errors = 0;  ///< garbage / oversize / nesting events
+  std::uint64_t malformed = 0;       ///< not JSON, not an object, or without a "command" string
+  std::uint64_t bad_arguments = 0;   ///< known command, arguments of the wrong shape
+  std::uint64_t unknown = 0;         ///< unknown command names (no reply)
+  std::uint64_t connections = 0;
+  std::uint64_t pushes = 0;
+};
+
+/// The controller without sockets. Not thread-safe (SimServer serialises access).
+class SimCore {
+ public:
+  /// @throws Error if config.arm is null, initial_q is outside the limits or a rate ≤ 0.
+  explicit SimCore(SimConfig config);
+  ~SimCore();
+  SimCore(const SimCore&) = delete;
+  SimCore& operator=(const SimCore&) = delete;
+
+  /// Handles one framed message received at time t (s, non-decreasing); advances the arm to t
+  /// first. `seq` numbers it for the command log; a non-zero `injected_error` makes the message
+  /// raise that code instead of executing. Returns the replies and pushes (without CRLF).
+  std::vector<std::string> handle(std::string_view message, double t, std::uint64_t seq = 0,
+                                  int injected_error = 0);
+  /// Advances the arm to time t (s); returns the pushes (current_trajectory_state).
+  std::vector<std::string> advance(double t);
+
+  Joints joints() const;
+  Pose3d base_T_flange() const;
+  int arm_error() const;
+  bool moving() const;
+  std::size_t queued() const;  ///< planned moves not yet finished (the running one included)
+  double now() const;
+  const SimCounters& counters() const;
+  SimCounters& counters();
+  const std::vector<ExecRecord>& executed() const;
+  const std::vector<CommandRecord>& commands() const;
+  const SimConfig& config() const;
+  void flush_logs();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// SimCore behind a TCP listener. One client at a time: a new connection replaces the old one
+/// (a controller whose previous peer vanished). Runs its own thread; every public call is
+/// thread-safe.
+class SimServer {
+ public:
+  explicit SimServer(SimConfig config);
+  ~SimServer();  ///< stop()
+  SimServer(const SimServer&) = delete;
+  SimServer& operator=(const SimServer&) = delete;
+
+  /// Binds `host:port` (port 0 = ephemeral) and starts serving. Connection/bind failures are a
+  /// Status (connect_failed). @throws Error if already started.
+  Status start(const std::string& host = "127.0.0.1", std::uint16_t port = 8080);
+  /// The bound port (after start()).
+  std::uint16_t port() const;
+  /// Stops the thread, closes the sockets, flushes the logs. Idempotent.
+  void stop();
+
+  Joints joints() const;
+  int arm_error() const;
+  bool moving() const;
+  SimCounters counters() const;
+  std::vector<ExecRecord> executed() const;
+  std::vector<CommandRecord> commands() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace scrubplan::robot
