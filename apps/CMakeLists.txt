@@ -15,3 +15,10 @@ if(SCRUBPLAN_INSTALL)
     ${PROJECT_SOURCE_DIR}/data/makehuman/LICENSE.ASSETS.md
     DESTINATION ${CMAKE_INSTALL_DATADIR}/scrubplan/data/makehuman)
 endif()
+
+# rm65-sim: the loopback RM-65 controller simulator (docs/PROTOCOL.md).
+add_executable(rm65-sim rm65_sim.cpp)
+target_link_libraries(rm65-sim PRIVATE scrubplan::robot CLI11::CLI11 scrubplan_warnings)
+if(SCRUBPLAN_INSTALL)
+  install(TARGETS rm65-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()

@@ -1,0 +1,137 @@
+// rm65-sim — a loopback simulator of the RealMan RM-65 controller (JSON over TCP).
+//
+//   rm65-sim [--listen 127.0.0.1:8080] [--generation 2|3] [--log exec.csv]
+//            [--command-log commands.csv] [--state-form err|codes|both] [--variant B|6F]
+//            [--drop-after N] [--stall-after N [--stall-ms MS]] [--ack-delay-ms MS]
+//            [--malformed-reply-at K] [--error-at K [--error-code 0x1001]] [--split-replies BYTES]
+//            [--duration S]
+// Prints "rm65-sim listening on HOST:PORT ..." once bound (port 0 = ephemeral), runs until
+// SIGINT/SIGTERM (or --duration), then prints its counters. Model and faults: docs/PROTOCOL.md.
+#include <CLI/CLI.hpp>
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <iostream>
+#include <string>
+#include <thread>
+
+#include "scrubplan/robot/simulator.hpp"
+
+namespace {
+std::atomic<bool> g_stop{false};
+void on_signal(int) {
+  g_stop = true;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace scrubplan::robot;
+  CLI::App app{"rm65-sim: a loopback simulator of the RM-65 controller (JSON over TCP)"};
+  std::string listen = "127.0.0.1:8080";
+  std::string state_form = "both";
+  std::string variant = "B";
+  std::string error_code = "0x1001";
+  std::vector<double> home_deg;
+  double stall_ms = 0, ack_delay_ms = 0, duration = 0, tick_ms = 2;
+  SimConfig cfg;
+  app.add_option("--listen", listen, "HOST:PORT to listen on (port 0: ephemeral)")
+      ->capture_default_str();
+  app.add_option("--generation", cfg.generation,
+                 "controller generation: 2 answers each pass-through frame, 3 does not")
+      ->check(CLI::IsMember({2, 3}))
+      ->capture_default_str();
+  app.add_option("--log", cfg.exec_log_path,
+                 "CSV of the executed motion: t (s), mode, q1..q6 (rad), flange x y z (m), "
+                 "roll pitch yaw (rad)");
+  app.add_option("--command-log", cfg.command_log_path,
+                 "CSV of the received motion commands (seq, accepted, error code, target rad)");
+  app.add_option("--state-form", state_form,
+                 "error fields of current_arm_state: err ([..]), codes (arm_err/sys_err), both")
+      ->check(CLI::IsMember({"err", "codes", "both"}))
+      ->capture_default_str();
+  app.add_option("--variant", variant, "arm: B (d6 144 mm) or 6F (172.5 mm)")
+      ->check(CLI::IsMember({"B", "6F"}))
+      ->capture_default_str();
+  app.add_option("--home", home_deg, "initial joints, 6 values in degrees")->expected(6);
+  app.add_option("--tick-ms", tick_ms, "motion integration step (ms)")
+      ->check(CLI::Range(0.1, 50.0))
+      ->capture_default_str();
+  app.add_option("--drop-after", cfg.faults.drop_after,
+                 "fault: close the link after handling message N");
+  app.add_option("--stall-after", cfg.faults.stall_after,
+                 "fault: stop reading and answering after message N");
+  app.add_option("--stall-ms", stall_ms, "fault: stall length (0: until the link closes)");
+  app.add_option("--ack-delay-ms", ack_delay_ms, "fault: send every reply this late");
+  app.add_option("--malformed-reply-at", cfg.faults.malformed_reply_at,
+                 "fault: cut the reply to message K in half");
+  app.add_option("--error-at", cfg.faults.error_at, "fault: message K raises --error-code");
+  app.add_option("--error-code", error_code, "the code raised by --error-at (decimal or 0x..)")
+      ->capture_default_str();
+  app.add_option("--split-replies", cfg.faults.split_replies,
+                 "fault: write replies in chunks of this many bytes, 1 ms apart");
+  app.add_option("--duration", duration, "exit after this many seconds (0: until a signal)");
+  CLI11_PARSE(app, argc, argv);
+
+  const auto ep = parse_endpoint(listen);
+  if (!ep) {
+    std::cerr << "rm65-sim: --listen: expected HOST:PORT, got '" << listen << "'\n";
+    return 2;
+  }
+  try {
+    cfg.faults.error_code = std::stoi(error_code, nullptr, 0);
+  } catch (const std::exception&) {
+    std::cerr << "rm65-sim: --error-code: not a number: '" << error_code << "'\n";
+    return 2;
+  }
+  cfg.state_form = state_form == "err"     ? StateForm::err_array
+                   : state_form == "codes" ? StateForm::codes
+                                           : StateForm::both;
+  cfg.arm = rm65_arm(variant == "B" ? Rm65Variant::b : Rm65Variant::six_f);
+  cfg.tick_s = tick_ms / 1000.0;
+  cfg.faults.stall_seconds = stall_ms / 1000.0;
+  cfg.faults.ack_delay_seconds = ack_delay_ms / 1000.0;
+  cfg.keep_logs_in_memory = false;
+  if (home_deg.size() == 6) {
+    for (int i = 0; i < 6; ++i) {
+      cfg.initial_q[i] = home_deg[static_cast<std::size_t>(i)] * wire::kPi / 180.0;
+    }
+  }
+  try {
+    SimServer server(cfg);
+    const scrubplan::robot::Status st = server.start(ep->host, ep->port);
+    if (!st.ok()) {
+      std::cerr << "rm65-sim: " << st.describe() << "\n";
+      return 1;
+    }
+    std::printf("rm65-sim listening on %s:%u (generation %d, %s)\n", ep->host.c_str(),
+                static_cast<unsigned>(server.port()), cfg.generation, cfg.arm->name().c_str());
+    std::fflush(stdout);
+    std::signal(SIGINT, on_signal);
+    std::signal(SIGTERM, on_signal);
+    const auto t0 = std::chrono::steady_clock::now();
+    while (!g_stop.load()) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      if (duration > 0 &&
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() >=
+              duration) {
+        break;
+      }
+    }
+    server.stop();
+    const SimCounters c = server.counters();
+    std::printf(
+        "rm65-sim: %llu messages, %llu framing errors, %llu malformed, %llu bad arguments, %llu "
+        "unknown, %llu connections, %llu pushes\n",
+        static_cast<unsigned long long>(c.messages),
+        static_cast<unsigned long long>(c.framing_errors),
+        static_cast<unsigned long long>(c.malformed),
+        static_cast<unsigned long long>(c.bad_arguments),
+        static_cast<unsigned long long>(c.unknown), static_cast<unsigned long long>(c.connections),
+        static_cast<unsigned long long>(c.pushes));
+  } catch (const std::exception& e) {
+    std::cerr << "rm65-sim: " << e.what() << "\n";
+    return 2;
+  }
+  return 0;
+}
