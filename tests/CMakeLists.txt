@@ -228,3 +228,5 @@ if(TARGET scrubplan-plan)
 endif()
 # ---- scrubplan::robot: codec, client against the in-process simulator, simulator model ------
 scrubplan_add_test(test_robot_protocol scrubplan::robot nlohmann_json::nlohmann_json)
+scrubplan_add_test(test_rm65_sim scrubplan::robot)
+target_compile_definitions(test_rm65_sim PRIVATE SCRUBPLAN_TEST_TMPDIR="${CMAKE_CURRENT_BINARY_DIR}")
