@@ -253,7 +253,11 @@ struct SimCore::Impl {
           d = err * (1.0 - std::exp(-dt / cfg.low_follow_time_constant_s));
         }
         const double cap = vmax[i] * dt;
-        q[i] += std::clamp(d, -cap, cap);
+        if (std::abs(err) <= 1e-12 || (std::abs(d - err) == 0 && std::abs(err) <= cap)) {
+          q[i] = canfd_target[i];  // arrived (exactly, not q + (target − q))
+        } else {
+          q[i] += std::clamp(d, -cap, cap);
+        }
       }
     } else if (!queue.empty()) {
       Move& m = queue.front();
@@ -627,7 +631,7 @@ int SimCore::arm_error() const {
 }
 bool SimCore::moving() const {
   return !impl_->queue.empty() ||
-         (impl_->canfd && (impl_->canfd_target - impl_->q).cwiseAbs().maxCoeff() > 0);
+         (impl_->canfd && (impl_->canfd_target - impl_->q).cwiseAbs().maxCoeff() > 1e-12);
 }
 std::size_t SimCore::queued() const {
   return impl_->queue.size();

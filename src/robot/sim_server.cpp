@@ -138,6 +138,7 @@ struct SimServer::Impl {
         return;
       }
       if (faults.stall_after != 0 && k == faults.stall_after) {
+        if (!flush(t, true)) drop_client();  // the replies up to message N still go out
         stalled = true;
         stall_until = faults.stall_seconds > 0 ? t + faults.stall_seconds : kNever;
         return;
