@@ -53,7 +53,9 @@ int main(int argc, char** argv) {
   app.add_option("--variant", variant, "arm: B (d6 144 mm) or 6F (172.5 mm)")
       ->check(CLI::IsMember({"B", "6F"}))
       ->capture_default_str();
-  app.add_option("--home", home_deg, "initial joints, 6 values in degrees")->expected(6);
+  app.add_option("--home", home_deg, "initial joints: q1,..,q6 in degrees")
+      ->expected(6)
+      ->delimiter(',');
   app.add_option("--tick-ms", tick_ms, "motion integration step (ms)")
       ->check(CLI::Range(0.1, 50.0))
       ->capture_default_str();
