@@ -231,3 +231,20 @@ scrubplan_add_test(test_robot_protocol scrubplan::robot nlohmann_json::nlohmann_
 scrubplan_add_test(test_rm65_sim scrubplan::robot)
 target_compile_definitions(test_rm65_sim PRIVATE SCRUBPLAN_TEST_TMPDIR="${CMAKE_CURRENT_BINARY_DIR}")
 scrubplan_add_test(test_robot_client scrubplan::robot)
+if(TARGET rm65-sim)
+  set(_sim_dir ${CMAKE_CURRENT_BINARY_DIR}/app_sim)
+  file(MAKE_DIRECTORY ${_sim_dir})
+  function(scrubplan_sim_test name rc)
+    add_test(NAME ${name} COMMAND ${CMAKE_COMMAND} -DAPP=$<TARGET_FILE:rm65-sim>
+      -DEXPECT_RC=${rc} ${ARGN} -P ${CMAKE_CURRENT_SOURCE_DIR}/app/expect.cmake)
+    set_tests_properties(${name} PROPERTIES LABELS app)
+  endfunction()
+  scrubplan_sim_test(app.sim.help 0 "-DARGS=--help" "-DEXPECT_STDOUT=--generation.*--split-replies")
+  scrubplan_sim_test(app.sim.ephemeral_port 0
+    "-DARGS=--listen|127.0.0.1:0|--generation|2|--duration|0.2|--log|${_sim_dir}/exec.csv"
+    "-DEXPECT_STDOUT=listening on 127.0.0.1:[1-9][0-9]* \\(generation 2, RM65-B\\).*0 messages"
+    -DEXPECT_FILE=${_sim_dir}/exec.csv "-DEXPECT_FILE_HEAD=^t,mode,q1,q2,q3,q4,q5,q6,x,y,z,roll,pitch,yaw\n")
+  scrubplan_sim_test(app.sim.bad_listen 2 "-DARGS=--listen|nowhere" "-DEXPECT_STDERR=expected HOST:PORT")
+  scrubplan_sim_test(app.sim.home_outside_limits 2
+    "-DARGS=--listen|127.0.0.1:0|--home|179,0,0,0,0,0" "-DEXPECT_STDERR=initial_q outside the joint limits")
+endif()
