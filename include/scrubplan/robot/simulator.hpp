@@ -24,6 +24,7 @@
 #pragma once
 
 #include <atomic>
+#include <chrono>
 #include <cstdint>
 #include <deque>
 #include <fstream>
@@ -164,6 +165,9 @@ class SimServer {
   Status start(const std::string& host = "127.0.0.1", std::uint16_t port = 8080);
   /// The bound port (after start()).
   std::uint16_t port() const;
+  /// The instant of start(): the simulator's times (ExecRecord::t, CommandRecord::t) are
+  /// seconds since it.
+  std::chrono::steady_clock::time_point start_time() const;
   /// Stops the thread, closes the sockets, flushes the logs. Idempotent.
   void stop();
 
