@@ -164,10 +164,11 @@ TEST_CASE("client: pass-through streaming with both generations", "[robot][clien
     CHECK(rep.sent == setpoints.size());
     CHECK(rep.acked == (gen == 2 ? setpoints.size() : 0u));
     CHECK_FALSE(rep.stopped);
+    // Sequence accounting: every setpoint received once, in order (3rd gen: the client does not
+    // know when the last one arrives, so wait for the simulator to have it).
+    REQUIRE(eventually([&] { return rig.sim.commands().size() == setpoints.size(); }));
     REQUIRE(eventually([&] { return !rig.sim.moving(); }));
     CHECK_THAT(rig.sim.joints(), test::IsNear(setpoints.back(), kWireTol));
-    // Sequence accounting: every setpoint received once, in order.
-    REQUIRE(eventually([&] { return rig.sim.commands().size() == setpoints.size(); }));
     const auto cmds = rig.sim.commands();
     for (std::size_t i = 0; i < cmds.size(); ++i) {
       CHECK(cmds[i].command == "movej_canfd");
