@@ -226,3 +226,4 @@ if(TARGET scrubplan-plan)
     "-DARGS=--mesh|${PROJECT_SOURCE_DIR}/data/makehuman/base.obj|--mesh-scale|0.1|--mesh-group|body|--camera-pose|0,0.4,-0.8,0,0,3.14159265358979|--noise|none|--box-camera|-0.15,-0.1,0.5,0.15,0.3,1.2|--out|${_plan_dir}/mesh.csv"
     "-DEXPECT_STDOUT=(19|20) kept")
 endif()
+scrubplan_add_test(test_hand_eye)

@@ -21,8 +21,9 @@
 //    Martin (1994), computed by SVD with a det = +1 guard.
 //  * tsai_lenz — rotation from the Gibbs vector g = tan(θ_X/2)·axis of R_X, least squares over
 //    all pairs of skew(P_A + P_B)·g = P_B − P_A with P = 2 sin(θ/2)·axis (Tsai & Lenz 1989). The
-//    Gibbs vector is infinite at θ_X = π: when the first solve gives θ_X > 2π/3 the problem is
-//    re-solved for X·Q⁻¹ with Q the first estimate (B → Q B Qᵀ), which is close to the identity.
+//    Gibbs vector is infinite at θ_X = π, so the system is solved for R_X·Qᵀ (B → Q B Qᵀ) with
+//    Q the best-conditioned of the identity and the half-turns about x, y, z (one of which
+//    leaves a rotation of at most 2π/3).
 //  * both — translation by least squares over all pairs of (R_A − I)·t_X = R_X t_B − t_A, then
 //    Y as the chordal mean (SVD projection) of D_i⁻¹ X B_i's rotations and the mean of their
 //    translations.
@@ -54,6 +55,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
 #include <algorithm>
@@ -469,11 +471,13 @@ M3<Scalar> park_rotation(const std::vector<Motion<Scalar>>& m) {
   return nearest_rotation<Scalar>(M);
 }
 
-// Tsai–Lenz for the rotation R_X·Q⁻¹ given the camera rotations conjugated by Q.
+// Tsai–Lenz for the rotation R' = R_X·Qᵀ given the camera rotations conjugated by Q:
+// skew(P_A + Q P_B)·g = Q P_B − P_A, g = tan(ψ/2)·axis of R'. Returns the normal equations.
 template <typename Scalar>
-M3<Scalar> tsai_rotation_about(const std::vector<Motion<Scalar>>& m, const M3<Scalar>& Q) {
-  M3<Scalar> N = M3<Scalar>::Zero();
-  V3<Scalar> b = V3<Scalar>::Zero();
+void tsai_normal_equations(const std::vector<Motion<Scalar>>& m, const M3<Scalar>& Q, M3<Scalar>& N,
+                           V3<Scalar>& b) {
+  N.setZero();
+  b.setZero();
   for (const auto& k : m) {
     // P = 2 sin(θ/2)·axis from the log map θ·axis.
     const auto modified = [](const V3<Scalar>& w) -> V3<Scalar> {
@@ -486,23 +490,42 @@ M3<Scalar> tsai_rotation_about(const std::vector<Motion<Scalar>>& m, const M3<Sc
     N.noalias() += S.transpose() * S;
     b.noalias() += S.transpose() * (PB - PA);
   }
-  const V3<Scalar> g = N.ldlt().solve(b);  // tan(θ/2)·axis
+}
+
+// Tsai–Lenz rotation. The Gibbs vector of R_X is infinite at a half-turn (there every
+// P_A + P_B is parallel to the axis and the normal matrix is singular), so the problem is solved
+// for R_X·Qᵀ with Q the one of {I, half-turns about x, y, z} whose normal matrix is best
+// conditioned (smallest eigenvalue / trace). One of the four R_X·Qᵀ always turns by ≤ 2π/3: the
+// quaternion components of R_X·Qᵀ are ±(w, v_x, v_y, v_z) of R_X's, and one is ≥ 1/2.
+template <typename Scalar>
+M3<Scalar> tsai_rotation(const std::vector<Motion<Scalar>>& m) {
+  M3<Scalar> best_N, best_Q = M3<Scalar>::Identity();
+  V3<Scalar> best_b;
+  Scalar best_score = -Scalar(1);
+  for (int c = 0; c < 4; ++c) {
+    M3<Scalar> Q = M3<Scalar>::Identity();
+    if (c > 0) Q = Scalar(2) * V3<Scalar>::Unit(c - 1) * V3<Scalar>::Unit(c - 1).transpose() - Q;
+    M3<Scalar> N;
+    V3<Scalar> b;
+    tsai_normal_equations<Scalar>(m, Q, N, b);
+    const Eigen::SelfAdjointEigenSolver<M3<Scalar>> eig(N, Eigen::EigenvaluesOnly);
+    const Scalar trace = N.trace();
+    const Scalar score = trace > Scalar(0) ? eig.eigenvalues()(0) / trace : Scalar(0);
+    if (score > best_score) {
+      best_score = score;
+      best_N = N;
+      best_b = b;
+      best_Q = Q;
+    }
+  }
+  const V3<Scalar> g = best_N.ldlt().solve(best_b);  // tan(ψ/2)·axis
   const Scalar gn = g.norm();
   const M3<Scalar> R =
       gn == Scalar(0)
           ? M3<Scalar>::Identity()
           : M3<Scalar>(
                 Eigen::AngleAxis<Scalar>(Scalar(2) * std::atan(gn), g / gn).toRotationMatrix());
-  return R * Q;
-}
-
-template <typename Scalar>
-M3<Scalar> tsai_rotation(const std::vector<Motion<Scalar>>& m) {
-  const M3<Scalar> R = tsai_rotation_about<Scalar>(m, M3<Scalar>::Identity());
-  if (rotation_angle<Scalar>(R) > Scalar(2 * EIGEN_PI / 3)) {
-    return tsai_rotation_about<Scalar>(m, R);  // far from the Gibbs singularity at π
-  }
-  return R;
+  return R * best_Q;
 }
 
 // Y given X: the chordal mean of the rotations of D_i⁻¹ X B_i and the mean translation.
