@@ -110,3 +110,6 @@ if(SCRUBPLAN_INSTALL)
   install(FILES ${CMAKE_CURRENT_BINARY_DIR}/scrubplanConfig.cmake
     ${CMAKE_CURRENT_BINARY_DIR}/scrubplanConfigVersion.cmake DESTINATION ${_sp_cmake_dir})
 endif()
+
+# Hand-eye pairs and calibrations as JSON (issue 4 §4).
+target_sources(scrubplan_io PRIVATE src/io/hand_eye_json.cpp)

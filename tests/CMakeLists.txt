@@ -227,3 +227,6 @@ if(TARGET scrubplan-plan)
     "-DEXPECT_STDOUT=(19|20) kept")
 endif()
 scrubplan_add_test(test_hand_eye)
+scrubplan_add_test(test_io_hand_eye_json scrubplan::io nlohmann_json::nlohmann_json)
+target_compile_definitions(test_io_hand_eye_json PRIVATE
+  SCRUBPLAN_TEST_TMPDIR="${CMAKE_CURRENT_BINARY_DIR}")
