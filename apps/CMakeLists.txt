@@ -15,3 +15,10 @@ if(SCRUBPLAN_INSTALL)
     ${PROJECT_SOURCE_DIR}/data/makehuman/LICENSE.ASSETS.md
     DESTINATION ${CMAKE_INSTALL_DATADIR}/scrubplan/data/makehuman)
 endif()
+
+# scrubplan-handeye: pose pairs -> base_T_camera (issue 4 §4).
+add_executable(scrubplan-handeye scrubplan_handeye.cpp)
+target_link_libraries(scrubplan-handeye PRIVATE scrubplan::io CLI11::CLI11 scrubplan_warnings)
+if(SCRUBPLAN_INSTALL)
+  install(TARGETS scrubplan-handeye RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()

@@ -230,3 +230,56 @@ scrubplan_add_test(test_hand_eye)
 scrubplan_add_test(test_io_hand_eye_json scrubplan::io nlohmann_json::nlohmann_json)
 target_compile_definitions(test_io_hand_eye_json PRIVATE
   SCRUBPLAN_TEST_TMPDIR="${CMAKE_CURRENT_BINARY_DIR}")
+
+# ---- the scrubplan-handeye app: a round trip from a known X, and bad input -------------------
+if(TARGET scrubplan-handeye)
+  set(_he_dir ${CMAKE_CURRENT_BINARY_DIR}/app_handeye)
+  file(MAKE_DIRECTORY ${_he_dir})
+  add_executable(test_app_handeye app/test_app_handeye.cpp)
+  target_include_directories(test_app_handeye PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(test_app_handeye PRIVATE scrubplan_test_main scrubplan::io
+    scrubplan_warnings)
+  target_compile_definitions(test_app_handeye PRIVATE SCRUBPLAN_APP_DIR="${_he_dir}"
+    SCRUBPLAN_HANDEYE_APP="$<TARGET_FILE:scrubplan-handeye>")
+  add_dependencies(test_app_handeye scrubplan-handeye)
+  # The round trip also writes app_handeye/pairs.json for the tests below.
+  add_test(NAME app.handeye.round_trip COMMAND test_app_handeye)
+  set_tests_properties(app.handeye.round_trip PROPERTIES LABELS app
+    FIXTURES_SETUP scrubplan_handeye_pairs)
+  file(WRITE ${_he_dir}/two.json "{\"pairs\": [{\"base_T_flange\": [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]], \"camera_T_target\": [[1,0,0,0],[0,1,0,0],[0,0,1,1],[0,0,0,1]]}, {\"base_T_flange\": [[1,0,0,0.1],[0,1,0,0],[0,0,1,0],[0,0,0,1]], \"camera_T_target\": [[1,0,0,0.1],[0,1,0,0],[0,0,1,1],[0,0,0,1]]}]}\n")
+  file(WRITE ${_he_dir}/bad_row.json "{\"pairs\": [{\"base_T_flange\": [[1,0,0,0],[0,1,0,0],[0,0,1,0]], \"camera_T_target\": [[1,0,0,0],[0,1,0,0],[0,0,1,1],[0,0,0,1]]}]}\n")
+  file(WRITE ${_he_dir}/not_json.json "pairs: 1\n")
+  function(scrubplan_handeye_test name rc)
+    add_test(NAME ${name} COMMAND ${CMAKE_COMMAND} -DAPP=$<TARGET_FILE:scrubplan-handeye>
+      -DEXPECT_RC=${rc} ${ARGN} -P ${CMAKE_CURRENT_SOURCE_DIR}/app/expect.cmake)
+    set_tests_properties(${name} PROPERTIES LABELS app)
+  endfunction()
+  scrubplan_handeye_test(app.handeye.help 0 "-DARGS=--help" "-DEXPECT_STDOUT=metres")
+  scrubplan_handeye_test(app.handeye.default 0
+    "-DARGS=--in|${_he_dir}/pairs.json|--out|${_he_dir}/default.json"
+    "-DEXPECT_STDOUT=10 pairs \\(45 motions\\), eye-to-hand, refine \\(seed park.*base_T_camera.*residuals.*rotation rms.*pair 9"
+    -DEXPECT_FILE=${_he_dir}/default.json "-DEXPECT_FILE_HEAD=^{\n \"base_T_camera\": \\[")
+  set_tests_properties(app.handeye.default PROPERTIES FIXTURES_REQUIRED scrubplan_handeye_pairs)
+  scrubplan_handeye_test(app.handeye.missing_file 2
+    "-DARGS=--in|${_he_dir}/nope.json|--out|${_he_dir}/x1.json" "-DEXPECT_STDERR=nope.json: cannot open"
+    -DEXPECT_NO_FILE=${_he_dir}/x1.json)
+  scrubplan_handeye_test(app.handeye.not_json 2
+    "-DARGS=--in|${_he_dir}/not_json.json|--out|${_he_dir}/x2.json" "-DEXPECT_STDERR=not_json.json: not JSON"
+    -DEXPECT_NO_FILE=${_he_dir}/x2.json)
+  scrubplan_handeye_test(app.handeye.bad_row 2
+    "-DARGS=--in|${_he_dir}/bad_row.json|--out|${_he_dir}/x3.json"
+    "-DEXPECT_STDERR=bad_row.json: pairs\\[0\\]: \"base_T_flange\" must be a list of 4 rows"
+    -DEXPECT_NO_FILE=${_he_dir}/x3.json)
+  scrubplan_handeye_test(app.handeye.too_few_pairs 3
+    "-DARGS=--in|${_he_dir}/two.json|--out|${_he_dir}/x4.json" "-DEXPECT_STDERR=too few pairs: 2 pose pair"
+    -DEXPECT_NO_FILE=${_he_dir}/x4.json)
+  scrubplan_handeye_test(app.handeye.bad_setup 2
+    "-DARGS=--in|${_he_dir}/two.json|--setup|eye-on-hand|--out|${_he_dir}/x5.json" "-DEXPECT_STDERR=--setup"
+    -DEXPECT_NO_FILE=${_he_dir}/x5.json)
+  scrubplan_handeye_test(app.handeye.bad_method 2
+    "-DARGS=--in|${_he_dir}/two.json|--method|magic|--out|${_he_dir}/x6.json" "-DEXPECT_STDERR=--method"
+    -DEXPECT_NO_FILE=${_he_dir}/x6.json)
+  scrubplan_handeye_test(app.handeye.unwritable 2
+    "-DARGS=--in|${_he_dir}/pairs.json|--out|${_he_dir}/no/such/dir/o.json" "-DEXPECT_STDERR=cannot open for writing")
+  set_tests_properties(app.handeye.unwritable PROPERTIES FIXTURES_REQUIRED scrubplan_handeye_pairs)
+endif()
