@@ -56,3 +56,37 @@ if(PCL_FOUND)
   target_link_libraries(scrubplan-accuracy PRIVATE pcl_common pcl_features pcl_search pcl_kdtree)
   target_compile_definitions(scrubplan-accuracy PRIVATE SCRUBPLAN_BENCH_HAVE_PCL=1)
 endif()
+
+# Hand-eye calibration (issue 4 §6): bench_hand_eye.cpp, on the scene generator of the tests.
+# OpenCV's calibrateHandEye is timed beside it when installed (optional, never in CI: Debian
+# libopencv-calib3d-dev is enough; its CMake config comes with libopencv-dev, otherwise the
+# headers and libraries are looked up directly).
+target_sources(scrubplan-bench PRIVATE bench_hand_eye.cpp)
+target_include_directories(scrubplan-bench PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+option(SCRUBPLAN_BENCH_OPENCV "Time OpenCV's calibrateHandEye beside scrubplan when found" ON)
+if(SCRUBPLAN_BENCH_OPENCV)
+  find_package(OpenCV QUIET COMPONENTS core calib3d)
+  if(OpenCV_FOUND)
+    target_link_libraries(scrubplan-bench PRIVATE opencv_core opencv_calib3d)
+    target_compile_definitions(scrubplan-bench PRIVATE SCRUBPLAN_BENCH_HAVE_OPENCV=1)
+    message(STATUS "scrubplan: OpenCV ${OpenCV_VERSION} found; the hand-eye bench times it")
+  else()
+    find_path(SCRUBPLAN_OPENCV_INCLUDE_DIR opencv2/calib3d.hpp PATH_SUFFIXES opencv4)
+    find_library(SCRUBPLAN_OPENCV_CORE_LIBRARY opencv_core)
+    find_library(SCRUBPLAN_OPENCV_CALIB3D_LIBRARY opencv_calib3d)
+    if(SCRUBPLAN_OPENCV_INCLUDE_DIR AND SCRUBPLAN_OPENCV_CORE_LIBRARY
+        AND SCRUBPLAN_OPENCV_CALIB3D_LIBRARY)
+      target_include_directories(scrubplan-bench SYSTEM PRIVATE ${SCRUBPLAN_OPENCV_INCLUDE_DIR})
+      target_link_libraries(scrubplan-bench PRIVATE ${SCRUBPLAN_OPENCV_CALIB3D_LIBRARY}
+        ${SCRUBPLAN_OPENCV_CORE_LIBRARY})
+      target_compile_definitions(scrubplan-bench PRIVATE SCRUBPLAN_BENCH_HAVE_OPENCV=1)
+      message(STATUS "scrubplan: OpenCV calib3d found (${SCRUBPLAN_OPENCV_CALIB3D_LIBRARY}); "
+        "the hand-eye bench times it")
+    endif()
+  endif()
+endif()
+if(SCRUBPLAN_BUILD_TESTS)
+  add_test(NAME bench.smoke.hand_eye COMMAND scrubplan-bench
+    "--benchmark_filter=BM_HandEye/(park|refine)/10$" --benchmark_min_time=0.01)
+  set_tests_properties(bench.smoke.hand_eye PROPERTIES LABELS bench)
+endif()
