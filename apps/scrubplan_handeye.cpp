@@ -44,10 +44,12 @@ int run(int argc, char** argv) {
   const std::map<std::string, scrubplan::HandEyeMethod> methods = {
       {"park", scrubplan::HandEyeMethod::park_martin},
       {"tsai", scrubplan::HandEyeMethod::tsai_lenz},
+      {"daniilidis", scrubplan::HandEyeMethod::daniilidis},
       {"refine", scrubplan::HandEyeMethod::refined}};
   const std::map<std::string, scrubplan::HandEyeMethod> seeds = {
       {"park", scrubplan::HandEyeMethod::park_martin},
-      {"tsai", scrubplan::HandEyeMethod::tsai_lenz}};
+      {"tsai", scrubplan::HandEyeMethod::tsai_lenz},
+      {"daniilidis", scrubplan::HandEyeMethod::daniilidis}};
   app.add_option("--in", in_path, "pairs.json: robot flange poses and camera target poses, m")
       ->required();
   app.add_option("--setup", setup,
@@ -55,11 +57,11 @@ int run(int argc, char** argv) {
       ->transform(CLI::CheckedTransformer(setups, CLI::ignore_case))
       ->default_str("eye-to-hand");
   app.add_option("--method", method,
-                 "park (Park-Martin), tsai (Tsai-Lenz) or refine (nonlinear least squares on "
-                 "SE(3), seeded by --seed)")
+                 "park (Park-Martin), tsai (Tsai-Lenz), daniilidis (dual quaternions) or refine "
+                 "(nonlinear least squares on SE(3), seeded by --seed)")
       ->transform(CLI::CheckedTransformer(methods, CLI::ignore_case))
       ->default_str("refine");
-  app.add_option("--seed", o.seed, "closed form seeding the refinement: park or tsai")
+  app.add_option("--seed", o.seed, "closed form seeding the refinement: park, tsai or daniilidis")
       ->transform(CLI::CheckedTransformer(seeds, CLI::ignore_case))
       ->default_str("park");
   app.add_option("--rotation-sigma", o.rotation_sigma,

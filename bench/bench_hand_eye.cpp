@@ -8,7 +8,8 @@
 // outside the timed loop.
 //
 //   BM_HandEye/<solver>/<n>   one calibration per iteration, cycling over 64 noisy scenes.
-//                             solver: park, tsai, refine (scrubplan), opencv_park, opencv_tsai,
+//                             solver: park, tsai, daniilidis, refine (scrubplan), opencv_park,
+//                             opencv_tsai,
 //                             opencv_daniilidis.
 // Counters (the error table of docs/ACCURACY.md; computed once, outside the timing, over 500
 // seeds): rot_err_mrad_mean / _median / _p95 and trans_err_mm_mean / _median / _p95 of X
@@ -104,6 +105,11 @@ BENCHMARK_CAPTURE(BM_HandEye_scrubplan, park, HandEyeMethod::park_martin)
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_HandEye_scrubplan, tsai, HandEyeMethod::tsai_lenz)
     ->Name("BM_HandEye/tsai")
+    ->Arg(10)
+    ->Arg(30)
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_HandEye_scrubplan, daniilidis, HandEyeMethod::daniilidis)
+    ->Name("BM_HandEye/daniilidis")
     ->Arg(10)
     ->Arg(30)
     ->Unit(benchmark::kMicrosecond);

@@ -6,8 +6,10 @@
 // differences and the residuals against known perturbations.
 #include "scrubplan/hand_eye.hpp"
 
+#include <array>
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <iterator>
 #include <random>
 #include <vector>
 
@@ -25,7 +27,8 @@ namespace test = scrubplan::test;
 namespace {
 
 constexpr HandEyeMethod kMethods[] = {HandEyeMethod::park_martin, HandEyeMethod::tsai_lenz,
-                                      HandEyeMethod::refined};
+                                      HandEyeMethod::daniilidis, HandEyeMethod::refined};
+constexpr int kRefined = 3;  // index of the refinement in kMethods
 constexpr HandEyeSetup kSetups[] = {HandEyeSetup::eye_to_hand, HandEyeSetup::eye_in_hand};
 
 std::uint64_t base_seed() {
@@ -130,11 +133,12 @@ TEST_CASE("hand-eye: OpenCV protocol with noise — bounded errors, refinement b
   const std::uint64_t seed = base_seed() + 1000;
   const int count = static_cast<int>(test::env_or("SCRUBPLAN_HAND_EYE_COUNT", 200));
   for (const auto setup : kSetups) {
-    double mean_r[3] = {0, 0, 0}, mean_t[3] = {0, 0, 0}, max_r[3] = {0, 0, 0}, max_t[3] = {0, 0, 0};
+    constexpr int kCount = static_cast<int>(std::size(kMethods));
+    std::array<double, kCount> mean_r{}, mean_t{}, max_r{}, max_t{};
     for (int s = 0; s < count; ++s) {
       std::mt19937_64 rng(seed + static_cast<std::uint64_t>(s));
       const auto scene = test::opencv_protocol_scene(rng, 10, setup, true);
-      for (int k = 0; k < 3; ++k) {
+      for (int k = 0; k < kCount; ++k) {
         const auto r = scrubplan::calibrate_hand_eye<double>(scene.pairs, setup, kMethods[k]);
         INFO("seed " << seed + static_cast<std::uint64_t>(s) << ", " << to_string(setup) << ", "
                      << to_string(kMethods[k]) << ": " << r.message);
@@ -146,13 +150,13 @@ TEST_CASE("hand-eye: OpenCV protocol with noise — bounded errors, refinement b
         max_t[k] = std::max(max_t[k], e.translation);
       }
     }
-    for (int k = 0; k < 3; ++k) {
+    for (int k = 0; k < kCount; ++k) {
       INFO(to_string(setup) << " " << to_string(kMethods[k]) << ": mean " << mean_r[k] * 1e3
                             << " mrad, " << mean_t[k] * 1e3 << " mm; max " << max_r[k] * 1e3
                             << " mrad, " << max_t[k] * 1e3 << " mm");
-      // Measured over 500 seeds (docs/ACCURACY.md): closed forms 3.4 mrad / 14 mm mean, 14 mrad /
-      // 70 mm worst; refined 1.8 mrad / 10 mm mean, 5.5 mrad / 33 mm worst. Bounds: ~1.4× the
-      // mean, ~2× the worst case.
+      // Measured over 500 seeds (docs/ACCURACY.md): closed forms 2.9–3.4 mrad / 12–14 mm mean,
+      // 14 mrad / 70 mm worst; refined 1.8 mrad / 10 mm mean, 5.5 mrad / 33 mm worst. Bounds:
+      // ~1.4× the mean, ~2× the worst case.
       const bool refined = kMethods[k] == HandEyeMethod::refined;
       CHECK(mean_r[k] <= (refined ? 2.6e-3 : 4.8e-3));
       CHECK(mean_t[k] <= (refined ? 14e-3 : 20e-3));
@@ -160,9 +164,13 @@ TEST_CASE("hand-eye: OpenCV protocol with noise — bounded errors, refinement b
       CHECK(max_t[k] <= (refined ? 70e-3 : 0.14));
       CHECK(mean_r[k] > 0);  // the noise reached the solvers
     }
-    // The refinement beats both closed forms on average, by a clear margin.
-    CHECK(mean_r[2] < 0.8 * std::min(mean_r[0], mean_r[1]));
-    CHECK(mean_t[2] < 0.9 * std::min(mean_t[0], mean_t[1]));
+    // The refinement beats every closed form on average, by a clear margin; Daniilidis (which
+    // uses the translations for the rotation too) beats Park–Martin and Tsai–Lenz.
+    const double best_r = std::min({mean_r[0], mean_r[1], mean_r[2]});
+    const double best_t = std::min({mean_t[0], mean_t[1], mean_t[2]});
+    CHECK(mean_r[kRefined] < 0.8 * best_r);
+    CHECK(mean_t[kRefined] < 0.9 * best_t);
+    CHECK(mean_r[2] < std::min(mean_r[0], mean_r[1]));
   }
 }
 

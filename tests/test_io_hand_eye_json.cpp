@@ -90,8 +90,8 @@ TEST_CASE("the calibration JSON is what the pose reader takes, plus the residual
   std::mt19937_64 rng(4);
   for (const auto setup : {HandEyeSetup::eye_to_hand, HandEyeSetup::eye_in_hand}) {
     const auto scene = scrubplan::test::opencv_protocol_scene(rng, 10, setup, true);
-    for (const auto method :
-         {HandEyeMethod::park_martin, HandEyeMethod::tsai_lenz, HandEyeMethod::refined}) {
+    for (const auto method : {HandEyeMethod::park_martin, HandEyeMethod::tsai_lenz,
+                              HandEyeMethod::daniilidis, HandEyeMethod::refined}) {
       const auto r = scrubplan::calibrate_hand_eye<double>(scene.pairs, setup, method);
       REQUIRE(r.ok());
       const std::string text = io::format_hand_eye_result_json(r);

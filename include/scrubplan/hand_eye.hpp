@@ -24,7 +24,14 @@
 //    Gibbs vector is infinite at θ_X = π, so the system is solved for R_X·Qᵀ (B → Q B Qᵀ) with
 //    Q the best-conditioned of the identity and the half-turns about x, y, z (one of which
 //    leaves a rotation of at most 2π/3).
-//  * both — translation by least squares over all pairs of (R_A − I)·t_X = R_X t_B − t_A, then
+//  * daniilidis — rotation and translation together from the dual quaternions (q, q') of the
+//    motions (Daniilidis 1999): the 6 equations (a − b)·x₀ + [a + b]×·x = 0 and
+//    (a' − b')·x₀ + [a' + b']×·x + (a − b)·x'₀ + [a + b]×·x' = 0 per motion (a, b, a', b' the
+//    vector parts of q_A, q_B, q'_A, q'_B with q_A, q_B of non-negative scalar part) in the 8
+//    unknowns of X's dual quaternion; the two eigenvectors of the 8 × 8 normal matrix with the
+//    smallest eigenvalues, combined to satisfy |q| = 1 and q·q' = 0.
+//  * park_martin, tsai_lenz — translation by least squares over all pairs of (R_A − I)·t_X = R_X
+//  t_B − t_A, then
 //    Y as the chordal mean (SVD projection) of D_i⁻¹ X B_i's rotations and the mean of their
 //    translations.
 //  * refined — nonlinear least squares on SE(3) × SE(3), jointly over X and Y, seeded by a closed
@@ -64,6 +71,7 @@
 #include <limits>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "scrubplan/error.hpp"
@@ -81,6 +89,7 @@ enum class HandEyeSetup {
 enum class HandEyeMethod {
   park_martin,  ///< closed form, log-map rotation (Park & Martin 1994)
   tsai_lenz,    ///< closed form, Gibbs-vector rotation (Tsai & Lenz 1989)
+  daniilidis,   ///< closed form, dual quaternions: rotation and translation at once (1999)
   refined,      ///< nonlinear least squares on SE(3) × SE(3), seeded by a closed form
 };
 
@@ -104,6 +113,8 @@ inline const char* to_string(HandEyeMethod m) {
       return "park";
     case HandEyeMethod::tsai_lenz:
       return "tsai";
+    case HandEyeMethod::daniilidis:
+      return "daniilidis";
     case HandEyeMethod::refined:
       return "refine";
   }
@@ -528,6 +539,71 @@ M3<Scalar> tsai_rotation(const std::vector<Motion<Scalar>>& m) {
   return R * best_Q;
 }
 
+// Daniilidis (1999): X's unit dual quaternion (q, q'), q' = ½·t·q, from all motions at once.
+// Returns false when the two-dimensional null space cannot be combined into a unit dual
+// quaternion (no real root of the constraint; not seen on sets that pass check_motions).
+template <typename Scalar>
+bool daniilidis(const std::vector<Motion<Scalar>>& m, M3<Scalar>& RX, V3<Scalar>& tX) {
+  using M8 = Eigen::Matrix<Scalar, 8, 8>;
+  using Q = Eigen::Quaternion<Scalar>;
+  M8 N = M8::Zero();
+  Eigen::Matrix<Scalar, 6, 8> S;
+  for (const auto& k : m) {
+    Q qa(k.RA), qb(k.RB);
+    if (qa.w() < Scalar(0)) qa.coeffs() = -qa.coeffs();
+    if (qb.w() < Scalar(0)) qb.coeffs() = -qb.coeffs();
+    // q' = ½ (0, t) ⊗ q.
+    const Q da = Q(Scalar(0), k.tA.x(), k.tA.y(), k.tA.z()) * qa;
+    const Q db = Q(Scalar(0), k.tB.x(), k.tB.y(), k.tB.z()) * qb;
+    const V3<Scalar> a = qa.vec(), b = qb.vec();
+    const V3<Scalar> a1 = da.vec() / Scalar(2), b1 = db.vec() / Scalar(2);
+    S.setZero();
+    S.template block<3, 1>(0, 0) = a - b;
+    S.template block<3, 3>(0, 1) = skew<Scalar>(a + b);
+    S.template block<3, 1>(3, 0) = a1 - b1;
+    S.template block<3, 3>(3, 1) = skew<Scalar>(a1 + b1);
+    S.template block<3, 1>(3, 4) = a - b;
+    S.template block<3, 3>(3, 5) = skew<Scalar>(a + b);
+    N.noalias() += S.transpose() * S;
+  }
+  const Eigen::SelfAdjointEigenSolver<M8> eig(N);
+  const Eigen::Matrix<Scalar, 8, 1> v1 = eig.eigenvectors().col(0), v2 = eig.eigenvectors().col(1);
+  const auto u1 = v1.template head<4>(), w1 = v1.template tail<4>();
+  const auto u2 = v2.template head<4>(), w2 = v2.template tail<4>();
+  // x = λ₁ v1 + λ₂ v2 with q·q' = 0: c₂ λ₁² + c₁ λ₁λ₂ + c₀ λ₂² = 0, two roots (λ₁ : λ₂) written
+  // homogeneously, (r : c₂) and (c₀ : r) with r = −(c₁ + sign(c₁)·√disc)/2 (no cancellation, no
+  // division). The null space also holds the spurious (0, q) whose rotation part vanishes, so
+  // the root with the larger share |q|² / (λ₁² + λ₂²) is taken; then |q| = 1 fixes the scale.
+  const Scalar c2 = u1.dot(w1), c1 = u1.dot(w2) + u2.dot(w1), c0 = u2.dot(w2);
+  const auto norm_q = [&](Scalar a1, Scalar a2) {
+    return a1 * a1 * u1.squaredNorm() + Scalar(2) * a1 * a2 * u1.dot(u2) +
+           a2 * a2 * u2.squaredNorm();
+  };
+  const Scalar disc = c1 * c1 - Scalar(4) * c2 * c0;
+  if (disc < Scalar(0)) return false;
+  const Scalar r = -(c1 + std::copysign(std::sqrt(disc), c1)) / Scalar(2);
+  Scalar l1 = Scalar(0), l2 = Scalar(0), best = -Scalar(1);
+  for (const auto& [a1, a2] :
+       {std::pair<Scalar, Scalar>(r, c2), std::pair<Scalar, Scalar>(c0, r)}) {
+    const Scalar len2 = a1 * a1 + a2 * a2;
+    if (!(len2 > Scalar(0))) continue;
+    const Scalar share = norm_q(a1, a2) / len2;
+    if (share > best) {
+      best = share;
+      l1 = a1;
+      l2 = a2;
+    }
+  }
+  const Scalar n2 = norm_q(l1, l2);
+  if (!(n2 > Scalar(0))) return false;
+  const Scalar l = Scalar(1) / std::sqrt(n2);
+  const Eigen::Matrix<Scalar, 4, 1> q4 = l * (l1 * u1 + l2 * u2), d4 = l * (l1 * w1 + l2 * w2);
+  const Q q(q4[0], q4[1], q4[2], q4[3]), d(d4[0], d4[1], d4[2], d4[3]);
+  RX = q.normalized().toRotationMatrix();
+  tX = (Q(Scalar(2) * d.coeffs()) * q.conjugate()).vec();  // t = 2 q' q*
+  return true;
+}
+
 // Y given X: the chordal mean of the rotations of D_i⁻¹ X B_i and the mean translation.
 template <typename Scalar>
 Pose3<Scalar> target_pose(const std::vector<Pose3<Scalar>>& D, const std::vector<Pose3<Scalar>>& B,
@@ -808,9 +884,20 @@ HandEyeResult<Scalar> calibrate_hand_eye(const std::vector<HandEyePair<Scalar>>&
     return out;
   }
   const HandEyeMethod closed = method == HandEyeMethod::refined ? options.seed : method;
-  const he::M3<Scalar> RX = closed == HandEyeMethod::tsai_lenz ? he::tsai_rotation<Scalar>(m)
-                                                               : he::park_rotation<Scalar>(m);
-  const Pose3<Scalar> X = he::make<Scalar>(RX, he::solve_translation<Scalar>(m, RX));
+  he::M3<Scalar> RX;
+  he::V3<Scalar> tX;
+  if (closed == HandEyeMethod::daniilidis) {
+    if (!he::daniilidis<Scalar>(m, RX, tX)) {
+      // Fall back on Park–Martin's rotation (documented; not seen on sets that pass the checks).
+      RX = he::park_rotation<Scalar>(m);
+      tX = he::solve_translation<Scalar>(m, RX);
+    }
+  } else {
+    RX = closed == HandEyeMethod::tsai_lenz ? he::tsai_rotation<Scalar>(m)
+                                            : he::park_rotation<Scalar>(m);
+    tX = he::solve_translation<Scalar>(m, RX);
+  }
+  const Pose3<Scalar> X = he::make<Scalar>(RX, tX);
   const Pose3<Scalar> Y = he::target_pose<Scalar>(D, B, X);
   if (method != HandEyeMethod::refined) {
     out.camera_link_T_camera = X;

@@ -38,7 +38,7 @@ TEST_CASE("scrubplan-handeye round trip: known X -> pairs.json -> app -> pose re
     if (setup == HandEyeSetup::eye_to_hand) {
       REQUIRE(io::write_hand_eye_pairs_json(kDir + "/pairs.json", exact.pairs));
     }
-    for (const std::string method : {"park", "tsai", "refine"}) {
+    for (const std::string method : {"park", "tsai", "daniilidis", "refine"}) {
       const std::string out = kDir + "/X_" + name + "_" + method + ".json";
       INFO(name << " " << method);
       REQUIRE(run_app("--in \"" + pairs_path + "\" --setup " + name + " --method " + method +

@@ -7,13 +7,14 @@
 // same instant. Each M is checked as by parse_pose_json (4 × 4 finite numbers, last row 0 0 0 1,
 // rotation orthonormal within kRigidTolerance and re-orthonormalized); other keys are ignored.
 //
-// The calibration (format_hand_eye_result_json):
-//   {"base_T_camera": M, "flange_T_target": M,               (eye-to-hand; eye-in-hand writes
-//    "setup": "eye-to-hand", "method": "park|tsai|refine",      "flange_T_camera", "base_T_target")
-//    "status": "ok", "pairs": n, "motions": m, "iterations": k,
+// The calibration (format_hand_eye_result_json), eye-to-hand:
+//   {"base_T_camera": M, "flange_T_target": M, "setup": "eye-to-hand",
+//    "method": "park|tsai|daniilidis|refine", "status": "ok", "pairs": n, "motions": m,
+//    "iterations": k,
 //    "residuals": {"rotation_rms_rad", "rotation_max_rad", "translation_rms_m",
 //                  "translation_max_m", "per_pair": [{"rotation_rad", "translation_m"}, ...]},
 //    "weights": {"rotation_sigma_rad", "translation_sigma_m"}}      (refine only)
+// and eye-in-hand the same with "flange_T_camera" and "base_T_target",
 // so that read_pose_json(path, "base_T_camera") — what scrubplan-plan --base-T-camera reads —
 // takes the result as it is.
 #pragma once
