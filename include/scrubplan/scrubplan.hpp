@@ -7,6 +7,7 @@
 #include "scrubplan/cloud.hpp"
 #include "scrubplan/depth_noise.hpp"
 #include "scrubplan/error.hpp"
+#include "scrubplan/hand_eye.hpp"
 #include "scrubplan/interpolation.hpp"
 #include "scrubplan/mesh.hpp"
 #include "scrubplan/normals.hpp"
