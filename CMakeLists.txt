@@ -132,3 +132,5 @@ endif()
 
 # URDF serial chains (issue 4, kinematics): tinyxml2 is already linked privately above.
 target_sources(scrubplan_io PRIVATE src/io/urdf.cpp)
+# Hand-eye pairs and calibrations as JSON (issue 4 §4).
+target_sources(scrubplan_io PRIVATE src/io/hand_eye_json.cpp)

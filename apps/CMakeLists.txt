@@ -22,3 +22,10 @@ target_link_libraries(rm65-sim PRIVATE scrubplan::robot CLI11::CLI11 scrubplan_w
 if(SCRUBPLAN_INSTALL)
   install(TARGETS rm65-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
+
+# scrubplan-handeye: pose pairs -> base_T_camera (issue 4 §4).
+add_executable(scrubplan-handeye scrubplan_handeye.cpp)
+target_link_libraries(scrubplan-handeye PRIVATE scrubplan::io CLI11::CLI11 scrubplan_warnings)
+if(SCRUBPLAN_INSTALL)
+  install(TARGETS scrubplan-handeye RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()
