@@ -226,6 +226,21 @@ if(TARGET scrubplan-plan)
   scrubplan_plan_test(app.plan.mesh_pose 0
     "-DARGS=--mesh|${PROJECT_SOURCE_DIR}/data/makehuman/base.obj|--mesh-scale|0.1|--mesh-group|body|--camera-pose|0,0.4,-0.8,0,0,3.14159265358979|--noise|none|--box-camera|-0.15,-0.1,0.5,0.15,0.3,1.2|--out|${_plan_dir}/mesh.csv"
     "-DEXPECT_STDOUT=(19|20) kept")
+  # Joints (issue 4 §5): the default scene on the RM-65-B, setpoints at 20 ms; the robot with
+  # the camera 1 m beyond the base along its z: the back 1.7 m away, unreachable, exit 3, no file.
+  file(WRITE ${_plan_dir}/far_pose.json "{\"base_T_camera\": [[1,0,0,0],[0,1,0,0],[0,0,1,1],[0,0,0,1]]}\n")
+  scrubplan_plan_test(app.plan.robot_rm65b 0
+    "-DARGS=--robot|rm65-b|--period-ms|20|--lines|8|--out|${_plan_dir}/joints.csv"
+    "-DEXPECT_STDOUT=[78] kept.*robot +RM65-B \\(default placement.*setpoints +[0-9]+ at 20 ms.*max speed [0-9.]+%, max acceleration [0-9.]+%.*press 5..5 mm"
+    -DEXPECT_FILE=${_plan_dir}/joints.csv
+    "-DEXPECT_FILE_HEAD=^line,index,s,x,y,z,nx,ny,nz,roll,pitch,yaw,fx,fy,fz,t,phase,press,q1,q2,q3,q4,q5,q6\n0,0,0,[-0-9.e,]*,0,approach,-0.03,")
+  scrubplan_plan_test(app.plan.robot_unreachable 3
+    "-DARGS=--robot|rm65-b|--lines|6|--base-T-camera|${_plan_dir}/far_pose.json|--out|${_plan_dir}/x_unreach.csv"
+    "-DEXPECT_STDERR=unreachable: RM65-B: unreachable pose at line [0-9]+, sample [0-9]+"
+    -DEXPECT_NO_FILE=${_plan_dir}/x_unreach.csv)
+  scrubplan_plan_test(app.plan.robot_bad_urdf 2
+    "-DARGS=--robot|${_plan_dir}/truncated.pcd|--out|${_plan_dir}/x_urdf.csv"
+    "-DEXPECT_STDERR=truncated.pcd" -DEXPECT_NO_FILE=${_plan_dir}/x_urdf.csv)
 endif()
 scrubplan_add_test(test_kinematics)
 scrubplan_add_test(test_rm65)
@@ -256,6 +271,7 @@ if(TARGET rm65-sim)
   scrubplan_sim_test(app.sim.bad_listen 2 "-DARGS=--listen|nowhere" "-DEXPECT_STDERR=expected HOST:PORT")
   scrubplan_sim_test(app.sim.home_outside_limits 2
     "-DARGS=--listen|127.0.0.1:0|--home|179,0,0,0,0,0" "-DEXPECT_STDERR=initial_q outside the joint limits")
+endif()
 scrubplan_add_test(test_hand_eye)
 scrubplan_add_test(test_io_hand_eye_json scrubplan::io nlohmann_json::nlohmann_json)
 target_compile_definitions(test_io_hand_eye_json PRIVATE
