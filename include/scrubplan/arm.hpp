@@ -47,16 +47,17 @@ class Arm {
     return a;
   }
 
-  /// Any serial chain (a URDF's): IK by damped least squares. Chains without speed limits (0)
-  /// are rejected: the planner needs them.
+  /// Any serial chain (a URDF's): IK by damped least squares. Chains without speed limits (0 or
+  /// none, i.e. infinite) are rejected: the planner needs them.
   /// @throws Error if a joint has no positive speed limit.
   static Arm from_chain(std::string name, SerialChain<Scalar> chain,
                         DlsOptions<Scalar> dls = DlsOptions<Scalar>()) {
     Arm a;
     a.name_ = std::move(name);
     const Vec speed = chain.max_speed();
-    detail::require((speed.array() > Scalar(0)).all(), "Arm: chain '", a.name_,
-                    "' needs a positive speed limit on every joint, got ", speed.transpose());
+    detail::require((speed.array() > Scalar(0)).all() && speed.allFinite(), "Arm: chain '", a.name_,
+                    "' needs a finite positive speed limit on every joint, got ",
+                    speed.transpose());
     a.limits_ = {chain.lower(), chain.upper(), speed, speed * default_accel_per_speed<Scalar>()};
     dls.position_tolerance = std::max(dls.position_tolerance, Scalar(1e-9));
     dls.rotation_tolerance = std::max(dls.rotation_tolerance, Scalar(1e-9));

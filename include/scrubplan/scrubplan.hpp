@@ -2,6 +2,7 @@
 #pragma once
 
 #include "scrubplan/arc_length.hpp"
+#include "scrubplan/arm.hpp"
 #include "scrubplan/bspline.hpp"
 #include "scrubplan/camera.hpp"
 #include "scrubplan/cloud.hpp"
