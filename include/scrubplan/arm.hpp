@@ -116,7 +116,8 @@ class Arm {
 
   /// Every solution of base_T_flange within the limits (RM-65: each branch, unwrapped nearest
   /// zero inside the limits; chains: the DLS solutions from the midpoint and seeded restarts,
-  /// duplicates removed) — the start candidates of time_parameterize().
+  /// with their 2π variants on joints of more than a turn, duplicates removed) — the start
+  /// candidates of time_parameterize().
   std::vector<Vec> inverse_all(const Pose3<Scalar>& base_T_flange) const {
     std::vector<Vec> out;
     const auto add = [&](const Vec& q) {
@@ -137,11 +138,29 @@ class Arm {
       return out;
     }
     const auto& chain = std::get<SerialChain<Scalar>>(model_);
+    // A solution and its 2π variants on joints whose range exceeds a turn (a wrist that can
+    // wind): the same pose, different room to the limits along the path.
+    const Scalar turn = Scalar(2 * EIGEN_PI);
+    const auto add_turns = [&](const Vec& q) {
+      std::vector<Vec> variants{q};
+      for (Eigen::Index j = 0; j < q.size(); ++j) {
+        if (limits_.upper[j] - limits_.lower[j] <= turn) continue;
+        const std::size_t n = variants.size();
+        for (std::size_t v = 0; v < n; ++v) {
+          for (const Scalar k : {-turn, turn}) {
+            Vec w = variants[v];
+            w[j] += k;
+            if (w[j] >= limits_.lower[j] && w[j] <= limits_.upper[j]) variants.push_back(w);
+          }
+        }
+      }
+      for (const auto& w : variants) add(w);
+    };
     std::mt19937 rng(11);
     Vec seed = (limits_.lower + limits_.upper) / Scalar(2);
     for (int attempt = 0; attempt < 16; ++attempt) {
       const auto r = inverse_dls(chain, base_T_flange, seed, dls_);
-      if (r.ok()) add(r.q);
+      if (r.ok()) add_turns(r.q);
       for (Eigen::Index j = 0; j < seed.size(); ++j) {
         std::uniform_real_distribution<double> u(double(limits_.lower[j]),
                                                  double(limits_.upper[j]));
