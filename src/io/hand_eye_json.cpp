@@ -1,6 +1,8 @@
 // Hand-eye pairs and calibrations as JSON (see scrubplan/io/hand_eye_json.hpp).
 #include "scrubplan/io/hand_eye_json.hpp"
 
+#include "json_text.hpp"
+
 #include <nlohmann/json.hpp>
 #include <utility>
 
@@ -24,13 +26,9 @@ Result<std::vector<HandEyePair<double>>> parse_hand_eye_pairs_json(std::string_v
                                                                    std::string_view source) {
   using R = Result<std::vector<HandEyePair<double>>>;
   const std::string where = std::string(source) + ": ";
-  if (text.size() > kMaxTextFileBytes) return R::failure(where + "file too large");
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(text.begin(), text.end());
-  } catch (const nlohmann::json::exception& e) {  // parse_error, out_of_range (1e999)
-    return R::failure(where + "not JSON: " + e.what());
-  }
+  auto parsed = internal::parse_json_text(text, where);
+  if (!parsed) return R::failure(parsed.error());
+  const nlohmann::json j = std::move(parsed).value();
   if (!j.is_object() || !j.contains("pairs")) return R::failure(where + "no \"pairs\" key");
   const auto& list = j["pairs"];
   if (!list.is_array()) return R::failure(where + "\"pairs\" must be a list");

@@ -1,6 +1,8 @@
 // Rigid transforms as JSON (see scrubplan/io/pose_json.hpp).
 #include "scrubplan/io/pose_json.hpp"
 
+#include "json_text.hpp"
+
 #include <Eigen/SVD>
 #include <cmath>
 #include <nlohmann/json.hpp>
@@ -13,13 +15,9 @@ Result<Eigen::Isometry3d> parse_pose_json(std::string_view text, std::string_vie
                                           std::string_view key) {
   using R = Result<Eigen::Isometry3d>;
   const std::string where = std::string(source) + ": ";
-  if (text.size() > kMaxTextFileBytes) return R::failure(where + "file too large");
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(text.begin(), text.end());
-  } catch (const nlohmann::json::exception& e) {  // parse_error, out_of_range (1e999)
-    return R::failure(where + "not JSON: " + e.what());
-  }
+  auto parsed = internal::parse_json_text(text, where);
+  if (!parsed) return R::failure(parsed.error());
+  const nlohmann::json j = std::move(parsed).value();
   const std::string k(key);
   if (!j.is_object() || !j.contains(k)) return R::failure(where + "no \"" + k + "\" key");
   const auto& m = j[k];
