@@ -330,3 +330,7 @@ if(TARGET scrubplan-handeye)
     "-DARGS=--in|${_he_dir}/pairs.json|--out|${_he_dir}/no/such/dir/o.json" "-DEXPECT_STDERR=cannot open for writing")
   set_tests_properties(app.handeye.unwritable PROPERTIES FIXTURES_REQUIRED scrubplan_handeye_pairs)
 endif()
+
+# ---- streaming: FIFO, two-thread streamer, segmented planner, stream into the simulator -------
+scrubplan_add_test(test_streaming scrubplan::robot scrubplan::io)
+target_compile_definitions(test_streaming PRIVATE SCRUBPLAN_DATA_DIR="${PROJECT_SOURCE_DIR}/data")

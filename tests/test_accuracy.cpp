@@ -12,29 +12,12 @@
 #include "scrubplan/plan.hpp"
 #include "scrubplan/subdivision.hpp"
 #include "scrubplan/virtual_camera.hpp"
+#include "support/back_scene.hpp"
 
 namespace {
 
-struct Scene {
-  scrubplan::DepthRender<double> render;
-  Eigen::AlignedBox3d crop;
-};
-
-const Scene& scene() {
-  static const Scene s = [] {
-    scrubplan::io::ObjOptions oo;
-    oo.scale = scrubplan::makehuman::kScale;
-    oo.groups = {"body"};
-    auto obj = scrubplan::io::read_obj(std::string(SCRUBPLAN_DATA_DIR) + "/makehuman/base.obj", oo);
-    REQUIRE(obj);
-    const auto mesh = scrubplan::loop_subdivide(obj.value().mesh, 2);
-    const auto T = scrubplan::default_back_camera(0.7);
-    Scene out{scrubplan::render_depth(mesh, scrubplan::PinholeIntrinsics<double>::d435_like(), T),
-              {}};
-    out.crop = scrubplan::makehuman::back_box_in_camera(T);
-    return out;
-  }();
-  return s;
+const scrubplan::test::BackScene& scene() {
+  return scrubplan::test::back_scene();
 }
 
 }  // namespace

@@ -150,31 +150,31 @@ struct Plan {
 
 namespace detail {
 
-// Dense dual-triangulation normals over the region's bounding box, read at each sample's pixel
-// (the nearest pixel; its 3 × 3 neighbourhood when that one has none).
+// Dense dual-triangulation normals over `bounds` (the region's bounding box, or a band of it),
+// read at each sample's pixel (the nearest pixel; its 3 × 3 neighbourhood when that one has none).
 template <typename Scalar>
 GridNormals<Scalar> dense_at_samples(
-    const PointCloud<Scalar>& cloud, const RegionMask& region,
+    const PointCloud<Scalar>& cloud, const PixelRect& bounds,
     const std::vector<Eigen::Matrix<Scalar, 3, Eigen::Dynamic>>& grid,
     const PinholeIntrinsics<Scalar>& K, DenseNormalOptions<Scalar> d) {
   d.viewpoint.setZero();
-  // Work on a crop: the region's bounding box and the margin its pixels' neighbours and
+  // Work on a crop: the bounds and the margin its pixels' neighbours and
   // smoothing windows reach (small arrays: no pass over, or page faults on, the whole image).
   const std::size_t margin = static_cast<std::size_t>(d.radius + d.smoothing) + 2;
-  const std::size_t cu0 = region.bounds.u0 > margin ? region.bounds.u0 - margin : 0;
-  const std::size_t cv0 = region.bounds.v0 > margin ? region.bounds.v0 - margin : 0;
-  const std::size_t cu1 = std::min(cloud.width, region.bounds.u1 + margin);
-  const std::size_t cv1 = std::min(cloud.height, region.bounds.v1 + margin);
+  const std::size_t cu0 = bounds.u0 > margin ? bounds.u0 - margin : 0;
+  const std::size_t cv0 = bounds.v0 > margin ? bounds.v0 - margin : 0;
+  const std::size_t cu1 = std::min(cloud.width, bounds.u1 + margin);
+  const std::size_t cv1 = std::min(cloud.height, bounds.v1 + margin);
   PointCloud<Scalar> crop(cu1 - cu0, cv1 - cv0);
   for (std::size_t v = cv0; v < cv1; ++v) {
     for (std::size_t u = cu0; u < cu1; ++u) {
       crop.points[(v - cv0) * crop.width + (u - cu0)] = cloud.points[v * cloud.width + u];
     }
   }
-  d.u_begin = region.bounds.u0 - cu0;
-  d.v_begin = region.bounds.v0 - cv0;
-  d.u_end = region.bounds.u1 - cu0;
-  d.v_end = region.bounds.v1 - cv0;
+  d.u_begin = bounds.u0 - cu0;
+  d.v_begin = bounds.v0 - cv0;
+  d.u_end = bounds.u1 - cu0;
+  d.v_end = bounds.v1 - cv0;
   const DenseNormals<Scalar> dense = dense_dual_triangulation_normals(crop, d);
   GridNormals<Scalar> out;
   out.normals.resize(grid.size());
@@ -209,6 +209,22 @@ GridNormals<Scalar> dense_at_samples(
 }
 
 }  // namespace detail
+
+/// PlanOptions::symmetric_tool on one line that runs backwards: every pose turned by π about its
+/// own K (I → −I, J → −J); the contact points, K and the flange positions are unchanged.
+template <typename Scalar>
+void turn_symmetric_tool(PathFrames<Scalar>& frames) {
+  const Pose3<Scalar> half_turn(
+      Eigen::AngleAxis<Scalar>(Scalar(EIGEN_PI), Eigen::Vector3<Scalar>::UnitZ()));
+  for (auto& smp : frames.samples) {
+    if (!smp.has_pose) continue;
+    // Rotating the tool about its own z keeps its origin and K; the flange follows.
+    const Pose3<Scalar> flange_T_tool = smp.base_T_flange.inverse() * smp.base_T_tool;
+    smp.base_T_tool = smp.base_T_tool * half_turn;
+    smp.base_T_flange = smp.base_T_tool * flange_T_tool.inverse();
+    smp.tool_rpy = rotation_to_rpy(Eigen::Matrix3<Scalar>(smp.base_T_tool.linear()));
+  }
+}
 
 /// Plans one frame (see the file comment). `camera_cloud` is organized, in the camera frame.
 template <typename Scalar>
@@ -281,7 +297,7 @@ Plan<Scalar> plan_frame(const PointCloud<Scalar>& camera_cloud, const PlanOption
       plan.timings.total = seconds(t0, clock::now());
       return plan;
     }
-    plan.normals = detail::dense_at_samples(camera_cloud, plan.region, grid, *K, o.dense);
+    plan.normals = detail::dense_at_samples(camera_cloud, plan.region.bounds, grid, *K, o.dense);
   } else {
     plan.normals = o.normals == GridNormalMethod::pca ? pca_grid_normals(grid, no)
                                                       : dual_triangulation_normals(grid, no);
@@ -300,18 +316,8 @@ Plan<Scalar> plan_frame(const PointCloud<Scalar>& camera_cloud, const PlanOption
         plan_tool_frames(grid[i], tangents, plan.normals.normals[i], o.frames, o.base_T_camera));
   }
   if (o.symmetric_tool) {
-    const Pose3<Scalar> half_turn(
-        Eigen::AngleAxis<Scalar>(Scalar(EIGEN_PI), Eigen::Vector3<Scalar>::UnitZ()));
     for (std::size_t i = 0; i < plan.frames.size(); ++i) {
-      if (!plan.lines.lines[i].reversed) continue;
-      for (auto& smp : plan.frames[i].samples) {
-        if (!smp.has_pose) continue;
-        // Rotating the tool about its own z keeps its origin and K; the flange follows.
-        const Pose3<Scalar> flange_T_tool = smp.base_T_flange.inverse() * smp.base_T_tool;
-        smp.base_T_tool = smp.base_T_tool * half_turn;
-        smp.base_T_flange = smp.base_T_tool * flange_T_tool.inverse();
-        smp.tool_rpy = rotation_to_rpy(Eigen::Matrix3<Scalar>(smp.base_T_tool.linear()));
-      }
+      if (plan.lines.lines[i].reversed) turn_symmetric_tool(plan.frames[i]);
     }
   }
   const auto t4 = clock::now();

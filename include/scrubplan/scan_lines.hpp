@@ -58,6 +58,9 @@ struct ScanLineOptions {
   Scalar max_depth_jump = Scalar(0.02);
   InterpolationOptions<Scalar, 3> interpolation{};
   StepperOptions<Scalar> stepper{};
+  /// false: stop after the data points (no fit, no samples, no error report) — for callers
+  /// that fit the lines themselves (segmented planning).
+  bool fit = true;
 };
 
 template <typename Scalar>
@@ -277,6 +280,11 @@ ScanLines<Scalar> extract_scan_lines(const PointCloud<Scalar>& cloud, const Regi
       line.raw = line.raw.rowwise().reverse().eval();
       line.filtered = line.filtered.rowwise().reverse().eval();
       line.data = line.data.rowwise().reverse().eval();
+    }
+    if (!o.fit) {
+      line.index = out.lines.size();
+      out.lines.push_back(std::move(line));
+      continue;
     }
     line.fit = interpolate(line.data, o.interpolation);
     if (!line.fit.ok()) {

@@ -120,6 +120,7 @@ struct SimCore::Impl {
   double last_frame_t = -kInf;
   // Errors and tools.
   int arm_err = 0;
+  int latched = 0;  // an injected fault: motion refused with it until clear_system_err
   int sys_err = 0;
   std::map<std::string, Pose3d> tools{{"Arm_Tip", Pose3d::Identity()}};
   std::string tool = "Arm_Tip";
@@ -465,7 +466,7 @@ struct SimCore::Impl {
       return;
     }
     std::optional<Joints> target;
-    int code = injected;
+    int code = injected != 0 ? injected : latched;
     if (name == "movej_canfd") {
       target = parse_joints(j, "joint");
       if (!target) return;
@@ -552,11 +553,13 @@ struct SimCore::Impl {
     const std::string name = c->get<std::string>();
     const bool motion = name == "movej" || name == "movel";
     if (injected != 0) {  // the controller raises the error; motion stops
-      arm_err = injected;
+      arm_err = latched = injected;
       canfd_target = q;
       canfd = false;
       halt_planned(true);
       if (motion) return refuse_move(name, t, seq, injected, Joints::Zero());
+    } else if (latched != 0 && motion) {
+      return refuse_move(name, t, seq, latched, Joints::Zero());
     }
     if (name == "get_current_arm_state") {
       reply(json{{"state", "current_arm_state"},
@@ -593,7 +596,7 @@ struct SimCore::Impl {
       }
       ack(name, "arm_continue", true);
     } else if (name == "clear_system_err") {
-      arm_err = sys_err = 0;
+      arm_err = sys_err = latched = 0;
       ack(name, "clear_state", true);
     } else if (name == "set_manual_tool_frame" || name == "set_change_tool_frame" ||
                name == "set_delete_tool_frame" || name == "get_current_tool_frame") {

@@ -59,8 +59,11 @@ struct SimFaults {
   double stall_seconds = 0.0;      ///< how long a stall lasts; 0 = until the link closes
   double ack_delay_seconds = 0.0;  ///< every reply and push leaves this late (order kept)
   std::uint64_t malformed_reply_at = 0;  ///< the reply to message K is cut in half (+ CRLF)
-  std::uint64_t error_at = 0;            ///< message K raises `error_code` instead of executing
-  int error_code = 0x1001;               ///< the code raised at `error_at` (joint comm. error)
+  /// Message K raises `error_code` instead of executing. It is a hardware fault: it latches,
+  /// and every later motion command (planned or pass-through) is refused with it until
+  /// clear_system_err — unlike the refusals of FACTS.md §3.5, which the next motion command clears.
+  std::uint64_t error_at = 0;
+  int error_code = 0x1001;        ///< the code raised at `error_at` (joint comm. error)
   std::size_t split_replies = 0;  ///< write replies in chunks of this many bytes, ≥1 ms apart
 };
 

@@ -1,0 +1,443 @@
+// scrubplan/segmented_plan.hpp — the paper's segmented interpolation (§4.1, Fig. 8): the frame is
+// planned piece by piece so that the arm can move after the first piece while the rest is still
+// being planned.
+//
+// Geometry. Every scan line's data points are cut into segments of N points (the last segment
+// takes a short remainder); consecutive segments share their join point. Segment k is fitted by
+// the global cubic interpolation through its own points and `overlap` more points past its end
+// (so that its end tangent sees the curve ahead), with its start tangent clamped to segment k−1's
+// tangent at the join; it is sampled at the constant step l from the join up to its last own
+// point. At every join the position is the shared data point (C0 exactly) and the unit tangent is
+// the same on both sides (G1 exactly); the step before a join may be shorter, never longer. The
+// normals (dual triangulation over the neighbouring lines, or PCA) and the tool frames of a line
+// are computed from its samples and its two neighbours' as soon as the line below it is sampled, so
+// orientations are continuous across joins exactly as along a single fitted line.
+//
+// Motion. Every phase of the joint trajectory (approach, scrub, retreat, travel; timing.hpp)
+// starts and ends at rest, so the motion can be cut between phases without changing it: chunk 0
+// is line 0's approach, scrub and retreat (its start branch chosen over line 0 from every IK
+// solution of the first pose, as time_parameterize() does over the whole back), chunk i > 0 is
+// the travel from line i−1 plus line i's approach, scrub and retreat, its IK continuing from the
+// joints where chunk i−1 ended. Chunks are sampled at the controller period; each chunk's first
+// setpoint follows the previous chunk's last by one period (both at rest), so the streamed
+// setpoints are uniform in time.
+//
+// A line that cannot be fitted or sampled is dropped (reported); an unreachable pose ends the
+// planning with its status and message, after the chunks already returned (which end at rest,
+// at the standoff). Units: m, rad, s.
+#pragma once
+
+#include <chrono>
+#include <cstddef>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "scrubplan/arm.hpp"
+#include "scrubplan/plan.hpp"
+#include "scrubplan/timing.hpp"
+
+namespace scrubplan {
+
+/// How the data points of a line are cut into segments.
+struct SegmentOptions {
+  std::size_t points = 16;  ///< N data points per segment (≥ 4)
+  std::size_t overlap = 4;  ///< data points past a segment's end included in its fit
+};
+
+/// One line sampled segment by segment.
+template <typename Scalar>
+struct SegmentedSampling {
+  bool ok = true;
+  std::string message;                        ///< why not, when !ok
+  std::vector<ArcSample<Scalar, 3>> samples;  ///< s continuous over the whole line
+  std::vector<std::size_t> joins;             ///< sample index of every interior join
+  std::size_t segments = 0;
+  Scalar max_join_tangent_angle = 0;   ///< rad, between the two sides of a join
+  Scalar max_join_gap = 0;             ///< m, between the two sides of a join
+  Scalar max_interpolation_error = 0;  ///< Fig. 4 over the segments (m)
+};
+
+/// Samples the polyline `data` (3 × n, n ≥ 2) segment by segment (see the file comment).
+/// @throws scrubplan::Error if options.points < 4.
+template <typename Scalar>
+SegmentedSampling<Scalar> sample_segmented(const Eigen::Matrix<Scalar, 3, Eigen::Dynamic>& data,
+                                           Scalar step, const SegmentOptions& options,
+                                           InterpolationOptions<Scalar, 3> interpolation = {},
+                                           const StepperOptions<Scalar>& stepper = {}) {
+  detail::require(options.points >= 4, "sample_segmented: segments need at least 4 points, got ",
+                  options.points);
+  SegmentedSampling<Scalar> out;
+  const auto n = static_cast<std::size_t>(data.cols());
+  if (n < 2) {
+    out.ok = false;
+    out.message = "fewer than 2 data points";
+    return out;
+  }
+  std::optional<Eigen::Vector3<Scalar>> tangent_in;
+  Eigen::Vector3<Scalar> point_in = Eigen::Vector3<Scalar>::Zero();
+  Scalar s0 = 0;
+  std::size_t a = 0;
+  const std::size_t stride = options.points - 1;
+  while (a + 1 < n) {
+    std::size_t b = std::min(n - 1, a + stride);
+    if (n - 1 - b < options.points / 2) b = n - 1;  // a short remainder joins this segment
+    const std::size_t e = std::min(n - 1, b + options.overlap);
+    InterpolationOptions<Scalar, 3> io = interpolation;
+    io.start_tangent = tangent_in;
+    io.end_tangent.reset();
+    const auto fit = interpolate(data.middleCols(Eigen::Index(a), Eigen::Index(e - a + 1)), io);
+    if (!fit.ok()) {
+      out.ok = false;
+      out.message = "segment " + std::to_string(out.segments) + ": " + fit.message;
+      return out;
+    }
+    // ū of the segment's own last point (b − a points in, counting merged duplicates out).
+    Scalar u_end = 1;
+    for (std::size_t k = 0; k < fit.kept.size(); ++k) {
+      if (std::size_t(fit.kept[k]) <= b - a) u_end = fit.params[k];
+    }
+    auto smp = sample_arc_length(*fit.spline, step, stepper);
+    if (!smp.ok()) {
+      out.ok = false;
+      out.message = "segment " + std::to_string(out.segments) + ": " + smp.message;
+      return out;
+    }
+    if (e > b) {
+      // Cut at ū_end: keep the samples before it and end exactly there.
+      std::size_t keep = 0;
+      while (keep < smp.samples.size() && smp.samples[keep].u < u_end) ++keep;
+      smp.samples.resize(keep);
+      const auto d = fit.spline->template derivatives<1>(u_end);
+      ArcSample<Scalar, 3> last;
+      last.u = u_end;
+      last.point = d[0];
+      last.tangent = d[1].normalized();
+      last.s =
+          smp.samples.empty()
+              ? Scalar(0)
+              : smp.samples.back().s + arc_length_between(*fit.spline, smp.samples.back().u, u_end);
+      smp.samples.push_back(last);
+    }
+    const auto err = interpolation_error(fit, smp);
+    out.max_interpolation_error = std::max(out.max_interpolation_error, err.max);
+    if (tangent_in) {
+      const auto& first = smp.samples.front();
+      out.max_join_gap = std::max(out.max_join_gap, (first.point - point_in).norm());
+      out.max_join_tangent_angle = std::max(
+          out.max_join_tangent_angle,
+          std::atan2(first.tangent.cross(*tangent_in).norm(), first.tangent.dot(*tangent_in)));
+      out.joins.push_back(out.samples.size() - 1);
+    }
+    for (std::size_t k = tangent_in ? 1 : 0; k < smp.samples.size(); ++k) {
+      ArcSample<Scalar, 3> x = smp.samples[k];
+      x.s += s0;
+      out.samples.push_back(x);
+    }
+    s0 = out.samples.back().s;
+    point_in = out.samples.back().point;
+    tangent_in = out.samples.back().tangent;
+    ++out.segments;
+    a = b;
+  }
+  return out;
+}
+
+/// One piece of the motion: the setpoints of one scan line (and the travel to it).
+template <typename Scalar>
+struct MotionChunk {
+  std::size_t line = 0;                     ///< kept-line index
+  std::vector<Setpoint<Scalar>> setpoints;  ///< t from the start of the whole motion
+  PathFrames<Scalar> frames;                ///< the line's tool frames (base frame)
+  double planning_seconds = 0;              ///< wall time spent on this chunk (geometry + timing)
+  std::size_t segments = 0;                 ///< geometry segments of its line
+};
+
+enum class SegmentedStatus {
+  ok,
+  no_region,
+  no_lines,
+  no_intrinsics,
+  unreachable,
+  discontinuous,
+  bad_press
+};
+
+inline const char* to_string(SegmentedStatus s) {
+  switch (s) {
+    case SegmentedStatus::ok:
+      return "ok";
+    case SegmentedStatus::no_region:
+      return "no region";
+    case SegmentedStatus::no_lines:
+      return "no scan line";
+    case SegmentedStatus::no_intrinsics:
+      return "no intrinsics";
+    case SegmentedStatus::unreachable:
+      return "unreachable";
+    case SegmentedStatus::discontinuous:
+      return "discontinuous";
+    case SegmentedStatus::bad_press:
+      return "press out of range";
+  }
+  return "unknown";
+}
+
+/// The segmented planner of one frame: prepare() once, then next() until it returns nullopt.
+/// Not thread-safe; the producer thread owns it. Keeps references to the cloud and the arm.
+template <typename Scalar>
+class SegmentedPlanner {
+ public:
+  using Vec = Eigen::VectorX<Scalar>;
+
+  /// Dense normals are computed per line on the band of image rows its samples cover (plus the
+  /// estimator's reach), so they equal plan_frame's at the samples.
+  /// @throws scrubplan::Error if the segment options are invalid.
+  SegmentedPlanner(const PointCloud<Scalar>& camera_cloud, PlanOptions<Scalar> plan,
+                   const Arm<Scalar>& arm, TimingOptions<Scalar> timing,
+                   SegmentOptions segments = {})
+      : cloud_(camera_cloud),
+        plan_(std::move(plan)),
+        arm_(arm),
+        timing_(std::move(timing)),
+        seg_(segments) {
+    detail::require(seg_.points >= 4, "SegmentedPlanner: segments need at least 4 data points");
+  }
+
+  /// Region and scan lines (data points only). false: status() and message() say why.
+  bool prepare() {
+    const auto t0 = std::chrono::steady_clock::now();
+    PlanOptions<Scalar> o = plan_;
+    o.scan.fit = false;
+    RegionMask& region = region_;
+    switch (o.region) {
+      case RegionMode::automatic: {
+        AutoRegionOptions<Scalar> ao = o.auto_region;
+        if (!o.box.isEmpty()) {
+          ao.box = o.box;
+          ao.box_frame_T_camera =
+              o.box_in_base ? o.base_T_camera : Pose3<Scalar>(Pose3<Scalar>::Identity());
+        }
+        AutoRegion a = auto_region(cloud_, ao);
+        if (!a.region) return fail(SegmentedStatus::no_region, a.message);
+        region = std::move(*a.region);
+        break;
+      }
+      case RegionMode::rect:
+        region = region_from_rect(cloud_, o.roi);
+        break;
+      case RegionMode::box:
+        region = o.box_in_base ? region_from_box(cloud_, o.box, o.base_T_camera)
+                               : region_from_box(cloud_, o.box);
+        break;
+    }
+    if (region.count == 0)
+      return fail(SegmentedStatus::no_region, "the region holds no valid point");
+    if (o.normals == GridNormalMethod::dense) {
+      K_ = o.intrinsics ? o.intrinsics : estimate_intrinsics(cloud_);
+      if (!K_) {
+        return fail(
+            SegmentedStatus::no_intrinsics,
+            "dense normals need the camera intrinsics, and the cloud is not a pinhole grid");
+      }
+    }
+    ScanLineOptions<Scalar> scan = o.scan;
+    if (scan.orientation == LineOrientation::horizontal) scan.frame_T_camera = o.base_T_camera;
+    lines_ = extract_scan_lines(cloud_, region, scan);
+    if (lines_.lines.empty()) {
+      return fail(SegmentedStatus::no_lines,
+                  "no scan line kept (" + std::to_string(lines_.dropped.size()) + " dropped)");
+    }
+    sampled_.resize(lines_.lines.size());
+    prepare_seconds_ = seconds_since(t0);
+    prepared_ = true;
+    return true;
+  }
+
+  /// The next chunk, or nullopt when the motion is complete (status() ok) or planning failed.
+  std::optional<MotionChunk<Scalar>> next() {
+    detail::require(prepared_, "SegmentedPlanner::next: call prepare() first");
+    if (status_ != SegmentedStatus::ok) return std::nullopt;
+    const auto t0 = std::chrono::steady_clock::now();
+    // The next line with a usable geometry (dropping those that cannot be sampled).
+    while (cursor_ < lines_.lines.size() && !sample(cursor_)) ++cursor_;
+    if (cursor_ >= lines_.lines.size()) return std::nullopt;
+    const std::size_t i = cursor_++;
+    PathFrames<Scalar> frames = frames_of(i);
+    MotionChunk<Scalar> chunk;
+    chunk.line = i;
+    chunk.segments = sampled_[i]->segments;
+    JointTrajectory<Scalar> tp;
+    if (!last_q_) {
+      // The start branch: every IK solution of the first air pose, judged over this line.
+      std::vector<Vec> starts;
+      for (const auto& smp : frames.samples) {
+        if (!smp.has_pose) continue;
+        starts =
+            arm_.inverse_all(detail::at_press(smp, -timing_.standoff, timing_.tool.tool_length));
+        break;
+      }
+      tp = time_parameterize(std::vector<PathFrames<Scalar>>{frames}, arm_.ik(), arm_.limits(),
+                             timing_, starts);
+    } else {
+      // From where the arm is: the previous line's last pose alone (its phases are cut off),
+      // the travel, then this line.
+      PathFrames<Scalar> from;
+      from.samples.push_back(last_sample_);
+      from.report.samples = from.report.with_pose = 1;
+      const Vec q0 = *last_q_;
+      const auto ik = [this, q0](const Pose3<Scalar>& T, const Vec* previous) {
+        return arm_.inverse(T, previous ? previous : &q0);
+      };
+      tp = time_parameterize(std::vector<PathFrames<Scalar>>{from, frames}, ik, arm_.limits(),
+                             timing_);
+    }
+    if (tp.status != TimingStatus::ok) {
+      status_ = tp.status == TimingStatus::unreachable     ? SegmentedStatus::unreachable
+                : tp.status == TimingStatus::discontinuous ? SegmentedStatus::discontinuous
+                                                           : SegmentedStatus::bad_press;
+      message_ = "line " + std::to_string(i) + ": " + tp.message;
+      return std::nullopt;
+    }
+    std::size_t first = 0;
+    if (last_q_) {
+      while (first < tp.setpoints.size() && tp.setpoints[first].phase != Phase::travel) ++first;
+      if (first == tp.setpoints.size()) first = 0;
+    }
+    max_speed_ratio_ = std::max(max_speed_ratio_, tp.max_speed_ratio);
+    max_accel_ratio_ = std::max(max_accel_ratio_, tp.max_accel_ratio);
+    ik_calls_ += tp.ik_calls;
+    chunk.setpoints.reserve(tp.setpoints.size() - first);
+    for (std::size_t k = first; k < tp.setpoints.size(); ++k) {
+      Setpoint<Scalar> sp = std::move(tp.setpoints[k]);
+      sp.t = Scalar(emitted_) * timing_.period;
+      if (sp.line > 0 || last_q_) sp.line = i;  // time_parameterize numbered {from, line} 0, 1
+      chunk.setpoints.push_back(std::move(sp));
+      ++emitted_;
+    }
+    if (!chunk.setpoints.empty()) last_q_ = chunk.setpoints.back().q;
+    for (auto it = frames.samples.rbegin(); it != frames.samples.rend(); ++it) {
+      if (it->has_pose) {
+        last_sample_ = *it;
+        break;
+      }
+    }
+    chunk.frames = std::move(frames);
+    chunk.planning_seconds = seconds_since(t0);
+    planning_seconds_ += chunk.planning_seconds;
+    return chunk;
+  }
+
+  SegmentedStatus status() const { return status_; }
+  const std::string& message() const { return message_; }
+  std::size_t line_count() const { return lines_.lines.size(); }
+  const ScanLines<Scalar>& lines() const { return lines_; }
+  const std::vector<DroppedLine>& dropped() const { return dropped_; }
+  /// The segmented sampling of kept line i, once next() has reached it (nullopt before, or if
+  /// the line was dropped).
+  const std::optional<SegmentedSampling<Scalar>>& sampling(std::size_t i) const {
+    return sampled_.at(i);
+  }
+  std::size_t setpoints_emitted() const { return emitted_; }
+  double prepare_seconds() const { return prepare_seconds_; }
+  double planning_seconds() const { return planning_seconds_; }  ///< next() time, summed
+  Scalar max_speed_ratio() const { return max_speed_ratio_; }
+  Scalar max_accel_ratio() const { return max_accel_ratio_; }
+  std::size_t ik_calls() const { return ik_calls_; }
+
+ private:
+  static double seconds_since(std::chrono::steady_clock::time_point t0) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  }
+  bool fail(SegmentedStatus s, std::string why) {
+    status_ = s;
+    message_ = std::move(why);
+    return false;
+  }
+
+  // Samples line i (once); false if it cannot be (then it is dropped).
+  bool sample(std::size_t i) {
+    if (i >= lines_.lines.size()) return false;
+    if (sampled_[i]) return sampled_[i]->ok;
+    const auto& line = lines_.lines[i];
+    sampled_[i] = sample_segmented(line.data, plan_.scan.step, seg_, plan_.scan.interpolation,
+                                   plan_.scan.stepper);
+    if (!sampled_[i]->ok) {
+      dropped_.push_back({double(line.level), sampled_[i]->message});
+      return false;
+    }
+    return true;
+  }
+  Eigen::Matrix<Scalar, 3, Eigen::Dynamic> points_of(std::size_t i) const {
+    const auto& smp = sampled_[i]->samples;
+    Eigen::Matrix<Scalar, 3, Eigen::Dynamic> P(3, Eigen::Index(smp.size()));
+    for (std::size_t k = 0; k < smp.size(); ++k) P.col(Eigen::Index(k)) = smp[k].point;
+    return P;
+  }
+  // Normals and frames of line i from its samples and its kept neighbours'.
+  PathFrames<Scalar> frames_of(std::size_t i) {
+    std::vector<Eigen::Matrix<Scalar, 3, Eigen::Dynamic>> grid;
+    std::size_t own = 0;
+    const bool dense = plan_.normals == GridNormalMethod::dense;
+    for (std::size_t j = i > 0 ? i - 1 : 0; j <= i + 1 && j < lines_.lines.size(); ++j) {
+      if (j != i && (dense || !sample(j))) continue;
+      if (j == i) own = grid.size();
+      grid.push_back(points_of(j));
+    }
+    GridNormalOptions<Scalar> no = plan_.normal_options;
+    no.viewpoint.setZero();
+    GridNormals<Scalar> normals;
+    if (plan_.normals == GridNormalMethod::dense) {
+      // The rows the line's samples fall on, widened by the smoothing window's reach.
+      std::size_t v_lo = region_.bounds.v1, v_hi = region_.bounds.v0;
+      for (Eigen::Index k = 0; k < grid[own].cols(); ++k) {
+        if (const auto uv = K_->project(grid[own].col(k))) {
+          const double v = std::round(double((*uv)(1)));
+          if (v < 0) continue;
+          v_lo = std::min(v_lo, std::size_t(v));
+          v_hi = std::max(v_hi, std::size_t(v));
+        }
+      }
+      PixelRect band = region_.bounds;
+      const std::size_t reach = std::size_t(std::max(0, plan_.dense.smoothing)) + 2;
+      if (v_lo <= v_hi) {
+        band.v0 = std::max(band.v0, v_lo > reach ? v_lo - reach : 0);
+        band.v1 = std::min(band.v1, v_hi + reach + 1);
+      }
+      const std::vector<Eigen::Matrix<Scalar, 3, Eigen::Dynamic>> one{grid[own]};
+      normals = detail::dense_at_samples(cloud_, band, one, *K_, plan_.dense);
+      own = 0;
+    } else {
+      normals = plan_.normals == GridNormalMethod::pca ? pca_grid_normals(grid, no)
+                                                       : dual_triangulation_normals(grid, no);
+    }
+    const auto& smp = sampled_[i]->samples;
+    Eigen::Matrix<Scalar, 3, Eigen::Dynamic> tangents(3, Eigen::Index(smp.size()));
+    for (std::size_t k = 0; k < smp.size(); ++k) tangents.col(Eigen::Index(k)) = smp[k].tangent;
+    PathFrames<Scalar> f = plan_tool_frames(grid[own], tangents, normals.normals[own], plan_.frames,
+                                            plan_.base_T_camera);
+    if (plan_.symmetric_tool && lines_.lines[i].reversed) turn_symmetric_tool(f);
+    return f;
+  }
+
+  const PointCloud<Scalar>& cloud_;
+  PlanOptions<Scalar> plan_;
+  const Arm<Scalar>& arm_;
+  TimingOptions<Scalar> timing_;
+  SegmentOptions seg_;
+  ScanLines<Scalar> lines_;
+  RegionMask region_;
+  std::optional<PinholeIntrinsics<Scalar>> K_;
+  std::vector<std::optional<SegmentedSampling<Scalar>>> sampled_;
+  std::vector<DroppedLine> dropped_;
+  bool prepared_ = false;
+  SegmentedStatus status_ = SegmentedStatus::ok;
+  std::string message_;
+  std::size_t cursor_ = 0, emitted_ = 0, ik_calls_ = 0;
+  std::optional<Vec> last_q_;
+  PathSample<Scalar> last_sample_{};
+  double prepare_seconds_ = 0, planning_seconds_ = 0;
+  Scalar max_speed_ratio_ = 0, max_accel_ratio_ = 0;
+};
+
+}  // namespace scrubplan

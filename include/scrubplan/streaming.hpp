@@ -1,0 +1,296 @@
+// scrubplan/streaming.hpp — two threads and a FIFO (the paper's Fig. 8): a producer plans the
+// motion chunk by chunk and pushes joint setpoints into a bounded lock-free SPSC queue; a
+// streaming thread sends one setpoint per controller period, at absolute deadlines
+// (start + k·T, so lateness never accumulates), to a Sink (the RM-65 client, a test double, …).
+//
+//   Stream<Sink> stream(sink, options);
+//   StreamReport r = stream.run([&](auto push) {          // runs on the producer thread
+//     while (auto chunk = planner.next()) for (auto& sp : chunk->setpoints) if (!push(sp.q))
+//     return;
+//   });
+//
+// The producer's push(q) blocks (sleeping 50 µs at a time) while the queue is full and returns
+// false once the stream has stopped (the producer should then return). Setpoints are numbered
+// 0, 1, 2, … in push order; the streaming thread sends them in that order, each exactly once.
+//
+// Underrun. A period that finds the queue empty while the producer is still working sends
+// nothing: the arm holds the last setpoint (the RM-65's pass-through mode keeps its last target),
+// and the period is counted. The deadlines stay absolute; the queued setpoints that follow are
+// sent one per period from the next deadline. (With SegmentedPlanner every chunk ends at rest, so
+// an underrun between chunks holds a resting arm.)
+//
+// Failures. Every send and every poll (called once per period, after the send) may report a
+// SinkError: a lost link, a controller error code, a stall (the sink's own watchdog), a malformed
+// reply. Then the stream stops sending, calls sink.stop() (a slow stop), stops the producer and
+// reports: the error, the number of setpoints sent, the number the receiver acknowledged
+// (sink.acknowledged(): a prefix of the sent ones) and so the index of the last acknowledged
+// setpoint, and whether the stop was confirmed. Nothing is re-sent after a failure.
+//
+// Counters: time to first command (from run() to the first send), the producer's busy time, the
+// largest queue depth, underruns, and the lateness of every send after its deadline (p50, p99,
+// max). Cancel from another thread with cancel(): the stream then stops like after a failure.
+//
+// Sink (any type with these members; called from the streaming thread only):
+//   std::optional<SinkError> send(std::size_t index, const Joints& q);
+//   std::optional<SinkError> poll();                 // once per period, after the send
+//   std::optional<SinkError> finish(double timeout_s);  // after the last setpoint: wait for acks
+//   std::size_t acknowledged() const;               // setpoints the receiver confirmed (prefix)
+//   bool stop();                                    // slow stop; true when confirmed
+#pragma once
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstddef>
+#include <cstdint>
+#include <exception>
+#include <functional>
+#include <optional>
+#include <string>
+#include <thread>
+#include <utility>
+#include <vector>
+
+#include "scrubplan/error.hpp"
+#include "scrubplan/spsc_queue.hpp"
+
+namespace scrubplan {
+
+/// What a sink reports when it cannot go on. `code` is the controller's error code when known.
+struct SinkError {
+  std::string message;
+  int code = 0;
+};
+
+enum class StreamStatus {
+  ok,               ///< every produced setpoint sent (and acknowledged, where the sink acks)
+  sink_failed,      ///< the sink reported an error (link, controller, stall, protocol)
+  producer_failed,  ///< the producer threw; what it produced before was sent
+  cancelled,        ///< cancel() was called
+};
+
+inline const char* to_string(StreamStatus s) {
+  switch (s) {
+    case StreamStatus::ok:
+      return "ok";
+    case StreamStatus::sink_failed:
+      return "sink failed";
+    case StreamStatus::producer_failed:
+      return "producer failed";
+    case StreamStatus::cancelled:
+      return "cancelled";
+  }
+  return "unknown";
+}
+
+struct StreamOptions {
+  double period = 0.01;               ///< controller period T (s)
+  std::size_t queue_capacity = 8192;  ///< setpoints (rounded up to a power of two)
+  double finish_timeout = 1.0;        ///< s to wait for the last acknowledgements
+  /// Send nothing until this many setpoints are queued or the producer is done (a cushion
+  /// against underruns; 1 = start with the first setpoint).
+  std::size_t start_after = 1;
+};
+
+/// Percentiles of a set of durations (s).
+struct DurationStats {
+  double p50 = 0, p99 = 0, max = 0;
+  std::size_t count = 0;
+};
+
+/// Nearest-rank percentiles; an empty set gives zeros. Sorts `v`.
+inline DurationStats duration_stats(std::vector<double>& v) {
+  DurationStats d;
+  d.count = v.size();
+  if (v.empty()) return d;
+  std::sort(v.begin(), v.end());
+  const auto rank = [&](double p) {
+    const auto k = static_cast<std::size_t>(std::ceil(p * double(v.size())));
+    return v[std::min(v.size() - 1, k > 0 ? k - 1 : 0)];
+  };
+  d.p50 = rank(0.50);
+  d.p99 = rank(0.99);
+  d.max = v.back();
+  return d;
+}
+
+struct StreamReport {
+  StreamStatus status = StreamStatus::ok;
+  std::string message;           ///< the failure, when status ≠ ok
+  int controller_code = 0;       ///< the sink's error code, when it gave one
+  std::size_t produced = 0;      ///< setpoints the producer pushed
+  std::size_t sent = 0;          ///< setpoints sent: indices [0, sent)
+  std::size_t acknowledged = 0;  ///< the receiver confirmed indices [0, acknowledged)
+  /// The last acknowledged setpoint's index (nullopt: none).
+  std::optional<std::size_t> last_acknowledged() const {
+    if (acknowledged == 0) return std::nullopt;
+    return acknowledged - 1;
+  }
+  bool stop_sent = false;            ///< a failure or cancel made the stream call sink.stop()
+  bool stop_confirmed = false;       ///< … and the sink confirmed the stop
+  double time_to_first_command = 0;  ///< s from run() to the first send (0 if none)
+  double producer_busy = 0;          ///< s the producer spent outside push() (planning)
+  double producer_wall = 0;          ///< s from run() until the producer returned
+  double stream_time = 0;            ///< s from the first send to the last period
+  std::size_t periods = 0;           ///< periods from the first send on (sends + underruns + idle)
+  std::size_t underruns = 0;  ///< periods with the queue empty while the producer was working
+  std::size_t max_queue_depth = 0;
+  DurationStats lateness;  ///< each send's delay after its deadline
+};
+
+/// The two-thread streamer over a Sink (see the file comment). One run() per object.
+template <typename Sink, typename Joints = Eigen::Matrix<double, 6, 1>>
+class Stream {
+ public:
+  /// @throws scrubplan::Error if the period is not finite and > 0.
+  Stream(Sink& sink, StreamOptions options = {})
+      : sink_(sink), o_(options), queue_(options.queue_capacity) {
+    detail::require(std::isfinite(o_.period) && o_.period > 0,
+                    "Stream: the period must be finite and > 0, got ", o_.period);
+    detail::require(o_.start_after >= 1, "Stream: start_after must be >= 1");
+  }
+
+  /// Asks the stream to stop (thread-safe): it slow-stops the sink and reports cancelled.
+  void cancel() { cancel_.store(true, std::memory_order_release); }
+
+  /// The queue's current depth (thread-safe snapshot).
+  std::size_t queue_depth() const { return queue_.size(); }
+  /// Setpoints sent so far (thread-safe).
+  std::size_t sent() const { return sent_.load(std::memory_order_acquire); }
+
+  /// Runs `produce(push)` on a producer thread and streams on the calling thread until the
+  /// producer is done and its setpoints are sent, or a failure / cancel. `push` is
+  /// `bool(const Joints&)`.
+  template <typename Produce>
+  StreamReport run(Produce&& produce) {
+    using clock = std::chrono::steady_clock;
+    const auto t0 = clock::now();
+    StreamReport r;
+    std::atomic<bool> producer_done{false};
+    std::atomic<std::size_t> produced{0};
+    std::exception_ptr producer_error;
+    double busy = 0, wall = 0;
+    std::thread producer([&] {
+      double waiting = 0;
+      const auto push = [&](const Joints& q) {
+        Item item{produced.load(std::memory_order_relaxed), q};
+        if (!item.q.allFinite()) {
+          throw Error("Stream: the producer pushed a non-finite setpoint (index " +
+                      std::to_string(item.index) + ")");
+        }
+        const auto w0 = clock::now();
+        while (!queue_.try_push(item)) {
+          if (stopping_.load(std::memory_order_acquire)) return false;
+          std::this_thread::sleep_for(std::chrono::microseconds(50));
+        }
+        waiting += std::chrono::duration<double>(clock::now() - w0).count();
+        produced.fetch_add(1, std::memory_order_release);
+        return !stopping_.load(std::memory_order_acquire);
+      };
+      try {
+        produce(push);
+      } catch (...) {
+        producer_error = std::current_exception();
+      }
+      wall = std::chrono::duration<double>(clock::now() - t0).count();
+      busy = wall - waiting;
+      producer_done.store(true, std::memory_order_release);
+    });
+
+    const auto period =
+        std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(o_.period));
+    std::vector<double> late;
+    std::optional<SinkError> err;
+    bool started = false;
+    clock::time_point first{}, deadline{};
+    Item item;
+    for (;;) {
+      if (cancel_.load(std::memory_order_acquire)) {
+        r.status = StreamStatus::cancelled;
+        r.message = "cancelled";
+        break;
+      }
+      const bool done = producer_done.load(std::memory_order_acquire);
+      if (!started) {
+        if (queue_.size() >= o_.start_after || (done && !queue_.empty())) {
+          started = true;
+          first = deadline = clock::now();
+        } else if (done) {
+          break;  // nothing to send
+        } else {
+          std::this_thread::sleep_for(std::chrono::microseconds(50));
+          continue;
+        }
+      } else {
+        std::this_thread::sleep_until(deadline);
+      }
+      const auto now = clock::now();
+      r.max_queue_depth = std::max(r.max_queue_depth, queue_.size());
+      if (queue_.try_pop(item)) {
+        late.push_back(std::chrono::duration<double>(now - deadline).count());
+        if (r.sent == 0) r.time_to_first_command = std::chrono::duration<double>(now - t0).count();
+        err = sink_.send(item.index, item.q);
+        if (err) break;
+        ++r.sent;
+        sent_.store(r.sent, std::memory_order_release);
+      } else if (producer_done.load(std::memory_order_acquire) && queue_.empty()) {
+        break;  // everything sent
+      } else {
+        ++r.underruns;
+      }
+      ++r.periods;
+      err = sink_.poll();
+      if (err) break;
+      deadline += period;
+    }
+    if (started) r.stream_time = std::chrono::duration<double>(clock::now() - first).count();
+    if (!err && r.status == StreamStatus::ok && r.sent > 0) err = sink_.finish(o_.finish_timeout);
+    if (err) {
+      r.status = StreamStatus::sink_failed;
+      r.message = err->message;
+      r.controller_code = err->code;
+    }
+    const bool failed = r.status != StreamStatus::ok;
+    stopping_.store(true, std::memory_order_release);
+    // Before the stop: a reconnect to stop may reset the sink's acknowledgement counters.
+    r.acknowledged = std::min(sink_.acknowledged(), r.sent);
+    if (failed && r.sent > 0) {
+      r.stop_sent = true;
+      r.stop_confirmed = sink_.stop();
+    }
+    producer.join();
+    r.produced = produced.load(std::memory_order_acquire);
+    r.producer_busy = busy;
+    r.producer_wall = wall;
+    if (producer_error && r.status == StreamStatus::ok) {
+      r.status = StreamStatus::producer_failed;
+      try {
+        std::rethrow_exception(producer_error);
+      } catch (const std::exception& e) {
+        r.message = e.what();
+      } catch (...) {
+        r.message = "unknown exception";
+      }
+      if (r.sent > 0) {
+        r.stop_sent = true;
+        r.stop_confirmed = sink_.stop();
+      }
+    }
+    r.lateness = duration_stats(late);
+    return r;
+  }
+
+ private:
+  struct Item {
+    std::size_t index = 0;
+    Joints q = Joints::Zero();
+  };
+  Sink& sink_;
+  StreamOptions o_;
+  SpscQueue<Item> queue_;
+  std::atomic<bool> cancel_{false}, stopping_{false};
+  std::atomic<std::size_t> sent_{0};
+};
+
+}  // namespace scrubplan

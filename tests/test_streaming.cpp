@@ -1,0 +1,691 @@
+// Tests of scrubplan/spsc_queue.hpp, streaming.hpp, segmented_plan.hpp and
+// robot/stream_sink.hpp: the FIFO, the two-thread streamer against a scripted sink, segment
+// joins against analytic curves and the whole-line fit, the segmented planner against the
+// plan-everything-first pipeline, and the end-to-end stream into the loopback RM-65 simulator —
+// sequence accounting against the simulator's command log, tracking error against its executed
+// log, and every injected fault ending with the arm stopped and the stop index known. No timing
+// asserts: every wait is bounded.
+#include <catch2/catch.hpp>
+#include <chrono>
+#include <cmath>
+#include <thread>
+#include <vector>
+
+#include "scrubplan/depth_noise.hpp"
+#include "scrubplan/robot/client.hpp"
+#include "scrubplan/robot/simulator.hpp"
+#include "scrubplan/robot/stream_sink.hpp"
+#include "scrubplan/segmented_plan.hpp"
+#include "scrubplan/spsc_queue.hpp"
+#include "scrubplan/streaming.hpp"
+#include "support/back_scene.hpp"
+
+using namespace scrubplan;
+using namespace std::chrono_literals;
+using Joints6 = Eigen::Matrix<double, 6, 1>;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// A sink that records what it gets and fails on request.
+struct ScriptedSink {
+  std::vector<std::size_t> indices;
+  std::vector<Joints6> qs;
+  std::size_t fail_send_at = SIZE_MAX;  // the send of this index fails
+  std::size_t ack_lag = 0;              // acknowledged() = sent − lag
+  bool stopped = false;
+  std::size_t polls = 0;
+  std::optional<SinkError> send(std::size_t index, const Joints6& q) {
+    if (index == fail_send_at) return SinkError{"link lost", 0};
+    indices.push_back(index);
+    qs.push_back(q);
+    return std::nullopt;
+  }
+  std::optional<SinkError> poll() {
+    ++polls;
+    return std::nullopt;
+  }
+  std::optional<SinkError> finish(double) { return std::nullopt; }
+  std::size_t acknowledged() const {
+    return indices.size() > ack_lag ? indices.size() - ack_lag : 0;
+  }
+  bool stop() {
+    stopped = true;
+    return true;
+  }
+};
+
+Joints6 ramp(std::size_t k) {
+  return Joints6::Constant(1e-3 * double(k));
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+TEST_CASE("SpscQueue: FIFO order, capacity, full and empty", "[streaming][queue]") {
+  SpscQueue<int> q(5);
+  CHECK(q.capacity() == 8);
+  CHECK(q.empty());
+  int out = -1;
+  CHECK_FALSE(q.try_pop(out));
+  CHECK(out == -1);
+  for (int i = 0; i < 8; ++i) CHECK(q.try_push(i));
+  CHECK_FALSE(q.try_push(99));
+  CHECK(q.size() == 8);
+  for (int i = 0; i < 8; ++i) {
+    REQUIRE(q.try_pop(out));
+    CHECK(out == i);
+  }
+  CHECK_FALSE(q.try_pop(out));
+  CHECK_THROWS_AS(SpscQueue<int>(0), Error);
+}
+
+TEST_CASE("SpscQueue: two threads move 200k items in order", "[streaming][queue][threads]") {
+  SpscQueue<std::uint64_t> q(64);
+  constexpr std::uint64_t n = 200000;
+  std::thread producer([&] {
+    for (std::uint64_t i = 0; i < n; ++i) {
+      while (!q.try_push(i * 3 + 1)) std::this_thread::yield();
+    }
+  });
+  std::uint64_t expected = 0, bad = 0, v = 0;
+  while (expected < n) {
+    if (q.try_pop(v)) {
+      if (v != expected * 3 + 1) ++bad;
+      ++expected;
+    } else {
+      std::this_thread::yield();
+    }
+  }
+  producer.join();
+  CHECK(bad == 0);
+  CHECK(q.empty());
+}
+
+TEST_CASE("duration_stats: nearest-rank percentiles", "[streaming]") {
+  std::vector<double> v;
+  for (int i = 100; i >= 1; --i) v.push_back(double(i));
+  const auto d = duration_stats(v);
+  CHECK(d.p50 == 50.0);
+  CHECK(d.p99 == 99.0);
+  CHECK(d.max == 100.0);
+  CHECK(d.count == 100);
+  std::vector<double> none;
+  CHECK(duration_stats(none).max == 0.0);
+}
+
+// ---------------------------------------------------------------------------------------------
+TEST_CASE("Stream: every setpoint sent once, in order, at the period", "[streaming][threads]") {
+  ScriptedSink sink;
+  StreamOptions so;
+  so.period = 0.001;
+  so.queue_capacity = 16;  // smaller than the motion: the producer waits for room
+  Stream<ScriptedSink> stream(sink, so);
+  const auto r = stream.run([](auto push) {
+    for (std::size_t k = 0; k < 300; ++k) {
+      if (!push(ramp(k))) return;
+    }
+  });
+  CHECK(r.status == StreamStatus::ok);
+  CHECK(r.produced == 300);
+  CHECK(r.sent == 300);
+  REQUIRE(sink.indices.size() == 300);
+  for (std::size_t k = 0; k < 300; ++k) {
+    CHECK(sink.indices[k] == k);
+    CHECK(sink.qs[k] == ramp(k));
+  }
+  CHECK(r.acknowledged == 300);
+  CHECK(r.last_acknowledged() == std::optional<std::size_t>(299));
+  CHECK(r.max_queue_depth <= 16);
+  CHECK_FALSE(sink.stopped);
+  CHECK(r.lateness.count == 300);
+  // 300 sends at 1 ms cannot take less than 299 periods.
+  CHECK(r.stream_time >= 0.299);
+}
+
+TEST_CASE("Stream: a slow producer underruns; the arm holds and nothing is lost",
+          "[streaming][threads][fault]") {
+  ScriptedSink sink;
+  StreamOptions so;
+  so.period = 0.001;
+  Stream<ScriptedSink> stream(sink, so);
+  const auto r = stream.run([](auto push) {
+    for (std::size_t k = 0; k < 40; ++k) {
+      if (k % 10 == 0 && k > 0) std::this_thread::sleep_for(20ms);  // a slow chunk
+      if (!push(ramp(k))) return;
+    }
+  });
+  CHECK(r.status == StreamStatus::ok);
+  CHECK(r.underruns >= 3);  // three pauses of 20 periods each
+  CHECK(r.periods >= r.sent + r.underruns);
+  REQUIRE(sink.indices.size() == 40);
+  for (std::size_t k = 0; k < 40; ++k) CHECK(sink.indices[k] == k);
+  CHECK(r.producer_busy > 0.05);
+}
+
+TEST_CASE("Stream: a sink failure stops the arm and the producer; the stop index is known",
+          "[streaming][threads][fault]") {
+  ScriptedSink sink;
+  sink.fail_send_at = 57;
+  sink.ack_lag = 2;
+  StreamOptions so;
+  so.period = 0.0005;
+  so.queue_capacity = 8;
+  Stream<ScriptedSink> stream(sink, so);
+  std::size_t pushed = 0;
+  const auto r = stream.run([&](auto push) {
+    for (std::size_t k = 0; k < 100000; ++k) {
+      if (!push(ramp(k))) return;
+      ++pushed;
+    }
+  });
+  CHECK(r.status == StreamStatus::sink_failed);
+  CHECK(r.message == "link lost");
+  CHECK(r.sent == 57);
+  CHECK(sink.indices.size() == 57);
+  CHECK(sink.indices.back() == 56);
+  CHECK(r.acknowledged == 55);
+  CHECK(r.last_acknowledged() == std::optional<std::size_t>(54));
+  CHECK(r.stop_sent);
+  CHECK(r.stop_confirmed);
+  CHECK(sink.stopped);
+  CHECK(pushed < 100000);  // the producer was told to stop
+}
+
+TEST_CASE("Stream: cancel, a producer exception, and misuse", "[streaming][threads][fault]") {
+  {
+    ScriptedSink sink;
+    StreamOptions so;
+    so.period = 0.001;
+    Stream<ScriptedSink> stream(sink, so);
+    std::thread canceller([&] {
+      while (stream.sent() < 20) std::this_thread::sleep_for(1ms);
+      stream.cancel();
+    });
+    const auto r = stream.run([](auto push) {
+      for (std::size_t k = 0; k < 100000; ++k) {
+        if (!push(ramp(k))) return;
+      }
+    });
+    canceller.join();
+    CHECK(r.status == StreamStatus::cancelled);
+    CHECK(r.sent >= 20);
+    CHECK(r.sent < 100000);
+    CHECK(sink.stopped);
+    for (std::size_t k = 0; k < sink.indices.size(); ++k) CHECK(sink.indices[k] == k);
+  }
+  {
+    ScriptedSink sink;
+    StreamOptions so;
+    so.period = 0.0005;
+    Stream<ScriptedSink> stream(sink, so);
+    const auto r = stream.run([](auto push) {
+      for (std::size_t k = 0; k < 10; ++k) push(ramp(k));
+      push(Joints6::Constant(std::nan("")));
+    });
+    CHECK(r.status == StreamStatus::producer_failed);
+    CHECK_THAT(r.message, Catch::Contains("non-finite"));
+    CHECK(r.sent == 10);
+    CHECK(sink.stopped);
+  }
+  ScriptedSink sink;
+  StreamOptions bad;
+  bad.period = 0;
+  CHECK_THROWS_AS((Stream<ScriptedSink>(sink, bad)), Error);
+}
+
+// ---------------------------------------------------------------------------------------------
+TEST_CASE("sample_segmented: joins are C0 and G1; the curve stays on the analytic arc",
+          "[streaming][segments]") {
+  // Data points every 1 cm on a circle of radius 0.2 m (a quarter turn): the cubic fit of each
+  // segment lies within a few µm of the circle, like the whole-line fit.
+  const double R = 0.2;
+  const int n = 32;
+  Eigen::Matrix3Xd data(3, n);
+  for (int i = 0; i < n; ++i) {
+    const double a = 0.05 * i;
+    data.col(i) << R * std::cos(a), R * std::sin(a), 0.01 * a;
+  }
+  SegmentOptions so;
+  so.points = 8;
+  so.overlap = 3;
+  const double step = 0.002;
+  const auto seg = sample_segmented<double>(data, step, so);
+  REQUIRE(seg.ok);
+  CHECK(seg.segments == 4);  // 8 + 7 + 7 + 10 (a short remainder joins the last)
+  CHECK(seg.joins.size() == 3);
+  CHECK(seg.max_join_gap <= 1e-12);
+  CHECK(seg.max_join_tangent_angle <= 1e-9);
+  // Ends exactly at the first and last data points.
+  CHECK((seg.samples.front().point - data.col(0)).norm() <= 1e-12);
+  CHECK((seg.samples.back().point - data.col(n - 1)).norm() <= 1e-12);
+  // Consecutive samples l apart (only the steps into a join and the last one may be shorter).
+  std::vector<std::size_t> short_ok(seg.joins.begin(), seg.joins.end());
+  short_ok.push_back(seg.samples.size() - 1);
+  double worst_dev = 0, worst_tangent = 0;
+  for (std::size_t k = 0; k < seg.samples.size(); ++k) {
+    const auto& p = seg.samples[k].point;
+    const double a = std::atan2(p.y(), p.x());
+    const Eigen::Vector3d on(R * std::cos(a), R * std::sin(a), 0.01 * a);
+    worst_dev = std::max(worst_dev, (p - on).norm());
+    const Eigen::Vector3d t_true =
+        Eigen::Vector3d(-R * std::sin(a), R * std::cos(a), 0.01).normalized();
+    worst_tangent =
+        std::max(worst_tangent, std::acos(std::min(1.0, seg.samples[k].tangent.dot(t_true))));
+    if (k == 0) continue;
+    const double chord = (p - seg.samples[k - 1].point).norm();
+    CHECK(chord <= step * (1 + 1e-9));
+    if (std::find(short_ok.begin(), short_ok.end(), k) == short_ok.end()) {
+      CHECK(chord == Approx(step).epsilon(1e-6));
+    }
+    CHECK(seg.samples[k].s > seg.samples[k - 1].s);
+  }
+  CHECK(worst_dev <= 5e-6);
+  CHECK(worst_tangent <= 1e-3);
+  // The arc length of the samples matches the circle's (helix) length.
+  const double length = 0.05 * (n - 1) * std::sqrt(R * R + 0.01 * 0.01);
+  CHECK(seg.samples.back().s == Approx(length).epsilon(1e-5));
+
+  // One segment (N ≥ n) is the whole-line fit exactly.
+  SegmentOptions whole;
+  whole.points = 100;
+  const auto one = sample_segmented<double>(data, step, whole);
+  const auto fit = interpolate(data);
+  const auto ref = sample_arc_length(*fit.spline, step);
+  REQUIRE(one.samples.size() == ref.samples.size());
+  for (std::size_t k = 0; k < ref.samples.size(); ++k) {
+    CHECK((one.samples[k].point - ref.samples[k].point).norm() <= 1e-12);
+  }
+  CHECK_THROWS_AS(sample_segmented<double>(data, step, SegmentOptions{3, 1}), Error);
+  CHECK_FALSE(sample_segmented<double>(data.leftCols(1), step, so).ok);
+}
+
+// ---------------------------------------------------------------------------------------------
+namespace {
+
+struct Scene {
+  PointCloud<double> cloud;
+  PlanOptions<double> plan;
+  TimingOptions<double> timing;
+};
+
+// The default scene on the RM-65-B, with the options scrubplan-plan --robot uses.
+Scene robot_scene(std::size_t lines) {
+  const auto& back = test::back_scene();
+  Scene s;
+  s.cloud = apply_depth_noise(back.render, DepthNoiseModel<double>::d435_like(), 1).camera_p;
+  s.plan.region = RegionMode::automatic;
+  s.plan.box = back.crop;
+  s.plan.auto_region.max_incidence = 60.0 * kPi / 180.0;
+  s.plan.scan.lines = lines;
+  s.plan.scan.serpentine = true;
+  s.plan.symmetric_tool = true;
+  s.plan.normals = GridNormalMethod::dense;
+  s.plan.intrinsics = PinholeIntrinsics<double>::d435_like();
+  s.plan.frames.mode = OrientationMode::smooth;
+  s.plan.frames.smooth_half_window = 10;
+  s.plan.base_T_camera = default_base_T_camera(0.7);
+  return s;
+}
+
+// Largest |Δq|/T and |Δ²q|/T² ratios to the limits over a uniformly timed joint sequence.
+std::pair<double, double> limit_ratios(const std::vector<Eigen::VectorXd>& q, double T,
+                                       const ArmLimits<double>& lim) {
+  double sr = 0, ar = 0;
+  for (std::size_t k = 1; k < q.size(); ++k) {
+    sr = std::max(sr,
+                  (((q[k] - q[k - 1]) / T).cwiseAbs().array() / lim.max_speed.array()).maxCoeff());
+    if (k >= 2) {
+      const Eigen::VectorXd a = (q[k] - 2 * q[k - 1] + q[k - 2]) / (T * T);
+      ar = std::max(ar, (a.cwiseAbs().array() / lim.max_accel.array()).maxCoeff());
+    }
+  }
+  return {sr, ar};
+}
+
+}  // namespace
+
+TEST_CASE("SegmentedPlanner: same frames as plan_frame, continuous chunks within the limits",
+          "[streaming][segments][planner]") {
+  auto sc = robot_scene(20);  // dense normals, as scrubplan-plan --robot
+  const auto arm = Arm<double>::from_rm65(rm65::rm65_b());
+  SegmentOptions whole;
+  whole.points = 1000;  // one segment per line: the geometry must equal plan_frame's
+  SegmentedPlanner<double> planner(sc.cloud, sc.plan, arm, sc.timing, whole);
+  REQUIRE(planner.prepare());
+  const auto plan = plan_frame(sc.cloud, sc.plan);
+  REQUIRE(plan.ok());
+  REQUIRE(planner.line_count() == plan.frames.size());
+  const std::size_t lines = 4;  // the first four chunks (the rest is the same code)
+  std::vector<Eigen::VectorXd> q;
+  std::vector<std::size_t> chunk_start;
+  for (std::size_t i = 0; i < lines; ++i) {
+    const auto c = planner.next();
+    INFO(planner.message());
+    REQUIRE(c);
+    REQUIRE(c->line == i);
+    chunk_start.push_back(q.size());
+    // The frames (normals, tool axes, flange poses) are plan_frame's.
+    const auto& ref = plan.frames[i].samples;
+    REQUIRE(c->frames.samples.size() == ref.size());
+    double worst_pos = 0, worst_rot = 0;
+    for (std::size_t k = 0; k < ref.size(); ++k) {
+      REQUIRE(c->frames.samples[k].has_pose == ref[k].has_pose);
+      const auto& a = c->frames.samples[k].base_T_flange;
+      const auto& b = ref[k].base_T_flange;
+      worst_pos = std::max(worst_pos, (a.translation() - b.translation()).norm());
+      worst_rot =
+          std::max(worst_rot, Eigen::AngleAxisd(a.linear().transpose() * b.linear()).angle());
+    }
+    CHECK(worst_pos <= 1e-9);
+    CHECK(worst_rot <= 1e-9);
+    for (const auto& sp : c->setpoints) {
+      REQUIRE(sp.q.size() == 6);
+      CHECK(sp.t == Approx(double(q.size()) * sc.timing.period));
+      CHECK((sp.q.array() >= arm.limits().lower.array() - 1e-12).all());
+      CHECK((sp.q.array() <= arm.limits().upper.array() + 1e-12).all());
+      q.push_back(sp.q);
+    }
+  }
+  CHECK(planner.status() == SegmentedStatus::ok);
+  // Chunks join at rest: the step across a join is no larger than a resting step.
+  for (std::size_t i = 1; i < chunk_start.size(); ++i) {
+    const std::size_t k = chunk_start[i];
+    CHECK((q[k] - q[k - 1]).cwiseAbs().maxCoeff() <= 1e-3);
+  }
+  // The concatenated motion is within the joint limits (finite differences at the period).
+  const auto [sr, ar] = limit_ratios(q, sc.timing.period, arm.limits());
+  CHECK(sr <= 1.0);
+  CHECK(ar <= 1.0);
+  // Plan-everything-first on the same lines: the same motion, so about the same duration.
+  const std::vector<PathFrames<double>> first(plan.frames.begin(), plan.frames.begin() + lines);
+  const auto& s0 = first[0].samples.front();
+  const auto starts =
+      arm.inverse_all(detail::at_press(s0, -sc.timing.standoff, sc.timing.tool.tool_length));
+  const auto whole_tp = time_parameterize(first, arm.ik(), arm.limits(), sc.timing, starts);
+  REQUIRE(whole_tp.ok());
+  const double seg_duration = double(q.size() - 1) * sc.timing.period;
+  CHECK(seg_duration == Approx(whole_tp.duration).epsilon(0.02));
+  CHECK(q.front().isApprox(whole_tp.setpoints.front().q, 1e-9));
+}
+
+TEST_CASE("SegmentedPlanner: segments of 8 data points follow the whole-line plan",
+          "[streaming][segments][planner]") {
+  auto sc = robot_scene(20);
+  sc.plan.normals = GridNormalMethod::dual_triangulation;  // the paper's grid estimator
+  const auto arm = Arm<double>::from_rm65(rm65::rm65_b());
+  SegmentedPlanner<double> planner(sc.cloud, sc.plan, arm, sc.timing, SegmentOptions{8, 3});
+  REQUIRE(planner.prepare());
+  const auto plan = plan_frame(sc.cloud, sc.plan);
+  REQUIRE(plan.ok());
+  std::vector<Eigen::VectorXd> q;
+  std::size_t joins = 0;
+  const std::size_t lines = 3;
+  for (std::size_t i = 0; i < lines; ++i) {
+    const auto c = planner.next();
+    INFO(planner.message());
+    REQUIRE(c);
+    for (const auto& sp : c->setpoints) q.push_back(sp.q);
+  }
+  for (std::size_t i = 0; i < lines; ++i) {
+    const auto& smp = planner.sampling(i);
+    REQUIRE(smp);
+    joins += smp->joins.size();
+    CHECK(smp->max_join_gap <= 1e-12);
+    CHECK(smp->max_join_tangent_angle <= 1e-9);
+    // Within 0.1 mm of the whole-line samples' polyline (noisy data: the fits differ only
+    // through the segment ends).
+    const auto& ref = plan.lines.lines[i].samples.samples;
+    double worst = 0;
+    for (const auto& s : smp->samples) {
+      double best = 1e9;
+      for (std::size_t k = 1; k < ref.size(); ++k) {
+        const Eigen::Vector3d ab = ref[k].point - ref[k - 1].point;
+        const double t =
+            std::clamp((s.point - ref[k - 1].point).dot(ab) / ab.squaredNorm(), 0.0, 1.0);
+        best = std::min(best, (s.point - (ref[k - 1].point + t * ab)).norm());
+      }
+      worst = std::max(worst, best);
+    }
+    CHECK(worst <= 1e-4);
+    CHECK(smp->samples.back().s == Approx(ref.back().s).epsilon(1e-3));
+  }
+  CHECK(joins >= 3);
+  const auto [sr, ar] = limit_ratios(q, sc.timing.period, arm.limits());
+  CHECK(sr <= 1.0);
+  CHECK(ar <= 1.0);
+}
+
+TEST_CASE("SegmentedPlanner: failures are statuses", "[streaming][segments][planner]") {
+  auto sc = robot_scene(3);
+  const auto arm = Arm<double>::from_rm65(rm65::rm65_b());
+  {
+    auto far = sc;
+    far.plan.base_T_camera.translation() += Eigen::Vector3d(3.0, 0, 0);  // out of reach
+    SegmentedPlanner<double> p(far.cloud, far.plan, arm, far.timing);
+    REQUIRE(p.prepare());
+    CHECK_FALSE(p.next());
+    CHECK(p.status() == SegmentedStatus::unreachable);
+    CHECK_THAT(p.message(), Catch::Contains("line 0"));
+  }
+  {
+    PointCloud<double> empty(640, 480);
+    for (auto& pt : empty.points) pt.setConstant(std::nan(""));
+    SegmentedPlanner<double> p(empty, sc.plan, arm, sc.timing);
+    CHECK_FALSE(p.prepare());
+    CHECK(p.status() == SegmentedStatus::no_region);
+  }
+  CHECK_THROWS_AS(SegmentedPlanner<double>(sc.cloud, sc.plan, arm, sc.timing, SegmentOptions{3, 1}),
+                  Error);
+}
+
+// ---------------------------------------------------------------------------------------------
+namespace {
+
+using robot::Client;
+using robot::ClientOptions;
+using robot::ClientSink;
+using robot::SimConfig;
+using robot::SimFaults;
+using robot::SimServer;
+
+const Joints6 kHome = (Joints6() << 0, 20, 70, 0, 90, 0).finished() * (kPi / 180.0);
+
+// A smooth joint motion from kHome: a raised-cosine excursion of 0.2 rad on every joint.
+std::vector<Joints6> smooth_motion(std::size_t n) {
+  std::vector<Joints6> out;
+  for (std::size_t k = 0; k < n; ++k) {
+    const double w = 0.5 - 0.5 * std::cos(2 * kPi * double(k) / double(n - 1));
+    out.push_back(kHome + Joints6::Constant(0.2 * w));
+  }
+  return out;
+}
+
+struct Loopback {
+  SimServer sim;
+  Client client;
+  Loopback(int generation, SimFaults faults = {}, ClientOptions co = {})
+      : sim([&] {
+          SimConfig c;
+          c.generation = generation;
+          c.arm = robot::rm65_arm();
+          c.initial_q = kHome;
+          c.faults = faults;
+          return c;
+        }()),
+        client([&] {
+          co.generation = generation;
+          co.reply_timeout = 300ms;
+          return co;
+        }()) {
+    REQUIRE(sim.start("127.0.0.1", 0).ok());
+    REQUIRE(client.connect(robot::Endpoint{"127.0.0.1", sim.port()}).ok());
+  }
+  // The pass-through targets the simulator received, in order.
+  std::vector<Joints6> received() const {
+    std::vector<Joints6> out;
+    for (const auto& c : sim.commands()) {
+      if (c.command == "movej_canfd" && c.accepted) out.push_back(c.target);
+    }
+    return out;
+  }
+};
+
+StreamReport stream_to(const std::vector<Joints6>& motion, double period, ClientSink& sink,
+                       std::chrono::milliseconds chunk_delay = 0ms) {
+  StreamOptions so;
+  so.period = period;
+  Stream<ClientSink> stream(sink, so);
+  return stream.run([&](auto push) {
+    for (std::size_t k = 0; k < motion.size(); ++k) {
+      if (chunk_delay.count() > 0 && k > 0 && k % 100 == 0)
+        std::this_thread::sleep_for(chunk_delay);
+      if (!push(motion[k])) return;
+    }
+  });
+}
+
+// Received targets are the first `count` setpoints, once each, in order (to the wire's 0.001°).
+void check_prefix(const std::vector<Joints6>& received, const std::vector<Joints6>& motion,
+                  std::size_t count) {
+  REQUIRE(received.size() == count);
+  const double tol = 0.5e-3 * kPi / 180.0 + 1e-12;
+  for (std::size_t k = 0; k < count; ++k) {
+    INFO("setpoint " << k);
+    CHECK((received[k] - motion[k]).cwiseAbs().maxCoeff() <= tol);
+  }
+}
+
+}  // namespace
+
+TEST_CASE("stream into the simulator: every setpoint executed once, in order (gen 2 and 3)",
+          "[streaming][threads][e2e]") {
+  const auto motion = smooth_motion(200);
+  for (int gen : {2, 3}) {
+    INFO("generation " << gen);
+    Loopback lb(gen);
+    ClientSink sink(lb.client);
+    const auto r = stream_to(motion, 0.002, sink);
+    CHECK(r.status == StreamStatus::ok);
+    CHECK(r.sent == motion.size());
+    CHECK(r.acknowledged == motion.size());
+    CHECK_FALSE(r.stop_sent);
+    // The simulator's log: each setpoint once, in order.
+    std::this_thread::sleep_for(50ms);
+    check_prefix(lb.received(), motion, motion.size());
+    CHECK(lb.sim.arm_error() == 0);
+  }
+}
+
+TEST_CASE("stream faults: each ends stopped with the stop index known and nothing duplicated",
+          "[streaming][threads][e2e][fault]") {
+  const auto motion = smooth_motion(400);
+  const double T = 0.002;
+  SECTION("link dropped mid-stream (gen 2)") {
+    SimFaults f;
+    f.drop_after = 120;
+    Loopback lb(2, f);
+    ClientSink sink(lb.client);
+    const auto r = stream_to(motion, T, sink);
+    CHECK(r.status == StreamStatus::sink_failed);
+    CHECK(r.stop_sent);
+    CHECK(r.sent < motion.size());
+    // gen 2: the acknowledged setpoints are exactly those the controller executed.
+    const auto got = lb.received();
+    CHECK(r.acknowledged == got.size());
+    check_prefix(got, motion, got.size());
+    CHECK(r.last_acknowledged() == std::optional<std::size_t>(got.size() - 1));
+  }
+  SECTION("stall (gen 2): no replies → stall watchdog") {
+    SimFaults f;
+    f.stall_after = 80;
+    f.stall_seconds = 1.0;
+    Loopback lb(2, f);
+    ClientSink sink(lb.client);
+    const auto r = stream_to(motion, T, sink);
+    CHECK(r.status == StreamStatus::sink_failed);
+    CHECK_THAT(r.message, Catch::Contains("stall"));
+    CHECK(r.stop_sent);
+    const auto got = lb.received();
+    CHECK(got.size() >= 80);
+    check_prefix(got, motion, got.size());
+    CHECK(r.acknowledged <= got.size());
+  }
+  SECTION("stall (gen 3): the state poll times out") {
+    SimFaults f;
+    f.stall_after = 100;
+    f.stall_seconds = 1.0;
+    Loopback lb(3, f);
+    ClientSink sink(lb.client);
+    const auto r = stream_to(motion, T, sink);
+    CHECK(r.status == StreamStatus::sink_failed);
+    CHECK_THAT(r.message, Catch::Contains("stall"));
+    const auto got = lb.received();
+    check_prefix(got, motion, got.size());
+    CHECK(r.sent >= got.size());
+  }
+  SECTION("malformed reply (gen 2)") {
+    SimFaults f;
+    f.malformed_reply_at = 150;
+    Loopback lb(2, f);
+    ClientSink sink(lb.client);
+    const auto r = stream_to(motion, T, sink);
+    CHECK(r.status == StreamStatus::sink_failed);
+    CHECK(r.stop_sent);
+    const auto got = lb.received();
+    check_prefix(got, motion, got.size());
+    CHECK(r.acknowledged <= got.size());
+    CHECK(r.acknowledged >= 149);
+  }
+  SECTION("controller error code (gen 2 reply, gen 3 state)") {
+    for (int gen : {2, 3}) {
+      SimFaults f;
+      f.error_at = 90;
+      f.error_code = 0x1001;
+      Loopback lb(gen, f);
+      ClientSink sink(lb.client);
+      const auto r = stream_to(motion, T, sink);
+      CHECK(r.status == StreamStatus::sink_failed);
+      CHECK(r.controller_code == 0x1001);
+      CHECK(r.stop_sent);
+      const auto got = lb.received();
+      check_prefix(got, motion, got.size());
+      // Message 90 raised the fault (gen 3: state polls are messages too); nothing after it ran.
+      CHECK(got.size() >= 85);
+      CHECK(got.size() <= 89);
+    }
+  }
+  SECTION("replies split across TCP segments complete normally (gen 2)") {
+    SimFaults f;
+    f.split_replies = 16;  // ~6 pieces a reply, 1 ms apart: within a 10 ms period
+    Loopback lb(2, f);
+    ClientSink sink(lb.client);
+    const auto shorter = smooth_motion(100);
+    const auto r = stream_to(shorter, 0.01, sink);
+    CHECK(r.status == StreamStatus::ok);
+    CHECK(r.acknowledged == shorter.size());
+    std::this_thread::sleep_for(50ms);
+    check_prefix(lb.received(), shorter, shorter.size());
+  }
+  SECTION("slow acks (30 ms late) complete normally (gen 2)") {
+    SimFaults f;
+    f.ack_delay_seconds = 0.03;
+    Loopback lb(2, f);
+    ClientSink sink(lb.client);
+    const auto r = stream_to(motion, T, sink);
+    CHECK(r.status == StreamStatus::ok);
+    CHECK(r.acknowledged == motion.size());
+    std::this_thread::sleep_for(50ms);
+    check_prefix(lb.received(), motion, motion.size());
+  }
+  SECTION("producer slower than the period: underruns, nothing lost") {
+    Loopback lb(2);
+    ClientSink sink(lb.client);
+    const auto r = stream_to(motion, T, sink, 250ms);  // 100 setpoints take 200 ms
+    CHECK(r.status == StreamStatus::ok);
+    CHECK(r.underruns > 0);
+    std::this_thread::sleep_for(50ms);
+    check_prefix(lb.received(), motion, motion.size());
+  }
+}
