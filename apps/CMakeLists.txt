@@ -3,11 +3,16 @@ find_package(CLI11 2 REQUIRED)
 add_executable(scrubplan-curve scrubplan_curve.cpp)
 target_link_libraries(scrubplan-curve PRIVATE scrubplan::io CLI11::CLI11 scrubplan_warnings)
 
-add_executable(scrubplan-plan scrubplan_plan.cpp)
-target_link_libraries(scrubplan-plan PRIVATE scrubplan::io CLI11::CLI11 scrubplan_warnings)
+# What scrubplan-plan and scrubplan-run share: frame sources, planning options, arms, exits.
+add_library(scrubplan_plan_cli STATIC plan_cli.cpp)
+target_link_libraries(scrubplan_plan_cli PUBLIC scrubplan::io CLI11::CLI11
+  PRIVATE scrubplan_warnings)
 # The default scene's mesh: $SCRUBPLAN_DATA_DIR, <prefix>/share/scrubplan/data, or this tree.
-target_compile_definitions(scrubplan-plan PRIVATE
+target_compile_definitions(scrubplan_plan_cli PRIVATE
   SCRUBPLAN_SOURCE_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+
+add_executable(scrubplan-plan scrubplan_plan.cpp)
+target_link_libraries(scrubplan-plan PRIVATE scrubplan_plan_cli scrubplan_warnings)
 
 if(SCRUBPLAN_INSTALL)
   install(TARGETS scrubplan-curve scrubplan-plan RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

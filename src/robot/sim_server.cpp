@@ -55,6 +55,8 @@ struct SimServer::Impl {
   }
 
   void drop_client() {
+    // The end of a session: the logs on disk are complete up to here (a client may read them).
+    core.flush_logs();
     sock::close_fd(client_fd);
     splitter.reset();
     outq.clear();

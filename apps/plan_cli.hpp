@@ -1,0 +1,126 @@
+// apps/plan_cli.hpp — what scrubplan-plan and scrubplan-run share: the frame sources (cloud
+// file, depth image, mesh or the default scene through the virtual camera), the planning
+// options and their checks, the arm models, the timing options, and the apps' exit codes.
+//   exit 0 ok, 2 bad input or arguments (one line on stderr), 3 unreachable (nothing written or
+//   sent), 4 (scrubplan-run) the link or the controller failed, 1 internal.
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstdlib>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "scrubplan/arm.hpp"
+#include "scrubplan/io/intrinsics.hpp"
+#include "scrubplan/io/result.hpp"
+#include "scrubplan/plan.hpp"
+#include "scrubplan/timing.hpp"
+
+namespace scrubplan::app {
+
+constexpr double kPi = 3.14159265358979323846;
+
+/// Bad input or arguments: exit code 2.
+struct BadInput {
+  std::string message;
+};
+/// A region the arm cannot follow: exit code 3, nothing written.
+struct Unreachable {
+  std::string message;
+};
+
+template <typename T>
+T value_or_throw(io::Result<T> r) {
+  if (!r) throw BadInput{r.error()};
+  return std::move(r).value();
+}
+
+double seconds_since(std::chrono::steady_clock::time_point t0);
+bool has_suffix(const std::string& s, const std::string& suffix);
+/// A data file: $SCRUBPLAN_DATA_DIR, <prefix>/share/scrubplan/data, or the source tree.
+std::string find_data(const std::string& relative);
+
+/// "a,b,c" → N finite numbers. @throws BadInput naming `what`.
+template <std::size_t N>
+std::array<double, N> parse_list(const std::string& text, const char* what) {
+  std::array<double, N> v{};
+  std::size_t count = 0, pos = 0;
+  while (pos <= text.size()) {
+    const std::size_t c = std::min(text.find(',', pos), text.size());
+    const std::string cell = text.substr(pos, c - pos);
+    pos = c + 1;
+    if (count >= N)
+      throw BadInput{std::string(what) + ": expected " + std::to_string(N) + " numbers"};
+    char* end = nullptr;
+    v[count] = std::strtod(cell.c_str(), &end);
+    if (cell.empty() || end != cell.c_str() + cell.size() || !std::isfinite(v[count])) {
+      throw BadInput{std::string(what) + ": '" + cell + "' is not a finite number"};
+    }
+    ++count;
+  }
+  if (count != N)
+    throw BadInput{std::string(what) + ": expected " + std::to_string(N) + " numbers"};
+  return v;
+}
+
+/// One depth frame.
+struct Frame {
+  PointCloud<double> cloud;                           // organized, camera frame
+  std::optional<std::vector<Eigen::Vector3d>> truth;  // per-pixel true normals (virtual)
+  std::optional<Eigen::AlignedBox3d> default_crop;    // default scene: the back, camera frame
+  std::string description;
+  double load_seconds = 0;
+};
+
+/// The planning command line (the option values, then what configure() derives).
+struct PlanCli {
+  std::string cloud_path, depth_path, intrinsics_path, mesh_path, camera_pose_text, roi_text;
+  std::string box_camera_text, box_base_text, base_T_camera_path;
+  std::vector<std::string> mesh_groups;
+  double mesh_scale = 1.0, distance = 0.7;
+  int subdivide = -1;
+  std::string noise = "d435";
+  std::uint64_t seed = 1;
+  bool auto_region_flag = false, serpentine = false;
+  PlanOptions<double> o;
+  double contour_deg = 5.0;
+  double tool_length = 0.10, press_depth = 0.005;
+  int median = 5;
+  std::size_t lines = 20;
+  std::string normals = "dense", orientation, line_orientation = "rows";
+  int smooth_window = -1;
+  double speed = 0.05, period_ms = 10.0, standoff = 0.03, max_incidence_deg = -1;
+  // Derived.
+  std::optional<io::CameraIntrinsics> intrinsics;
+  bool default_placement = false;
+};
+
+/// The frame sources (--cloud | --depth | --mesh, --intrinsics, the virtual camera's options)
+/// and the planning options (region, scan lines, normals, tool frames, --base-T-camera).
+void add_plan_options(CLI::App& app, PlanCli& c);
+/// --speed, --period-ms, --standoff; `what` prefixes their help ("with --robot: ").
+void add_motion_options(CLI::App& app, PlanCli& c, const std::string& what);
+/// Loads or renders the frame (sets c.intrinsics). @throws BadInput.
+Frame load_frame(PlanCli& c);
+/// Turns the option values into c.o; `robot`: a robot follows the plan (serpentine, symmetric
+/// tool, smooth orientation, 60° region bound, the default placement). @throws BadInput.
+void configure(PlanCli& c, const Frame& frame, bool robot);
+/// rm65-b, rm65-6f or a URDF file. @throws BadInput.
+Arm<double> make_arm(const std::string& spec);
+TimingOptions<double> timing_options(const PlanCli& c);
+/// Every IK solution of the standoff pose above the first sample with a pose (the start
+/// candidates of time_parameterize()).
+std::vector<Eigen::VectorXd> start_candidates(const Arm<double>& arm,
+                                              const std::vector<PathFrames<double>>& frames,
+                                              const TimingOptions<double>& to);
+/// The shared main(): runs `run`, maps BadInput / Unreachable / scrubplan::Error / other
+/// exceptions to exit codes 2 / 3 / 2 / 1 with one line on stderr prefixed by `name`.
+int guarded_main(const char* name, int (*run)(int, char**), int argc, char** argv);
+
+}  // namespace scrubplan::app
