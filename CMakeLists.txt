@@ -90,7 +90,8 @@ add_library(scrubplan_robot
   src/robot/client.cpp
   src/robot/sim_core.cpp
   src/robot/sim_server.cpp
-  src/robot/stream_sink.cpp)
+  src/robot/stream_sink.cpp
+  src/robot/exec_log.cpp)
 add_library(scrubplan::robot ALIAS scrubplan_robot)
 set_target_properties(scrubplan_robot PROPERTIES EXPORT_NAME robot POSITION_INDEPENDENT_CODE ON)
 target_include_directories(scrubplan_robot PUBLIC

@@ -34,3 +34,21 @@ target_link_libraries(scrubplan-handeye PRIVATE scrubplan::io CLI11::CLI11 scrub
 if(SCRUBPLAN_INSTALL)
   install(TARGETS scrubplan-handeye RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
+
+# scrubplan-run: segmented planning + real-time streaming to the RM-65 (issue 5). The OpenNI2
+# camera source is compiled when Debian's libopenni2-dev is present.
+find_path(SCRUBPLAN_OPENNI2_INCLUDE_DIR OpenNI.h PATH_SUFFIXES openni2)
+find_library(SCRUBPLAN_OPENNI2_LIBRARY OpenNI2)
+add_executable(scrubplan-run scrubplan_run.cpp camera_source.cpp)
+target_link_libraries(scrubplan-run PRIVATE scrubplan_plan_cli scrubplan::robot scrubplan_warnings)
+if(SCRUBPLAN_OPENNI2_INCLUDE_DIR AND SCRUBPLAN_OPENNI2_LIBRARY)
+  message(STATUS "scrubplan: scrubplan-run with the OpenNI2 camera (${SCRUBPLAN_OPENNI2_LIBRARY})")
+  target_compile_definitions(scrubplan-run PRIVATE SCRUBPLAN_HAVE_OPENNI2=1)
+  target_include_directories(scrubplan-run SYSTEM PRIVATE ${SCRUBPLAN_OPENNI2_INCLUDE_DIR})
+  target_link_libraries(scrubplan-run PRIVATE ${SCRUBPLAN_OPENNI2_LIBRARY})
+else()
+  message(STATUS "scrubplan: scrubplan-run without OpenNI2 (libopenni2-dev not found)")
+endif()
+if(SCRUBPLAN_INSTALL)
+  install(TARGETS scrubplan-run RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()

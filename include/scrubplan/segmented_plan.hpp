@@ -150,6 +150,7 @@ struct MotionChunk {
   std::vector<Setpoint<Scalar>> setpoints;  ///< t from the start of the whole motion
   PathFrames<Scalar> frames;                ///< the line's tool frames (base frame)
   double planning_seconds = 0;              ///< wall time spent on this chunk (geometry + timing)
+  double geometry_seconds = 0;              ///< of which fit, samples, normals, frames
   std::size_t segments = 0;                 ///< geometry segments of its line
 };
 
@@ -264,6 +265,7 @@ class SegmentedPlanner {
     if (cursor_ >= lines_.lines.size()) return std::nullopt;
     const std::size_t i = cursor_++;
     PathFrames<Scalar> frames = frames_of(i);
+    const double geometry = seconds_since(t0);
     MotionChunk<Scalar> chunk;
     chunk.line = i;
     chunk.segments = sampled_[i]->segments;
@@ -324,7 +326,9 @@ class SegmentedPlanner {
     }
     chunk.frames = std::move(frames);
     chunk.planning_seconds = seconds_since(t0);
+    chunk.geometry_seconds = geometry;
     planning_seconds_ += chunk.planning_seconds;
+    geometry_seconds_ += geometry;
     return chunk;
   }
 
@@ -341,6 +345,7 @@ class SegmentedPlanner {
   std::size_t setpoints_emitted() const { return emitted_; }
   double prepare_seconds() const { return prepare_seconds_; }
   double planning_seconds() const { return planning_seconds_; }  ///< next() time, summed
+  double geometry_seconds() const { return geometry_seconds_; }  ///< its geometry part
   Scalar max_speed_ratio() const { return max_speed_ratio_; }
   Scalar max_accel_ratio() const { return max_accel_ratio_; }
   std::size_t ik_calls() const { return ik_calls_; }
@@ -436,7 +441,7 @@ class SegmentedPlanner {
   std::size_t cursor_ = 0, emitted_ = 0, ik_calls_ = 0;
   std::optional<Vec> last_q_;
   PathSample<Scalar> last_sample_{};
-  double prepare_seconds_ = 0, planning_seconds_ = 0;
+  double prepare_seconds_ = 0, planning_seconds_ = 0, geometry_seconds_ = 0;
   Scalar max_speed_ratio_ = 0, max_accel_ratio_ = 0;
 };
 

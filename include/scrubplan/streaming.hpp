@@ -13,11 +13,20 @@
 // false once the stream has stopped (the producer should then return). Setpoints are numbered
 // 0, 1, 2, … in push order; the streaming thread sends them in that order, each exactly once.
 //
+// The first send may take long (a sink that first moves the arm to the first setpoint with a
+// planned move): the deadlines are anchored at its return.
+//
 // Underrun. A period that finds the queue empty while the producer is still working sends
 // nothing: the arm holds the last setpoint (the RM-65's pass-through mode keeps its last target),
 // and the period is counted. The deadlines stay absolute; the queued setpoints that follow are
 // sent one per period from the next deadline. (With SegmentedPlanner every chunk ends at rest, so
 // an underrun between chunks holds a resting arm.)
+//
+// Lateness. A send that leaves more than half a period after its deadline re-anchors the
+// deadlines at its own time (a slip): the arm then gets the next setpoint a period later, as
+// planned, instead of a burst of late ones (which would move it faster than the plan). Each
+// wait sleeps until `spin` before the deadline and spins the rest; optionally the streaming
+// thread runs under SCHED_FIFO.
 //
 // Failures. Every send and every poll (called once per period, after the send) may report a
 // SinkError: a lost link, a controller error code, a stall (the sink's own watchdog), a malformed
@@ -51,6 +60,11 @@
 #include <thread>
 #include <utility>
 #include <vector>
+
+#if defined(__unix__) || defined(__APPLE__)
+#include <pthread.h>
+#include <sched.h>
+#endif
 
 #include "scrubplan/error.hpp"
 #include "scrubplan/spsc_queue.hpp"
@@ -91,6 +105,12 @@ struct StreamOptions {
   /// Send nothing until this many setpoints are queued or the producer is done (a cushion
   /// against underruns; 1 = start with the first setpoint).
   std::size_t start_after = 1;
+  /// Sleep until this long before each deadline, then spin to it (s): trims the wake-up latency
+  /// of the sleep at the cost of a little CPU (1 % at 10 ms with the default).
+  double spin = 100e-6;
+  /// > 0: run the streaming thread under SCHED_FIFO at this priority while streaming (needs
+  /// CAP_SYS_NICE or root; without it the stream runs at normal priority and reports so).
+  int realtime_priority = 0;
 };
 
 /// Percentiles of a set of durations (s).
@@ -135,6 +155,10 @@ struct StreamReport {
   double stream_time = 0;            ///< s from the first send to the last period
   std::size_t periods = 0;           ///< periods from the first send on (sends + underruns + idle)
   std::size_t underruns = 0;  ///< periods with the queue empty while the producer was working
+  /// Sends later than half a period: the deadlines were re-anchored after each (time stretched,
+  /// never a burst of late setpoints that would move the arm faster than planned).
+  std::size_t slips = 0;
+  bool realtime = false;  ///< the streaming thread ran under SCHED_FIFO
   std::size_t max_queue_depth = 0;
   DurationStats lateness;  ///< each send's delay after its deadline
 };
@@ -202,6 +226,10 @@ class Stream {
         std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(o_.period));
     std::vector<double> late;
     std::optional<SinkError> err;
+    const auto spin = std::chrono::duration_cast<clock::duration>(
+        std::chrono::duration<double>(std::max(0.0, o_.spin)));
+    RealtimeScope rt(o_.realtime_priority);
+    r.realtime = rt.active;
     bool started = false;
     clock::time_point first{}, deadline{};
     Item item;
@@ -223,7 +251,9 @@ class Stream {
           continue;
         }
       } else {
-        std::this_thread::sleep_until(deadline);
+        std::this_thread::sleep_until(deadline - spin);
+        while (clock::now() < deadline) {
+        }
       }
       const auto now = clock::now();
       r.max_queue_depth = std::max(r.max_queue_depth, queue_.size());
@@ -232,7 +262,16 @@ class Stream {
         if (r.sent == 0) r.time_to_first_command = std::chrono::duration<double>(now - t0).count();
         err = sink_.send(item.index, item.q);
         if (err) break;
+        // The first send may block (a sink that moves the arm to the start first): the periods
+        // count from its return.
+        if (r.sent == 0) deadline = clock::now();
         ++r.sent;
+        // A send that left more than half a period late: re-anchor, so that the next setpoint
+        // still follows it by a period (the motion is stretched, never compressed).
+        if (now - deadline > period / 2) {
+          deadline = clock::now();
+          ++r.slips;
+        }
         sent_.store(r.sent, std::memory_order_release);
       } else if (producer_done.load(std::memory_order_acquire) && queue_.empty()) {
         break;  // everything sent
@@ -285,6 +324,28 @@ class Stream {
   struct Item {
     std::size_t index = 0;
     Joints q = Joints::Zero();
+  };
+  // SCHED_FIFO for the calling thread while it lives (where permitted).
+  struct RealtimeScope {
+    bool active = false;
+#if defined(__unix__) || defined(__APPLE__)
+    int old_policy = 0;
+    sched_param old_param{};
+    explicit RealtimeScope(int priority) {
+      if (priority <= 0) return;
+      if (pthread_getschedparam(pthread_self(), &old_policy, &old_param) != 0) return;
+      sched_param p{};
+      p.sched_priority = std::min(priority, sched_get_priority_max(SCHED_FIFO));
+      active = pthread_setschedparam(pthread_self(), SCHED_FIFO, &p) == 0;
+    }
+    ~RealtimeScope() {
+      if (active) pthread_setschedparam(pthread_self(), old_policy, &old_param);
+    }
+#else
+    explicit RealtimeScope(int) {}
+#endif
+    RealtimeScope(const RealtimeScope&) = delete;
+    RealtimeScope& operator=(const RealtimeScope&) = delete;
   };
   Sink& sink_;
   StreamOptions o_;

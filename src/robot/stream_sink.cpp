@@ -19,6 +19,14 @@ SinkError ClientSink::error_of(const Status& s) {
 }
 
 std::optional<SinkError> ClientSink::send(std::size_t /*index*/, const Joints& q) {
+  if (sent_ == 0 && o_.move_to_start_v > 0) {
+    if (const Status m = client_.movej(q, o_.move_to_start_v); !m.ok()) return error_of(m);
+    const auto arrival = client_.wait_trajectory(o_.move_timeout);
+    if (!arrival.ok()) return error_of(arrival.status());
+    if (!arrival->arrived) {
+      return SinkError{"the move to the first setpoint did not arrive (stopped or refused)", 0};
+    }
+  }
   const Status s = client_.movej_canfd(q, o_.follow);
   if (!s.ok()) return error_of(s);
   ++sent_;

@@ -97,6 +97,12 @@ struct ExecRecord {
   Pose3d base_T_flange = Pose3d::Identity();
 };
 
+/// Parses an executed-motion log (the CSV SimConfig::exec_log_path writes: t, mode, q1..q6 in
+/// rad, x, y, z in m, roll, pitch, yaw in rad). A failure names the source, line and problem.
+Result<std::vector<ExecRecord>> parse_exec_log(std::string_view text, std::string_view source);
+/// Reads and parses the log at `path` (a status if it cannot be read).
+Result<std::vector<ExecRecord>> read_exec_log(const std::string& path);
+
 /// One received motion command: its message number, name, whether it was accepted, and its
 /// joint target (rad; the IK solution for pose commands, zero when none).
 struct CommandRecord {

@@ -12,6 +12,9 @@
 // client's reply timeout is a stall; a state with an error code is a controller error. Any
 // error the client reports (lost link, malformed reply, arm_err in a reply) ends the stream.
 //
+// Move to start (move_to_start_v > 0): the first send() is a movej to the first setpoint and
+// waits for its current_trajectory_state push (a refusal or no arrival is an error).
+//
 // stop(): set_arm_slow_stop (the client reconnects once for it when the link is down), then one
 // state query for the joints where the arm came to rest (stop_joints()).
 #pragma once
@@ -31,6 +34,10 @@ struct StreamSinkOptions {
   bool follow = true;                             ///< movej_canfd follow flag (true: high follow)
   std::chrono::milliseconds stall_timeout{250};   ///< gen 2: longest wait for a frame's reply
   std::chrono::milliseconds state_interval{100};  ///< gen 3: state polling period
+  /// > 0: the first setpoint is reached by a planned movej at this v% and its arrival awaited
+  /// (within `move_timeout`) before the first pass-through frame; 0: stream from where the arm is.
+  int move_to_start_v = 0;
+  std::chrono::milliseconds move_timeout{60000};
 };
 
 class ClientSink {

@@ -1,0 +1,354 @@
+// scrubplan-run — the main job: one depth frame → segmented planning on a producer thread →
+// a bounded SPSC queue → one joint setpoint per controller period to the RM-65 (movej_canfd), the
+// arm moving after the first segment while the rest is planned (paper §4.1, Fig. 8, Table 1).
+//
+//   scrubplan-run --camera virtual|file:PATH|openni2[:URI] [planning options as scrubplan-plan]
+//                 --robot HOST:PORT [--arm rm65-b] [--generation 3] [--period-ms 10]
+//                 [--segment-points 16] [--speed 0.05] [--sim-log exec.csv] [--dry-run]
+//
+// Before streaming the arm is brought to the first setpoint by a planned movej (its arrival
+// awaited). At the end it prints time to first command, planning time, motion time, underruns,
+// period lateness, the tracking error against the simulator's executed log (--sim-log, the file
+// rm65-sim --log writes), and the paper's Table 1 measured both ways: segmented, and planning
+// everything first (plan_frame + time_parameterize on the same frame, timed in the same run).
+// Exit codes: 0 ok, 2 bad input, 3 unreachable (the arm stops at rest after the lines already
+// streamed), 4 link or controller failure (slow stop sent; the last acknowledged setpoint named),
+// 1 internal. Ctrl-C slow-stops the arm.
+#include <CLI/CLI.hpp>
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "camera_source.hpp"
+#include "plan_cli.hpp"
+#include "scrubplan/robot/client.hpp"
+#include "scrubplan/robot/simulator.hpp"
+#include "scrubplan/robot/stream_sink.hpp"
+#include "scrubplan/segmented_plan.hpp"
+#include "scrubplan/streaming.hpp"
+#include "scrubplan/tracking.hpp"
+
+namespace {
+
+using namespace scrubplan::app;
+using scrubplan::robot::Joints;
+
+std::atomic<bool> g_interrupted{false};
+extern "C" void on_sigint(int) {
+  g_interrupted.store(true);
+}
+
+// Where the streamed setpoints came from: chunk boundaries for the progress line.
+struct Progress {
+  std::mutex m;
+  std::vector<std::size_t> chunk_end;  // setpoint count after each chunk
+  std::size_t lines = 0;
+  bool planning_done = false;
+  std::size_t line_of(std::size_t sent) {
+    std::lock_guard<std::mutex> lock(m);
+    std::size_t i = 0;
+    while (i < chunk_end.size() && chunk_end[i] <= sent) ++i;
+    return std::min(i + 1, std::max<std::size_t>(lines, 1));
+  }
+};
+
+struct Baseline {  // plan everything first, on the same frame
+  double plan_s = 0, timing_s = 0;
+  std::size_t setpoints = 0;
+  double duration = 0;
+  bool ok = false;
+  std::string message;
+};
+
+Baseline plan_everything_first(const PlanCli& c, const Frame& frame,
+                               const scrubplan::Arm<double>& arm,
+                               const scrubplan::TimingOptions<double>& to) {
+  Baseline b;
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto plan = scrubplan::plan_frame(frame.cloud, c.o);
+  b.plan_s = seconds_since(t0);
+  if (!plan.ok()) {
+    b.message = plan.message;
+    return b;
+  }
+  const auto t1 = std::chrono::steady_clock::now();
+  const auto starts = start_candidates(arm, plan.frames, to);
+  const auto j = scrubplan::time_parameterize(plan.frames, arm.ik(), arm.limits(), to, starts);
+  b.timing_s = seconds_since(t1);
+  b.ok = j.ok();
+  b.message = j.message;
+  b.setpoints = j.setpoints.size();
+  b.duration = double(j.duration);
+  return b;
+}
+
+int run(int argc, char** argv) {
+  CLI::App app{
+      "scrubplan-run: plan the scrubbing of a back segment by segment and stream the joint\n"
+      "setpoints to an RM-65 controller (or rm65-sim) at the controller period while the rest\n"
+      "is planned. Units: m, rad, s (ms and deg where an option says so)."};
+  PlanCli c;
+  std::string camera = "virtual", robot_text, arm_spec = "rm65-b", sim_log;
+  int generation = 3, move_v = 20, rt_priority = 0;
+  bool dry_run = false, compare = true;
+  std::size_t segment_points = 16, segment_overlap = 4, start_after = 1;
+  app.add_option("--camera", camera,
+                 "virtual (the default scene, or --mesh), file:PATH (PCD/PLY cloud or 16-bit "
+                 "PNG/TIFF depth image with --intrinsics), openni2[:URI] (a device or .oni file)");
+  add_plan_options(app, c);
+  app.add_option("--robot", robot_text, "the controller: HOST:PORT (e.g. 127.0.0.1:8080)");
+  app.add_option("--arm", arm_spec, "arm model for planning: rm65-b (default), rm65-6f, URDF");
+  app.add_option("--generation", generation, "controller generation: 2 (a reply per frame), 3")
+      ->check(CLI::IsMember({2, 3}));
+  add_motion_options(app, c, "");
+  app.add_option("--segment-points", segment_points, "data points per segment N (default 16)")
+      ->check(CLI::Range(4, 100000));
+  app.add_option("--segment-overlap", segment_overlap,
+                 "data points past a segment's end in its fit (default 4)")
+      ->check(CLI::Range(0, 1000));
+  app.add_option("--start-after", start_after,
+                 "queued setpoints before the first is sent (default 1: at once)")
+      ->check(CLI::Range(1, 1000000));
+  app.add_option("--move-v", move_v, "speed of the planned move to the start (v%, default 20)")
+      ->check(CLI::Range(1, 100));
+  app.add_option("--rt-priority", rt_priority,
+                 "run the streaming thread under SCHED_FIFO at this priority (needs root or "
+                 "CAP_SYS_NICE; falls back to normal priority; default 0: off)")
+      ->check(CLI::Range(0, 99));
+  app.add_option("--sim-log", sim_log,
+                 "the simulator's executed-motion CSV (rm65-sim --log): tracking error");
+  app.add_flag("--dry-run", dry_run, "plan both ways and report; connect to nothing");
+  app.add_flag("!--no-compare", compare, "skip the plan-everything-first comparison");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    if (e.get_exit_code() == 0) return app.exit(e);
+    throw BadInput{e.what()};
+  }
+  if (robot_text.empty() && !dry_run)
+    throw BadInput{"--robot HOST:PORT is required (or --dry-run)"};
+  std::optional<scrubplan::robot::Endpoint> endpoint;
+  if (!robot_text.empty()) {
+    endpoint = scrubplan::robot::parse_endpoint(robot_text);
+    if (!endpoint) throw BadInput{"--robot: expected HOST:PORT, got '" + robot_text + "'"};
+  }
+
+  // ---- the frame ----
+  const Frame frame = acquire_frame(camera, c);
+  configure(c, frame, true);
+  if (c.normals == "dense" && !c.o.intrinsics) {
+    c.o.intrinsics = scrubplan::estimate_intrinsics(frame.cloud);
+  }
+  const auto arm = make_arm(arm_spec);
+  if (arm.dof() != 6) throw BadInput{arm.name() + ": the RM-65 link streams 6 joints"};
+  const auto to = timing_options(c);
+  std::printf("scrubplan-run  %s\n", frame.description.c_str());
+  std::printf("  arm %s, period %.3g ms, scrub speed %.3g m/s, segments of %zu data points\n",
+              arm.name().c_str(), c.period_ms, c.speed, segment_points);
+
+  // ---- plan everything first (the Table 1 baseline), on the same frame ----
+  Baseline base;
+  if (compare) base = plan_everything_first(c, frame, arm, to);
+
+  // ---- segmented: the producer ----
+  const auto t_start = std::chrono::steady_clock::now();
+  scrubplan::SegmentedPlanner<double> planner(frame.cloud, c.o, arm, to,
+                                              {segment_points, segment_overlap});
+  Progress progress;
+  std::vector<Eigen::Vector3d> planned_tcp;  // written by the producer, read after join
+  const auto tool = c.o.frames.flange_T_tool;
+  double prepare_s = 0, first_chunk_s = 0;
+  std::size_t planned = 0, chunks = 0;
+  const auto produce = [&](auto&& push) {
+    if (!planner.prepare()) return;
+    prepare_s = planner.prepare_seconds();
+    {
+      std::lock_guard<std::mutex> lock(progress.m);
+      progress.lines = planner.line_count();
+    }
+    while (auto chunk = planner.next()) {
+      if (chunks == 0) first_chunk_s = seconds_since(t_start);
+      ++chunks;
+      for (const auto& sp : chunk->setpoints) {
+        planned_tcp.push_back((arm.forward(sp.q) * tool).translation());
+        if (!push(Joints(sp.q))) return;
+        ++planned;
+      }
+      std::lock_guard<std::mutex> lock(progress.m);
+      progress.chunk_end.push_back(planned);
+    }
+    std::lock_guard<std::mutex> lock(progress.m);
+    progress.planning_done = true;
+  };
+
+  scrubplan::StreamReport rep;
+  std::optional<Joints> stop_q;
+  if (dry_run) {
+    // Plan only: the producer into a sink that takes every setpoint at once.
+    struct Null {
+      std::size_t n = 0;
+      std::optional<scrubplan::SinkError> send(std::size_t, const Joints&) {
+        ++n;
+        return std::nullopt;
+      }
+      std::optional<scrubplan::SinkError> poll() { return std::nullopt; }
+      std::optional<scrubplan::SinkError> finish(double) { return std::nullopt; }
+      std::size_t acknowledged() const { return n; }
+      bool stop() { return true; }
+    } null;
+    scrubplan::StreamOptions so;
+    so.period = 1e-6;  // as fast as the planner
+    scrubplan::Stream<Null> stream(null, so);
+    rep = stream.run(produce);
+  } else {
+    scrubplan::robot::ClientOptions co;
+    co.generation = generation;
+    co.reply_timeout = std::chrono::milliseconds(500);
+    scrubplan::robot::Client client(co);
+    if (const auto s = client.connect(*endpoint); !s.ok()) {
+      throw BadInput{"--robot " + robot_text + ": " + s.describe()};
+    }
+    scrubplan::robot::StreamSinkOptions ko;
+    ko.move_to_start_v = move_v;
+    scrubplan::robot::ClientSink sink(client, ko);
+    scrubplan::StreamOptions so;
+    so.period = to.period;
+    so.start_after = start_after;
+    so.realtime_priority = rt_priority;
+    scrubplan::Stream<scrubplan::robot::ClientSink> stream(sink, so);
+    std::signal(SIGINT, on_sigint);
+    std::atomic<bool> done{false};
+    std::thread monitor([&] {
+      auto next = std::chrono::steady_clock::now() + std::chrono::seconds(1);
+      while (!done.load()) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        if (g_interrupted.load()) stream.cancel();
+        if (std::chrono::steady_clock::now() < next) continue;
+        next += std::chrono::seconds(1);
+        const std::size_t sent = stream.sent();
+        std::size_t total = 0, lines = 0;
+        bool all = false;
+        {
+          std::lock_guard<std::mutex> lock(progress.m);
+          total = progress.chunk_end.empty() ? 0 : progress.chunk_end.back();
+          lines = progress.lines;
+          all = progress.planning_done;
+        }
+        std::printf(
+            "  [%6.1f s] line %zu of %zu, %zu of %zu%s setpoints sent (%.0f%%), queue %zu\n",
+            seconds_since(t_start), progress.line_of(sent), lines, sent, total, all ? "" : "+",
+            total ? 100.0 * double(sent) / double(total) : 0.0, stream.queue_depth());
+        std::fflush(stdout);
+      }
+    });
+    rep = stream.run(produce);
+    done.store(true);
+    monitor.join();
+    stop_q = sink.stop_joints();
+    client.disconnect();  // the simulator flushes its log
+  }
+  const double wall_s = seconds_since(t_start);
+
+  // ---- tracking error against the simulator's executed log ----
+  std::optional<scrubplan::PathDeviation<double>> tracking;
+  std::size_t exec_rows = 0;
+  if (!sim_log.empty() && !dry_run && !planned_tcp.empty()) {
+    std::optional<std::vector<scrubplan::robot::ExecRecord>> log;
+    for (int attempt = 0; attempt < 40 && !log; ++attempt) {  // the simulator flushes on close
+      auto r = scrubplan::robot::read_exec_log(sim_log);
+      if (r.ok() && !r->empty() && r->back().mode != "canfd") log = std::move(r).value();
+      if (!log) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    if (!log) {
+      auto r = scrubplan::robot::read_exec_log(sim_log);
+      if (!r.ok()) throw BadInput{"--sim-log: " + r.status().describe()};
+      log = std::move(r).value();
+    }
+    std::vector<Eigen::Vector3d> executed;
+    for (const auto& e : *log) {
+      if (e.mode != "canfd") continue;
+      executed.push_back((arm.forward(e.q) * tool).translation());
+    }
+    exec_rows = executed.size();
+    if (!executed.empty()) tracking = scrubplan::path_deviation(planned_tcp, executed);
+  }
+
+  // ---- report ----
+  const double T = to.period;
+  std::printf("  region + scan lines %.3f ms; %zu lines, %zu chunks, %zu setpoints planned\n",
+              prepare_s * 1e3, planner.line_count(), chunks, planned);
+  std::printf("  time to first command %.3f ms (first chunk planned at %.3f ms)\n",
+              rep.time_to_first_command * 1e3, first_chunk_s * 1e3);
+  std::printf("  planning            %.3f ms in total on the producer thread (IK calls %zu)\n",
+              rep.producer_busy * 1e3, planner.ik_calls());
+  std::printf("  joint limits        max speed %.1f%%, max acceleration %.1f%% of the limits\n",
+              planner.max_speed_ratio() * 100, planner.max_accel_ratio() * 100);
+  if (!dry_run) {
+    std::printf(
+        "  motion              %.2f s streaming (%zu setpoints sent, %zu acknowledged, %zu "
+        "periods); wall %.2f s\n",
+        rep.stream_time, rep.sent, rep.acknowledged, rep.periods, wall_s);
+    std::printf(
+        "  real time           %zu underruns, %zu slips, max queue %zu; lateness after the "
+        "deadline p50 %.3f ms, p99 %.3f ms, max %.3f ms%s\n",
+        rep.underruns, rep.slips, rep.max_queue_depth, rep.lateness.p50 * 1e3,
+        rep.lateness.p99 * 1e3, rep.lateness.max * 1e3, rep.realtime ? " (SCHED_FIFO)" : "");
+    if (tracking) {
+      std::printf(
+          "  tracking            TCP vs planned path: max %.4f mm, mean %.4f mm (%zu "
+          "executed ticks)\n",
+          tracking->max * 1e3, tracking->mean * 1e3, exec_rows);
+    }
+  }
+  if (compare && base.ok) {
+    const double motion_s = double(planned > 0 ? planned - 1 : 0) * T;
+    const double seg_first =
+        rep.time_to_first_command > 0 ? rep.time_to_first_command : first_chunk_s;
+    std::printf("  Table 1             segmented | plan everything first | paper (s): yes | no\n");
+    std::printf("    before motion     %9.3f ms | %9.3f ms | 4.21 | 20.23\n", seg_first * 1e3,
+                (base.plan_s + base.timing_s) * 1e3);
+    std::printf("    path extraction   %9.3f ms | %9.3f ms | 4.65 | 18.89\n",
+                (prepare_s + planner.geometry_seconds()) * 1e3, base.plan_s * 1e3);
+    std::printf("    joint planning    %9.3f ms | %9.3f ms | #    | 50\n",
+                (planner.planning_seconds() - planner.geometry_seconds()) * 1e3,
+                base.timing_s * 1e3);
+    std::printf("    to completion     %9.3f s  | %9.3f s  | 58.86 | 80.12\n", seg_first + motion_s,
+                base.plan_s + base.timing_s + base.duration);
+  } else if (compare) {
+    std::printf("  Table 1             plan everything first failed: %s\n", base.message.c_str());
+  }
+
+  if (planner.status() != scrubplan::SegmentedStatus::ok) {
+    throw Unreachable{planner.message() + " (the arm stopped at rest after " +
+                      std::to_string(rep.sent) + " setpoints)"};
+  }
+  if (rep.status != scrubplan::StreamStatus::ok) {
+    std::fprintf(
+        stderr,
+        "scrubplan-run: stream %s: %s; slow stop %s; last acknowledged setpoint %s of "
+        "%zu sent\n",
+        scrubplan::to_string(rep.status), rep.message.c_str(),
+        rep.stop_confirmed ? "confirmed" : (rep.stop_sent ? "sent, unconfirmed" : "not sent"),
+        rep.last_acknowledged() ? std::to_string(*rep.last_acknowledged()).c_str() : "none",
+        rep.sent);
+    if (stop_q) {
+      std::fprintf(stderr, "scrubplan-run: the arm stopped at q = [");
+      for (int i = 0; i < 6; ++i) std::fprintf(stderr, "%s%.4f", i ? ", " : "", (*stop_q)[i]);
+      std::fprintf(stderr, "] rad\n");
+    }
+    return 4;
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  return scrubplan::app::guarded_main("scrubplan-run", run, argc, argv);
+}
