@@ -1,14 +1,30 @@
 #!/usr/bin/env bash
 # The README's main command: install what is needed, build the release apps, and run the main
-# job on its embedded defaults — scrubplan-plan on the default scene (the MakeHuman back seen by
-# the virtual D435-like depth camera from 0.7 m, with depth noise), printing its summary and
-# writing the trajectory (CSV, JSON) and the contact points with normals (PLY).
+# job on its embedded defaults — rm65-sim (the RM-65 controller simulator) on loopback, and
+# scrubplan-run against it: the default scene (the MakeHuman back seen by the virtual D435-like
+# depth camera from 0.7 m, with depth noise) planned segment by segment on one thread while the
+# other streams the joint setpoints at 10 ms; the report (time to first command, planning,
+# motion, real-time counters, tracking error against the simulator's log, the paper's Table 1
+# both ways); then the simulator is stopped. About 45 s of motion (3 scan lines).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
 cmake --preset release >/dev/null
-cmake --build --preset release --target scrubplan-plan >/dev/null
+cmake --build --preset release --target scrubplan-run rm65-sim >/dev/null
 out=build/release/demo
 mkdir -p "$out"
-./build/release/apps/scrubplan-plan --out "$out/traj.csv" --json "$out/traj.json" \
-  --ply "$out/frames.ply"
+apps=build/release/apps
+"$apps/rm65-sim" --listen 127.0.0.1:0 --log "$out/sim_exec.csv" >"$out/sim.txt" 2>&1 &
+sim_pid=$!
+trap 'kill "$sim_pid" 2>/dev/null || true; wait "$sim_pid" 2>/dev/null || true' EXIT
+port=""
+for _ in $(seq 1 100); do
+  port=$(sed -n 's/^rm65-sim listening on 127\.0\.0\.1:\([0-9]*\).*/\1/p' "$out/sim.txt")
+  [ -n "$port" ] && break
+  kill -0 "$sim_pid" 2>/dev/null || { cat "$out/sim.txt" >&2; exit 1; }
+  sleep 0.05
+done
+[ -n "$port" ] || { echo "demo: rm65-sim did not start" >&2; exit 1; }
+echo "demo: rm65-sim on 127.0.0.1:$port (log $out/sim_exec.csv)"
+"$apps/scrubplan-run" --robot "127.0.0.1:$port" --lines 4 --sim-log "$out/sim_exec.csv" \
+  --rt-priority 50

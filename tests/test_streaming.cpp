@@ -18,6 +18,7 @@
 #include "scrubplan/segmented_plan.hpp"
 #include "scrubplan/spsc_queue.hpp"
 #include "scrubplan/streaming.hpp"
+#include "scrubplan/tracking.hpp"
 #include "support/back_scene.hpp"
 
 using namespace scrubplan;
@@ -688,4 +689,79 @@ TEST_CASE("stream faults: each ends stopped with the stop index known and nothin
     std::this_thread::sleep_for(50ms);
     check_prefix(lb.received(), motion, motion.size());
   }
+}
+
+TEST_CASE("end to end: segmented plan → stream → simulator; each setpoint once, tracking ≤ 0.5 mm",
+          "[streaming][threads][e2e][planner]") {
+  auto sc = robot_scene(2);
+  sc.plan.region = RegionMode::rect;
+  sc.plan.roi = {290, 220, 350, 300};  // a small patch between the shoulder blades: a short run
+  sc.timing.standoff = 0.01;
+  const auto arm = Arm<double>::from_rm65(rm65::rm65_b());
+  SegmentedPlanner<double> planner(sc.cloud, sc.plan, arm, sc.timing, SegmentOptions{8, 3});
+  std::vector<Joints6> planned;
+  std::vector<Eigen::Vector3d> planned_tcp;
+  const Pose3d tool = sc.plan.frames.flange_T_tool;
+  for (int gen : {3}) {
+    Loopback lb(gen);
+    robot::StreamSinkOptions ko;
+    ko.move_to_start_v = 50;
+    ClientSink sink(lb.client, ko);
+    StreamOptions so;
+    so.period = sc.timing.period;
+    Stream<ClientSink> stream(sink, so);
+    const auto r = stream.run([&](auto push) {
+      if (!planner.prepare()) return;
+      while (auto c = planner.next()) {
+        for (const auto& sp : c->setpoints) {
+          planned.push_back(Joints6(sp.q));
+          planned_tcp.push_back((arm.forward(sp.q) * tool).translation());
+          if (!push(planned.back())) return;
+        }
+      }
+    });
+    INFO(planner.message() << " / " << r.message);
+    REQUIRE(planner.status() == SegmentedStatus::ok);
+    REQUIRE(r.status == StreamStatus::ok);
+    REQUIRE(planned.size() > 100);
+    CHECK(r.sent == planned.size());
+    CHECK(r.underruns == 0);
+    std::this_thread::sleep_for(100ms);  // the last setpoint reached
+    check_prefix(lb.received(), planned, planned.size());
+    // The executed motion: on the planned path, within the limits.
+    std::vector<Eigen::Vector3d> executed;
+    const auto log = lb.sim.executed();
+    const auto lim = arm.limits();
+    double worst_speed = 0;
+    const robot::ExecRecord* prev = nullptr;
+    for (const auto& e : log) {
+      CHECK((e.q.array() >= lim.lower.array() - 1e-9).all());
+      CHECK((e.q.array() <= lim.upper.array() + 1e-9).all());
+      if (e.mode == "canfd") {
+        executed.push_back((arm.forward(e.q) * tool).translation());
+        if (prev && prev->mode == "canfd" && e.t > prev->t) {
+          const Eigen::VectorXd v = (e.q - prev->q) / (e.t - prev->t);
+          worst_speed =
+              std::max(worst_speed, (v.cwiseAbs().array() / lim.max_speed.array()).maxCoeff());
+        }
+      }
+      prev = &e;
+    }
+    REQUIRE(executed.size() > planned.size());
+    const auto dev = path_deviation(planned_tcp, executed);
+    CHECK(dev.max <= 0.5e-3);
+    CHECK(worst_speed <= 1.0);
+  }
+}
+
+TEST_CASE("path_deviation: distances to a planned polyline", "[streaming][tracking]") {
+  // Planned: a square corner; executed: points 1 mm off the legs, and one cutting the corner.
+  std::vector<Eigen::Vector3d> planned{{0, 0, 0}, {0.1, 0, 0}, {0.1, 0.1, 0}};
+  std::vector<Eigen::Vector3d> executed{{0.02, 0.001, 0}, {0.099, 0.05, 0}, {0.095, 0.005, 0}};
+  const auto d = path_deviation(planned, executed);
+  CHECK(d.compared == 3);
+  CHECK(d.max == Approx(0.005).epsilon(1e-12));
+  CHECK(d.max_at == 2);
+  CHECK(d.mean == Approx((0.001 + 0.001 + 0.005) / 3).epsilon(1e-12));
+  CHECK_THROWS_AS(path_deviation<double>({}, executed), Error);
 }
