@@ -11,6 +11,10 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
 #include <optional>
 #include <random>
 #include <string>
@@ -79,9 +83,12 @@ class Arm {
     return std::get<SerialChain<Scalar>>(model_).forward(q);
   }
 
-  /// Joints within the limits that reach base_T_flange, continuing `previous` (the branch with
-  /// the smallest largest joint change, or the DLS seeded from it); without `previous`, the
-  /// most central branch (RM-65) or the best of a few seeds (chains). nullopt: unreachable.
+  /// Joints within the limits that reach base_T_flange, continuing `previous`: the branch with
+  /// the smallest largest joint change (RM-65), or the DLS seeded from it (chains; where that
+  /// fails — the branch leaves the limits — the candidate of inverse_all() with the smallest
+  /// largest joint change, each joint moved by 2π nearest `previous`, like the RM-65's branch
+  /// switch). Without `previous`, the most central solution (the largest smallest distance to a
+  /// limit). nullopt: unreachable (never NaN).
   std::optional<Vec> inverse(const Pose3<Scalar>& base_T_flange, const Vec* previous) const {
     if (const auto* m = std::get_if<rm65::Model<Scalar>>(&model_)) {
       const rm65::Joints<Scalar> ref =
@@ -97,27 +104,38 @@ class Arm {
     if (previous) {
       const auto r = inverse_dls(chain, base_T_flange, *previous, dls_);
       if (r.ok()) return r.q;
-      return std::nullopt;
-    }
-    // No reference: the limits' midpoint, then seeded random restarts (deterministic).
-    std::mt19937 rng(7);
-    Vec seed = (limits_.lower + limits_.upper) / Scalar(2);
-    for (int attempt = 0; attempt < 16; ++attempt) {
-      const auto r = inverse_dls(chain, base_T_flange, seed, dls_);
-      if (r.ok()) return r.q;
-      for (Eigen::Index j = 0; j < seed.size(); ++j) {
-        std::uniform_real_distribution<double> u(double(limits_.lower[j]),
-                                                 double(limits_.upper[j]));
-        seed[j] = Scalar(u(rng));
+      // The branch of `previous` leaves the limits here (or the solve stalled): as the closed
+      // form does, take the solution with the smallest largest joint change from `previous`
+      // among every start candidate, each joint moved by 2π to its value nearest `previous`
+      // inside the limits (a jump: time_parameterize() reports it as a discontinuity).
+      std::optional<Vec> best;
+      Scalar best_step = std::numeric_limits<Scalar>::infinity();
+      for (const Vec& c : inverse_all(base_T_flange)) {
+        Vec q = c;
+        for (Eigen::Index j = 0; j < q.size(); ++j) {
+          rm65::detail::unwrap_into<Scalar>(c[j], (*previous)[j], limits_.lower[j],
+                                            limits_.upper[j], Scalar(0), q[j]);
+        }
+        const Scalar step = (q - *previous).cwiseAbs().maxCoeff();
+        if (step < best_step) {
+          best_step = step;
+          best = std::move(q);
+        }
       }
+      return best;
     }
-    return std::nullopt;
+    // No reference: the most central solution (inverse_all() puts it first), as for the RM-65.
+    auto all = inverse_all(base_T_flange);
+    if (all.empty()) return std::nullopt;
+    return std::move(all.front());
   }
 
-  /// Every solution of base_T_flange within the limits (RM-65: each branch, unwrapped nearest
-  /// zero inside the limits; chains: the DLS solutions from the midpoint and seeded restarts,
-  /// with their 2π variants on joints of more than a turn, duplicates removed) — the start
-  /// candidates of time_parameterize().
+  /// Every solution of base_T_flange within the limits, each joint unwrapped nearest zero
+  /// inside its limits (RM-65: each branch; chains: the DLS solutions from the seeds — the
+  /// middle of the limits, every quarter-point corner, uniform points — duplicates removed,
+  /// most central first) — the start candidates of time_parameterize(). A chain's list can
+  /// miss a branch the seeds do not lead to (measured on the RM-65-B URDF: 2038 of 2050
+  /// branches over 300 random poses, the misses next to the wrist singularity).
   std::vector<Vec> inverse_all(const Pose3<Scalar>& base_T_flange) const {
     std::vector<Vec> out;
     const auto add = [&](const Vec& q) {
@@ -138,36 +156,32 @@ class Arm {
       return out;
     }
     const auto& chain = std::get<SerialChain<Scalar>>(model_);
-    // A solution and its 2π variants on joints whose range exceeds a turn (a wrist that can
-    // wind): the same pose, different room to the limits along the path.
-    const Scalar turn = Scalar(2 * EIGEN_PI);
-    const auto add_turns = [&](const Vec& q) {
-      std::vector<Vec> variants{q};
-      for (Eigen::Index j = 0; j < q.size(); ++j) {
-        if (limits_.upper[j] - limits_.lower[j] <= turn) continue;
-        const std::size_t n = variants.size();
-        for (std::size_t v = 0; v < n; ++v) {
-          for (const Scalar k : {-turn, turn}) {
-            Vec w = variants[v];
-            w[j] += k;
-            if (w[j] >= limits_.lower[j] && w[j] <= limits_.upper[j]) variants.push_back(w);
-          }
-        }
-      }
-      for (const auto& w : variants) add(w);
-    };
-    std::mt19937 rng(11);
-    Vec seed = (limits_.lower + limits_.upper) / Scalar(2);
-    for (int attempt = 0; attempt < 16; ++attempt) {
+    for (const Vec& seed : seeds()) {
       const auto r = inverse_dls(chain, base_T_flange, seed, dls_);
-      if (r.ok()) add_turns(r.q);
-      for (Eigen::Index j = 0; j < seed.size(); ++j) {
-        std::uniform_real_distribution<double> u(double(limits_.lower[j]),
-                                                 double(limits_.upper[j]));
-        seed[j] = Scalar(u(rng));
+      if (!r.ok()) continue;
+      // As for the RM-65: each joint moved by 2π to its value nearest zero inside the limits
+      // (one representative per solution; the winding ones follow along the path).
+      Vec q = r.q;
+      for (Eigen::Index j = 0; j < q.size(); ++j) {
+        rm65::detail::unwrap_into<Scalar>(r.q[j], Scalar(0), limits_.lower[j], limits_.upper[j],
+                                          Scalar(0), q[j]);
       }
+      add(q);
     }
-    return out;
+    // Most central first: the largest smallest distance to a limit, then the largest summed
+    // distance.
+    const auto room = [&](const Vec& q) {
+      const Vec m = (q - limits_.lower).cwiseMin(limits_.upper - q);
+      return std::make_pair(m.minCoeff(), m.sum());
+    };
+    std::vector<std::pair<std::pair<Scalar, Scalar>, std::size_t>> order;
+    for (std::size_t i = 0; i < out.size(); ++i) order.push_back({room(out[i]), i});
+    std::stable_sort(order.begin(), order.end(),
+                     [](const auto& a, const auto& b) { return a.first > b.first; });
+    std::vector<Vec> sorted;
+    sorted.reserve(out.size());
+    for (const auto& o : order) sorted.push_back(std::move(out[o.second]));
+    return sorted;
   }
 
   /// The IK as the callable time_parameterize() takes.
@@ -177,6 +191,49 @@ class Arm {
 
  private:
   Arm() : model_(SerialChain<Scalar>()) {}
+
+  // DLS start points without a reference (deterministic): the middle of the joint box, its
+  // quarter-point corners (every joint at middle ± range/4 — the sign patterns in which the
+  // branches of a 6R arm differ: shoulder, elbow, wrist; all 2^n for n ≤ 7, else 128 drawn
+  // patterns), then 64 uniform points. Joints without finite limits use a turn around 0 (or
+  // next to their one finite limit).
+  std::vector<Vec> seeds() const {
+    const Eigen::Index n = dof();
+    const Scalar turn = Scalar(2 * EIGEN_PI);
+    Vec lo = limits_.lower, hi = limits_.upper;
+    for (Eigen::Index j = 0; j < n; ++j) {
+      if (!std::isfinite(lo[j]) && !std::isfinite(hi[j])) {
+        lo[j] = -turn / 2;
+        hi[j] = turn / 2;
+      } else if (!std::isfinite(lo[j])) {
+        lo[j] = hi[j] - turn;
+      } else if (!std::isfinite(hi[j])) {
+        hi[j] = lo[j] + turn;
+      }
+    }
+    const Vec mid = (lo + hi) / Scalar(2), quarter = (hi - lo) / Scalar(4);
+    std::vector<Vec> out{mid};
+    std::mt19937 rng(11);
+    const bool all_corners = n <= 7;
+    const std::uint32_t corners = all_corners ? (std::uint32_t(1) << n) : 128u;
+    for (std::uint32_t c = 0; c < corners; ++c) {
+      Vec s = mid;
+      for (Eigen::Index j = 0; j < n; ++j) {
+        const bool up = all_corners ? ((c >> j) & 1u) != 0 : (rng() & 1u) != 0;
+        s[j] += up ? quarter[j] : -quarter[j];
+      }
+      out.push_back(s);
+    }
+    for (int k = 0; k < 64; ++k) {
+      Vec s(n);
+      for (Eigen::Index j = 0; j < n; ++j) {
+        s[j] = Scalar(std::uniform_real_distribution<double>(double(lo[j]), double(hi[j]))(rng));
+      }
+      out.push_back(s);
+    }
+    return out;
+  }
+
   std::string name_;
   ArmLimits<Scalar> limits_;
   DlsOptions<Scalar> dls_;
