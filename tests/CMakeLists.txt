@@ -235,6 +235,13 @@ if(TARGET scrubplan-plan)
     "-DEXPECT_STDOUT=[78] kept.*robot +RM65-B \\(default placement.*setpoints +[0-9]+ at 20 ms.*max speed [0-9.]+%, max acceleration [0-9.]+%.*press 5..5 mm"
     -DEXPECT_FILE=${_plan_dir}/joints.csv
     "-DEXPECT_FILE_HEAD=^line,index,s,x,y,z,nx,ny,nz,roll,pitch,yaw,fx,fy,fz,t,phase,press,q1,q2,q3,q4,q5,q6\n0,0,0,[-0-9.e,]*,0,approach,-0.03,")
+  # The same arm as a URDF chain (DLS IK): the whole default scene, every line (issue 4: it
+  # used to lose the path at line 1, sample 44).
+  scrubplan_plan_test(app.plan.robot_urdf 0
+    "-DARGS=--robot|${PROJECT_SOURCE_DIR}/data/rm65/RM65-B.urdf|--period-ms|20|--out|${_plan_dir}/joints_urdf.csv"
+    "-DEXPECT_STDOUT=19 kept.*robot +RM65-B \\([^)]*RM65-B.urdf\\) \\(default placement.*setpoints +[0-9]+ at 20 ms.*max speed [0-9.]+%, max acceleration [0-9.]+%.*press 5..5 mm"
+    -DEXPECT_FILE=${_plan_dir}/joints_urdf.csv
+    "-DEXPECT_FILE_HEAD=^line,index,s,x,y,z,nx,ny,nz,roll,pitch,yaw,fx,fy,fz,t,phase,press,q1,q2,q3,q4,q5,q6\n0,0,0,[-0-9.e,]*,0,approach,-0.03,")
   scrubplan_plan_test(app.plan.robot_unreachable 3
     "-DARGS=--robot|rm65-b|--lines|6|--base-T-camera|${_plan_dir}/far_pose.json|--out|${_plan_dir}/x_unreach.csv"
     "-DEXPECT_STDERR=unreachable: RM65-B: unreachable pose at line [0-9]+, sample [0-9]+"
@@ -330,3 +337,6 @@ if(TARGET scrubplan-handeye)
     "-DARGS=--in|${_he_dir}/pairs.json|--out|${_he_dir}/no/such/dir/o.json" "-DEXPECT_STDERR=cannot open for writing")
   set_tests_properties(app.handeye.unwritable PROPERTIES FIXTURES_REQUIRED scrubplan_handeye_pairs)
 endif()
+# test_arm: the RM-65-B URDF chain against the closed form.
+target_link_libraries(test_arm PRIVATE scrubplan::io)
+target_compile_definitions(test_arm PRIVATE SCRUBPLAN_DATA_DIR="${PROJECT_SOURCE_DIR}/data")

@@ -1,9 +1,18 @@
 // Tests of scrubplan/arm.hpp: the planner's arm — RM-65 closed form and a generic chain (the
-// RM-65-B's own MDH table as a SerialChain, solved by DLS) — against forward kinematics.
+// RM-65-B's own MDH table or its URDF as a SerialChain, solved by DLS) — against forward
+// kinematics and against the closed form.
 #include "scrubplan/arm.hpp"
 
 #include <catch2/catch.hpp>
+#include <cmath>
+#include <fstream>
+#include <limits>
 #include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "scrubplan/io/urdf.hpp"
 
 namespace {
 
@@ -94,4 +103,227 @@ TEST_CASE("chain arm: DLS from the previous joints and from no reference") {
                       "unlimited", scrubplan::SerialChain<double>::from_mdh(rows, unlimited)),
                   scrubplan::Error);
   CHECK_THROWS_AS(arm.forward(Eigen::VectorXd::Zero(5)), scrubplan::Error);
+}
+
+// ---- a chain from the RM-65-B URDF against the closed form (issue 4: the default scene) ------
+
+namespace {
+
+std::string read_text(const std::string& path) {
+  std::ifstream in(path);
+  REQUIRE(in.good());
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// The RM-65-B URDF as a chain arm; `exact`: with its literal 1.5708 replaced by π/2, so that it
+// is the MDH model to round-off (docs/KINEMATICS.md, "The URDF's 1.5708").
+scrubplan::Arm<double> urdf_arm(bool exact) {
+  const std::string path = std::string(SCRUBPLAN_DATA_DIR) + "/rm65/RM65-B.urdf";
+  std::string text = read_text(path);
+  if (exact) {
+    const std::string from = "1.5708", to = "1.5707963267948966";
+    int replaced = 0;
+    for (std::size_t at = text.find(from); at != std::string::npos;
+         at = text.find(from, at + to.size())) {
+      text.replace(at, from.size(), to);
+      ++replaced;
+    }
+    REQUIRE(replaced == 6);
+  }
+  auto urdf = scrubplan::io::parse_urdf(text, path);
+  REQUIRE(urdf.ok());
+  return scrubplan::Arm<double>::from_chain("RM65-B.urdf", std::move(urdf).value().chain);
+}
+
+bool within(const scrubplan::ArmLimits<double>& L, const Eigen::VectorXd& q) {
+  return (q.array() >= L.lower.array()).all() && (q.array() <= L.upper.array()).all();
+}
+
+// Two configurations of the default scene (scrubplan-plan --robot rm65-b): the closed form's
+// start (the first approach's standoff pose, its most central branch) and its joints at line 1,
+// sample 44, where the URDF chain used to lose the path.
+Eigen::VectorXd scene_start() {
+  Eigen::VectorXd q(6);
+  q << 0.135272, -0.527830, -1.748552, 1.123940, 0.918592, 0.887291;
+  return q;
+}
+Eigen::VectorXd scene_line1_sample44() {
+  Eigen::VectorXd q(6);
+  q << -0.618645, -0.599392, -1.965742, -0.150564, 0.988573, 1.651190;
+  return q;
+}
+
+}  // namespace
+
+TEST_CASE("URDF chain arm: the start candidates hold every closed-form branch within the limits") {
+  const auto arm = urdf_arm(false);
+  const auto closed = scrubplan::Arm<double>::from_rm65(scrubplan::rm65::rm65_b());
+  const auto& L = arm.limits();
+  // Each closed-form solution of the chain's pose (the URDF is the MDH model to 17 µrad, so the
+  // same branch is within ~1e-4 rad away from the wrist singularity) is among the chain's
+  // candidates; each candidate reaches the pose within the limits; the first is the most central.
+  const auto check_pose = [&](const Eigen::VectorXd& q, long& found, long& total) {
+    const auto T = arm.forward(q);
+    const auto all = arm.inverse_all(T);
+    REQUIRE(!all.empty());
+    const auto margin = [&](const Eigen::VectorXd& v) {
+      return (v - L.lower).cwiseMin(L.upper - v).minCoeff();
+    };
+    for (std::size_t i = 0; i < all.size(); ++i) {
+      CHECK(pose_gap(arm.forward(all[i]), T) <= 1e-8);
+      CHECK(within(L, all[i]));
+      CHECK(margin(all.front()) >= margin(all[i]) - 1e-6);
+      for (std::size_t k = 0; k < i; ++k) CHECK((all[i] - all[k]).cwiseAbs().maxCoeff() > 1e-6);
+    }
+    for (const auto& want : closed.inverse_all(T)) {
+      if (!within(L, want)) continue;  // the URDF's limits are the datasheet's rounded down
+      ++total;
+      for (const auto& got : all) {
+        if ((got - want).cwiseAbs().maxCoeff() <= 1e-3) {
+          ++found;
+          break;
+        }
+      }
+    }
+  };
+  long found = 0, total = 0;
+  check_pose(scene_start(), found, total);
+  CHECK(total == 8);
+  CHECK(found == total);  // before: 6 of 8, the closed form's start among the missing
+  found = total = 0;
+  std::mt19937 rng(17);
+  for (int trial = 0; trial < 40; ++trial) {
+    const Eigen::VectorXd q = random_q(L, rng, 0.85);
+    check_pose(q, found, total);
+  }
+  INFO(found << " of " << total << " closed-form branches found");
+  CHECK(double(found) >= 0.97 * double(total));  // measured 300 poses: 99.4 %; before: 70 %
+}
+
+TEST_CASE("URDF chain arm follows a default-scene joint curve as the closed form does") {
+  const auto closed = scrubplan::Arm<double>::from_rm65(scrubplan::rm65::rm65_b());
+  // The chain of the URDF file (17 µrad from the MDH model: the same joints within 1e-4 rad)
+  // and the exact one (within 1e-6 rad, the DLS tolerance).
+  for (const bool exact : {false, true}) {
+    const auto arm = urdf_arm(exact);
+    const double agree = exact ? 1e-6 : 1e-4;
+    INFO((exact ? "URDF with pi/2" : "URDF as written"));
+    const auto& L = arm.limits();
+    // A smooth joint curve from the scene's start to line 1 sample 44 with a wrist bulge,
+    // 400 flange poses by the chain's FK: what the planner's key pass meets.
+    const Eigen::VectorXd q0 = scene_start(), q1 = scene_line1_sample44();
+    Eigen::VectorXd bulge(6);
+    bulge << 0.1, 0.05, -0.05, 0.4, 0.2, 0.3;
+    std::vector<scrubplan::Pose3d> path;
+    const int n = 400;
+    for (int k = 0; k <= n; ++k) {
+      const double s = double(k) / n;
+      const Eigen::VectorXd q = q0 + s * (q1 - q0) + std::sin(EIGEN_PI * s) * bulge;
+      REQUIRE(within(L, q));
+      path.push_back(arm.forward(q));
+    }
+    // The planner's start choice: every candidate followed along the path; the one without a
+    // failure and with the smallest largest step (time_parameterize's key pass).
+    const auto follow = [&](const scrubplan::Arm<double>& a, const Eigen::VectorXd& start,
+                            double& max_step) {
+      std::vector<Eigen::VectorXd> qs{start};
+      max_step = 0;
+      for (int k = 1; k <= n; ++k) {
+        const auto q = a.inverse(path[std::size_t(k)], &qs.back());
+        if (!q) return std::vector<Eigen::VectorXd>{};
+        max_step = std::max(max_step, (*q - qs.back()).cwiseAbs().maxCoeff());
+        qs.push_back(*q);
+      }
+      return qs;
+    };
+    const auto best_of = [&](const scrubplan::Arm<double>& a) {
+      std::vector<Eigen::VectorXd> best;
+      double best_step = std::numeric_limits<double>::infinity();
+      for (const auto& start : a.inverse_all(path.front())) {
+        double step = 0;
+        auto qs = follow(a, start, step);
+        if (!qs.empty() && step < best_step) {
+          best_step = step;
+          best = std::move(qs);
+        }
+      }
+      return best;
+    };
+    const auto chain_qs = best_of(arm);
+    const auto closed_qs = best_of(closed);
+    REQUIRE(closed_qs.size() == path.size());
+    REQUIRE(chain_qs.size() == path.size());  // before: every candidate left the limits
+    double worst = 0, worst_step = 0;
+    for (std::size_t k = 0; k < path.size(); ++k) {
+      CHECK(within(L, chain_qs[k]));
+      CHECK(pose_gap(arm.forward(chain_qs[k]), path[k]) <= 1e-8);
+      worst = std::max(worst, (chain_qs[k] - closed_qs[k]).cwiseAbs().maxCoeff());
+      if (k > 0) {
+        worst_step = std::max(worst_step, (chain_qs[k] - chain_qs[k - 1]).cwiseAbs().maxCoeff());
+      }
+    }
+    INFO("max |q_chain - q_closed| " << worst << " rad, largest step " << worst_step << " rad");
+    CHECK(worst <= agree);
+    CHECK(worst_step <= 0.02);  // one branch all along: no flip
+    // Without a reference both take the most central solution: the scene's start.
+    const auto cold = arm.inverse(path.front(), nullptr);
+    REQUIRE(cold);
+    CHECK((*cold - q0).cwiseAbs().maxCoeff() <= 1e-4);
+  }
+}
+
+TEST_CASE(
+    "chain arm: where the branch leaves the limits, the continuation switches like the "
+    "closed form; out of reach is nullopt") {
+  const auto model = scrubplan::rm65::rm65_b();
+  const auto arm = scrubplan::Arm<double>::from_chain("RM-65-B (MDH chain)", model.chain());
+  const auto closed = scrubplan::Arm<double>::from_rm65(model);
+  const auto& L = arm.limits();
+  // One joint driven past its limit: the closed form moves to the branch inside the limits with
+  // the smallest largest joint change; the chain's DLS, blocked by the limit, must do the same.
+  // J2 past −130°: one best branch (same joints); J6 past +360°: the other wrist and the
+  // other shoulder tie at a π step (the same step).
+  struct Case {
+    int joint;
+    double from, to;
+    bool same_joints;
+  };
+  for (const Case& cs : {Case{1, -2.0, -2.5, true}, Case{5, 5.9, 6.6, false}}) {
+    INFO("J" << cs.joint + 1 << " from " << cs.from << " to " << cs.to);
+    Eigen::VectorXd base(6);
+    base << 0.3, 0.4, 0.6, 0.5, 0.6, 0.4;
+    base[cs.joint] = cs.from;
+    std::vector<scrubplan::Pose3d> path;
+    for (int k = 0; k <= 100; ++k) {
+      Eigen::VectorXd q = base;
+      q[cs.joint] += (cs.to - cs.from) * k / 100.0;
+      path.push_back(arm.forward(q));
+    }
+    Eigen::VectorXd q_chain = base, q_closed = base;
+    int jumps = 0;
+    for (std::size_t k = 1; k < path.size(); ++k) {
+      const auto c = arm.inverse(path[k], &q_chain);
+      const auto r = closed.inverse(path[k], &q_closed);
+      REQUIRE(r);
+      REQUIRE(c);  // before: nullopt from the first sample past the limit
+      CHECK(within(L, *c));
+      CHECK(pose_gap(arm.forward(*c), path[k]) <= 1e-8);
+      const double step = (*c - q_chain).cwiseAbs().maxCoeff();
+      CHECK(step == Approx((*r - q_closed).cwiseAbs().maxCoeff()).margin(1e-6));
+      if (cs.same_joints) CHECK((*c - *r).cwiseAbs().maxCoeff() <= 1e-6);
+      if (step > 0.3) ++jumps;
+      q_chain = *c;
+      q_closed = *r;
+    }
+    CHECK(jumps == 1);
+  }
+  // Out of reach: no solution from a reference, none without, no candidate, no NaN.
+  scrubplan::Pose3d far = scrubplan::Pose3d::Identity();
+  far.translation() = Eigen::Vector3d(2.0, 0.0, 0.0);
+  const Eigen::VectorXd ref = Eigen::VectorXd::Constant(6, 0.2);
+  CHECK_FALSE(arm.inverse(far, &ref));
+  CHECK_FALSE(arm.inverse(far, nullptr));
+  CHECK(arm.inverse_all(far).empty());
 }

@@ -87,8 +87,8 @@ class Arm {
   /// the smallest largest joint change (RM-65), or the DLS seeded from it (chains; where that
   /// fails — the branch leaves the limits — the candidate of inverse_all() with the smallest
   /// largest joint change, each joint moved by 2π nearest `previous`, like the RM-65's branch
-  /// switch). Without `previous`, the most central solution (the largest smallest distance to a
-  /// limit). nullopt: unreachable (never NaN).
+  /// switch). Without `previous`, the most central solution (RM-65: the largest smallest
+  /// distance to a limit; chains: inverse_all()'s first). nullopt: unreachable (never NaN).
   std::optional<Vec> inverse(const Pose3<Scalar>& base_T_flange, const Vec* previous) const {
     if (const auto* m = std::get_if<rm65::Model<Scalar>>(&model_)) {
       const rm65::Joints<Scalar> ref =
@@ -133,7 +133,8 @@ class Arm {
   /// Every solution of base_T_flange within the limits, each joint unwrapped nearest zero
   /// inside its limits (RM-65: each branch; chains: the DLS solutions from the seeds — the
   /// middle of the limits, every quarter-point corner, uniform points — duplicates removed,
-  /// most central first) — the start candidates of time_parameterize(). A chain's list can
+  /// most central first: the distances to the limits compared smallest first, then the next
+  /// smallest, …) — the start candidates of time_parameterize(). A chain's list can
   /// miss a branch the seeds do not lead to (measured on the RM-65-B URDF: 2038 of 2050
   /// branches over 300 random poses, the misses next to the wrist singularity).
   std::vector<Vec> inverse_all(const Pose3<Scalar>& base_T_flange) const {
@@ -168,13 +169,19 @@ class Arm {
       }
       add(q);
     }
-    // Most central first: the largest smallest distance to a limit, then the largest summed
-    // distance.
+    // Most central first: the distances to the limits compared smallest first, then the next
+    // smallest, … (on a 1e-6 rad grid; two branches often share the joint nearest a limit —
+    // shoulder and elbow set it, the wrist does not — and the next joint decides).
     const auto room = [&](const Vec& q) {
       const Vec m = (q - limits_.lower).cwiseMin(limits_.upper - q);
-      return std::make_pair(m.minCoeff(), m.sum());
+      std::vector<long long> r(std::size_t(m.size()));
+      for (Eigen::Index j = 0; j < m.size(); ++j) {
+        r[std::size_t(j)] = std::llround(std::min(double(m[j]), 1e6) * 1e6);  // ∞: continuous
+      }
+      std::sort(r.begin(), r.end());
+      return r;
     };
-    std::vector<std::pair<std::pair<Scalar, Scalar>, std::size_t>> order;
+    std::vector<std::pair<std::vector<long long>, std::size_t>> order;
     for (std::size_t i = 0; i < out.size(); ++i) order.push_back({room(out[i]), i});
     std::stable_sort(order.begin(), order.end(),
                      [](const auto& a, const auto& b) { return a.first > b.first; });
