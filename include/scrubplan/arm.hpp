@@ -1,7 +1,9 @@
 // scrubplan/arm.hpp — one arm for the planner: the built-in RM-65 models (closed-form IK, the
 // branch nearest the previous solution by the largest single-joint change) or any serial chain
-// (e.g. from a URDF; damped least squares seeded from the previous solution). It gives what
-// time_parameterize() needs: the joint limits (position, speed, acceleration) and an IK callable.
+// (e.g. from a URDF; damped least squares seeded from the previous solution, and where that
+// fails the nearest of its start candidates, like the closed form's branch switch; see
+// docs/KINEMATICS.md, "The planner's chain arm"). It gives what time_parameterize() needs: the
+// joint limits (position, speed, acceleration) and an IK callable.
 //
 // Joint accelerations are not in the RM-65 datasheet (rm65/FACTS.md §6, item 11); RealMan's
 // configuration guide asks for acceleration/speed ≥ 1.5 for joints (FACTS.md §3.10). The
@@ -136,7 +138,7 @@ class Arm {
   /// most central first: the distances to the limits compared smallest first, then the next
   /// smallest, …) — the start candidates of time_parameterize(). A chain's list can
   /// miss a branch the seeds do not lead to (measured on the RM-65-B URDF: 2038 of 2050
-  /// branches over 300 random poses, the misses next to the wrist singularity).
+  /// branches over 300 random poses, most misses near the wrist singularity or a limit).
   std::vector<Vec> inverse_all(const Pose3<Scalar>& base_T_flange) const {
     std::vector<Vec> out;
     const auto add = [&](const Vec& q) {
