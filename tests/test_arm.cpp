@@ -326,4 +326,16 @@ TEST_CASE(
   CHECK_FALSE(arm.inverse(far, &ref));
   CHECK_FALSE(arm.inverse(far, nullptr));
   CHECK(arm.inverse_all(far).empty());
+  // The arm straight up (q = 0: the reach bound, a2 + d4 + d6 = 0.61 m above joint 1, is met
+  // with equality) is still solved; 1 mm higher is out of reach.
+  const Eigen::VectorXd stretched = Eigen::VectorXd::Zero(6);
+  const auto T_str = arm.forward(stretched);
+  const Eigen::VectorXd near = stretched + Eigen::VectorXd::Constant(6, 0.01);
+  const auto q_str = arm.inverse(T_str, &near);
+  REQUIRE(q_str);
+  CHECK(pose_gap(arm.forward(*q_str), T_str) <= 1e-8);
+  scrubplan::Pose3d beyond = T_str;
+  beyond.translation().z() += 0.001;
+  CHECK_FALSE(arm.inverse(beyond, &stretched));
+  CHECK(arm.inverse_all(beyond).empty());
 }

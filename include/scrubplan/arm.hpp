@@ -68,6 +68,15 @@ class Arm {
     dls.position_tolerance = std::max(dls.position_tolerance, Scalar(1e-9));
     dls.rotation_tolerance = std::max(dls.rotation_tolerance, Scalar(1e-9));
     a.dls_ = dls;
+    // The reach bound (triangle inequality): joint 1's origin is fixed in the base; every later
+    // origin and the flange are at most their origin offsets further.
+    if (chain.dof() > 0) {
+      a.shoulder_ = chain.joints().front().parent_T_joint.translation();
+      a.reach_ = chain.last_T_flange().translation().norm();
+      for (std::size_t i = 1; i < chain.joints().size(); ++i) {
+        a.reach_ += chain.joints()[i].parent_T_joint.translation().norm();
+      }
+    }
     a.model_ = std::move(chain);
     return a;
   }
@@ -103,6 +112,7 @@ class Arm {
       return Vec(c.q);
     }
     const auto& chain = std::get<SerialChain<Scalar>>(model_);
+    if (out_of_reach(base_T_flange)) return std::nullopt;
     if (previous) {
       const auto r = inverse_dls(chain, base_T_flange, *previous, dls_);
       if (r.ok()) return r.q;
@@ -159,6 +169,7 @@ class Arm {
       return out;
     }
     const auto& chain = std::get<SerialChain<Scalar>>(model_);
+    if (out_of_reach(base_T_flange)) return out;
     for (const Vec& seed : seeds()) {
       const auto r = inverse_dls(chain, base_T_flange, seed, dls_);
       if (!r.ok()) continue;
@@ -200,6 +211,13 @@ class Arm {
 
  private:
   Arm() : model_(SerialChain<Scalar>()) {}
+
+  // Farther from joint 1 than any configuration reaches (no DLS run needed: the planner asks
+  // every sample of an out-of-reach scene for its start candidates).
+  bool out_of_reach(const Pose3<Scalar>& base_T_flange) const {
+    return (base_T_flange.translation() - shoulder_).norm() >
+           reach_ * (Scalar(1) + Scalar(1e-9)) + Scalar(1e-9);
+  }
 
   // DLS start points without a reference (deterministic): the middle of the joint box, its
   // quarter-point corners (every joint at middle ± range/4 — the sign patterns in which the
@@ -246,6 +264,9 @@ class Arm {
   std::string name_;
   ArmLimits<Scalar> limits_;
   DlsOptions<Scalar> dls_;
+  // Chains: no solution exists beyond `reach_` from joint 1's origin `shoulder_` (base frame).
+  Eigen::Vector3<Scalar> shoulder_ = Eigen::Vector3<Scalar>::Zero();
+  Scalar reach_ = std::numeric_limits<Scalar>::infinity();
   std::variant<SerialChain<Scalar>, rm65::Model<Scalar>> model_;
 };
 
