@@ -1,7 +1,9 @@
 // scrubplan/arm.hpp — one arm for the planner: the built-in RM-65 models (closed-form IK, the
 // branch nearest the previous solution by the largest single-joint change) or any serial chain
-// (e.g. from a URDF; damped least squares seeded from the previous solution). It gives what
-// time_parameterize() needs: the joint limits (position, speed, acceleration) and an IK callable.
+// (e.g. from a URDF; damped least squares seeded from the previous solution, and where that
+// fails the nearest of its start candidates, like the closed form's branch switch; see
+// docs/KINEMATICS.md, "The planner's chain arm"). It gives what time_parameterize() needs: the
+// joint limits (position, speed, acceleration) and an IK callable.
 //
 // Joint accelerations are not in the RM-65 datasheet (rm65/FACTS.md §6, item 11); RealMan's
 // configuration guide asks for acceleration/speed ≥ 1.5 for joints (FACTS.md §3.10). The
@@ -11,6 +13,10 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
 #include <optional>
 #include <random>
 #include <string>
@@ -62,6 +68,15 @@ class Arm {
     dls.position_tolerance = std::max(dls.position_tolerance, Scalar(1e-9));
     dls.rotation_tolerance = std::max(dls.rotation_tolerance, Scalar(1e-9));
     a.dls_ = dls;
+    // The reach bound (triangle inequality): joint 1's origin is fixed in the base; every later
+    // origin and the flange are at most their origin offsets further.
+    if (chain.dof() > 0) {
+      a.shoulder_ = chain.joints().front().parent_T_joint.translation();
+      a.reach_ = chain.last_T_flange().translation().norm();
+      for (std::size_t i = 1; i < chain.joints().size(); ++i) {
+        a.reach_ += chain.joints()[i].parent_T_joint.translation().norm();
+      }
+    }
     a.model_ = std::move(chain);
     return a;
   }
@@ -79,9 +94,12 @@ class Arm {
     return std::get<SerialChain<Scalar>>(model_).forward(q);
   }
 
-  /// Joints within the limits that reach base_T_flange, continuing `previous` (the branch with
-  /// the smallest largest joint change, or the DLS seeded from it); without `previous`, the
-  /// most central branch (RM-65) or the best of a few seeds (chains). nullopt: unreachable.
+  /// Joints within the limits that reach base_T_flange, continuing `previous`: the branch with
+  /// the smallest largest joint change (RM-65), or the DLS seeded from it (chains; where that
+  /// fails — the branch leaves the limits — the candidate of inverse_all() with the smallest
+  /// largest joint change, each joint moved by 2π nearest `previous`, like the RM-65's branch
+  /// switch). Without `previous`, the most central solution (RM-65: the largest smallest
+  /// distance to a limit; chains: inverse_all()'s first). nullopt: unreachable (never NaN).
   std::optional<Vec> inverse(const Pose3<Scalar>& base_T_flange, const Vec* previous) const {
     if (const auto* m = std::get_if<rm65::Model<Scalar>>(&model_)) {
       const rm65::Joints<Scalar> ref =
@@ -94,30 +112,43 @@ class Arm {
       return Vec(c.q);
     }
     const auto& chain = std::get<SerialChain<Scalar>>(model_);
+    if (out_of_reach(base_T_flange)) return std::nullopt;
     if (previous) {
       const auto r = inverse_dls(chain, base_T_flange, *previous, dls_);
       if (r.ok()) return r.q;
-      return std::nullopt;
-    }
-    // No reference: the limits' midpoint, then seeded random restarts (deterministic).
-    std::mt19937 rng(7);
-    Vec seed = (limits_.lower + limits_.upper) / Scalar(2);
-    for (int attempt = 0; attempt < 16; ++attempt) {
-      const auto r = inverse_dls(chain, base_T_flange, seed, dls_);
-      if (r.ok()) return r.q;
-      for (Eigen::Index j = 0; j < seed.size(); ++j) {
-        std::uniform_real_distribution<double> u(double(limits_.lower[j]),
-                                                 double(limits_.upper[j]));
-        seed[j] = Scalar(u(rng));
+      // The branch of `previous` leaves the limits here (or the solve stalled): as the closed
+      // form does, take the solution with the smallest largest joint change from `previous`
+      // among every start candidate, each joint moved by 2π to its value nearest `previous`
+      // inside the limits (a jump: time_parameterize() reports it as a discontinuity).
+      std::optional<Vec> best;
+      Scalar best_step = std::numeric_limits<Scalar>::infinity();
+      for (const Vec& c : inverse_all(base_T_flange)) {
+        Vec q = c;
+        for (Eigen::Index j = 0; j < q.size(); ++j) {
+          rm65::detail::unwrap_into<Scalar>(c[j], (*previous)[j], limits_.lower[j],
+                                            limits_.upper[j], Scalar(0), q[j]);
+        }
+        const Scalar step = (q - *previous).cwiseAbs().maxCoeff();
+        if (step < best_step) {
+          best_step = step;
+          best = std::move(q);
+        }
       }
+      return best;
     }
-    return std::nullopt;
+    // No reference: the most central solution (inverse_all() puts it first), as for the RM-65.
+    auto all = inverse_all(base_T_flange);
+    if (all.empty()) return std::nullopt;
+    return std::move(all.front());
   }
 
-  /// Every solution of base_T_flange within the limits (RM-65: each branch, unwrapped nearest
-  /// zero inside the limits; chains: the DLS solutions from the midpoint and seeded restarts,
-  /// with their 2π variants on joints of more than a turn, duplicates removed) — the start
-  /// candidates of time_parameterize().
+  /// Every solution of base_T_flange within the limits, each joint unwrapped nearest zero
+  /// inside its limits (RM-65: each branch; chains: the DLS solutions from the seeds — the
+  /// middle of the limits, every quarter-point corner, uniform points — duplicates removed,
+  /// most central first: the distances to the limits compared smallest first, then the next
+  /// smallest, …) — the start candidates of time_parameterize(). A chain's list can
+  /// miss a branch the seeds do not lead to (measured on the RM-65-B URDF: 2038 of 2050
+  /// branches over 300 random poses, most misses near the wrist singularity or a limit).
   std::vector<Vec> inverse_all(const Pose3<Scalar>& base_T_flange) const {
     std::vector<Vec> out;
     const auto add = [&](const Vec& q) {
@@ -138,36 +169,39 @@ class Arm {
       return out;
     }
     const auto& chain = std::get<SerialChain<Scalar>>(model_);
-    // A solution and its 2π variants on joints whose range exceeds a turn (a wrist that can
-    // wind): the same pose, different room to the limits along the path.
-    const Scalar turn = Scalar(2 * EIGEN_PI);
-    const auto add_turns = [&](const Vec& q) {
-      std::vector<Vec> variants{q};
-      for (Eigen::Index j = 0; j < q.size(); ++j) {
-        if (limits_.upper[j] - limits_.lower[j] <= turn) continue;
-        const std::size_t n = variants.size();
-        for (std::size_t v = 0; v < n; ++v) {
-          for (const Scalar k : {-turn, turn}) {
-            Vec w = variants[v];
-            w[j] += k;
-            if (w[j] >= limits_.lower[j] && w[j] <= limits_.upper[j]) variants.push_back(w);
-          }
-        }
-      }
-      for (const auto& w : variants) add(w);
-    };
-    std::mt19937 rng(11);
-    Vec seed = (limits_.lower + limits_.upper) / Scalar(2);
-    for (int attempt = 0; attempt < 16; ++attempt) {
+    if (out_of_reach(base_T_flange)) return out;
+    for (const Vec& seed : seeds()) {
       const auto r = inverse_dls(chain, base_T_flange, seed, dls_);
-      if (r.ok()) add_turns(r.q);
-      for (Eigen::Index j = 0; j < seed.size(); ++j) {
-        std::uniform_real_distribution<double> u(double(limits_.lower[j]),
-                                                 double(limits_.upper[j]));
-        seed[j] = Scalar(u(rng));
+      if (!r.ok()) continue;
+      // As for the RM-65: each joint moved by 2π to its value nearest zero inside the limits
+      // (one representative per solution; the winding ones follow along the path).
+      Vec q = r.q;
+      for (Eigen::Index j = 0; j < q.size(); ++j) {
+        rm65::detail::unwrap_into<Scalar>(r.q[j], Scalar(0), limits_.lower[j], limits_.upper[j],
+                                          Scalar(0), q[j]);
       }
+      add(q);
     }
-    return out;
+    // Most central first: the distances to the limits compared smallest first, then the next
+    // smallest, … (on a 1e-6 rad grid; two branches often share the joint nearest a limit —
+    // shoulder and elbow set it, the wrist does not — and the next joint decides).
+    const auto room = [&](const Vec& q) {
+      const Vec m = (q - limits_.lower).cwiseMin(limits_.upper - q);
+      std::vector<long long> r(std::size_t(m.size()));
+      for (Eigen::Index j = 0; j < m.size(); ++j) {
+        r[std::size_t(j)] = std::llround(std::min(double(m[j]), 1e6) * 1e6);  // ∞: continuous
+      }
+      std::sort(r.begin(), r.end());
+      return r;
+    };
+    std::vector<std::pair<std::vector<long long>, std::size_t>> order;
+    for (std::size_t i = 0; i < out.size(); ++i) order.push_back({room(out[i]), i});
+    std::stable_sort(order.begin(), order.end(),
+                     [](const auto& a, const auto& b) { return a.first > b.first; });
+    std::vector<Vec> sorted;
+    sorted.reserve(out.size());
+    for (const auto& o : order) sorted.push_back(std::move(out[o.second]));
+    return sorted;
   }
 
   /// The IK as the callable time_parameterize() takes.
@@ -177,9 +211,62 @@ class Arm {
 
  private:
   Arm() : model_(SerialChain<Scalar>()) {}
+
+  // Farther from joint 1 than any configuration reaches (no DLS run needed: the planner asks
+  // every sample of an out-of-reach scene for its start candidates).
+  bool out_of_reach(const Pose3<Scalar>& base_T_flange) const {
+    return (base_T_flange.translation() - shoulder_).norm() >
+           reach_ * (Scalar(1) + Scalar(1e-9)) + Scalar(1e-9);
+  }
+
+  // DLS start points without a reference (deterministic): the middle of the joint box, its
+  // quarter-point corners (every joint at middle ± range/4 — the sign patterns in which the
+  // branches of a 6R arm differ: shoulder, elbow, wrist; all 2^n for n ≤ 7, else 128 drawn
+  // patterns), then 64 uniform points. Joints without finite limits use a turn around 0 (or
+  // next to their one finite limit).
+  std::vector<Vec> seeds() const {
+    const Eigen::Index n = dof();
+    const Scalar turn = Scalar(2 * EIGEN_PI);
+    Vec lo = limits_.lower, hi = limits_.upper;
+    for (Eigen::Index j = 0; j < n; ++j) {
+      if (!std::isfinite(lo[j]) && !std::isfinite(hi[j])) {
+        lo[j] = -turn / 2;
+        hi[j] = turn / 2;
+      } else if (!std::isfinite(lo[j])) {
+        lo[j] = hi[j] - turn;
+      } else if (!std::isfinite(hi[j])) {
+        hi[j] = lo[j] + turn;
+      }
+    }
+    const Vec mid = (lo + hi) / Scalar(2), quarter = (hi - lo) / Scalar(4);
+    std::vector<Vec> out{mid};
+    std::mt19937 rng(11);
+    const bool all_corners = n <= 7;
+    const std::uint32_t corners = all_corners ? (std::uint32_t(1) << n) : 128u;
+    for (std::uint32_t c = 0; c < corners; ++c) {
+      Vec s = mid;
+      for (Eigen::Index j = 0; j < n; ++j) {
+        const bool up = all_corners ? ((c >> j) & 1u) != 0 : (rng() & 1u) != 0;
+        s[j] += up ? quarter[j] : -quarter[j];
+      }
+      out.push_back(s);
+    }
+    for (int k = 0; k < 64; ++k) {
+      Vec s(n);
+      for (Eigen::Index j = 0; j < n; ++j) {
+        s[j] = Scalar(std::uniform_real_distribution<double>(double(lo[j]), double(hi[j]))(rng));
+      }
+      out.push_back(s);
+    }
+    return out;
+  }
+
   std::string name_;
   ArmLimits<Scalar> limits_;
   DlsOptions<Scalar> dls_;
+  // Chains: no solution exists beyond `reach_` from joint 1's origin `shoulder_` (base frame).
+  Eigen::Vector3<Scalar> shoulder_ = Eigen::Vector3<Scalar>::Zero();
+  Scalar reach_ = std::numeric_limits<Scalar>::infinity();
   std::variant<SerialChain<Scalar>, rm65::Model<Scalar>> model_;
 };
 
