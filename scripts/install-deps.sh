@@ -13,6 +13,8 @@ PACKAGES=(
   libpng-dev libtiff-dev   # io: 16-bit depth images
   libtinyobjloader-dev     # io: OBJ meshes
   libtinyxml2-dev          # io: Kinect intrinsics XML, URDF
+  libopenni2-dev           # scrubplan-run --camera openni2 (PrimeSense / Orbbec Astra, .oni)
+  libreaderwriterqueue-dev # bench/: the SPSC queue peer (header-only)
   python3 python3-scipy python3-numpy   # the SciPy reference test
   clang-format             # the formatting gate
 )
