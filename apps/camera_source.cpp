@@ -37,7 +37,12 @@ Frame grab_openni2(const std::string& uri) {
   using namespace openni;
   const auto t0 = std::chrono::steady_clock::now();
   const auto fail = [](const std::string& what) {
-    const std::string detail = OpenNI::getExtendedError();
+    std::string detail = OpenNI::getExtendedError();  // may hold tabs and newlines
+    for (auto& ch : detail) {
+      if (ch == '\n' || ch == '\t' || ch == '\r') ch = ' ';
+    }
+    while (!detail.empty() && detail.back() == ' ') detail.pop_back();
+    while (!detail.empty() && detail.front() == ' ') detail.erase(detail.begin());
     OpenNI::shutdown();
     throw BadInput{"openni2: " + what + (detail.empty() ? "" : ": " + detail)};
   };

@@ -329,19 +329,22 @@ int run(int argc, char** argv) {
                       std::to_string(rep.sent) + " setpoints)"};
   }
   if (rep.status != scrubplan::StreamStatus::ok) {
+    std::string where;
+    if (stop_q) {
+      char buf[160];
+      std::snprintf(
+          buf, sizeof buf, "; the arm stopped at q = [%.4f, %.4f, %.4f, %.4f, %.4f, %.4f] rad",
+          (*stop_q)[0], (*stop_q)[1], (*stop_q)[2], (*stop_q)[3], (*stop_q)[4], (*stop_q)[5]);
+      where = buf;
+    }
     std::fprintf(
         stderr,
         "scrubplan-run: stream %s: %s; slow stop %s; last acknowledged setpoint %s of "
-        "%zu sent\n",
+        "%zu sent (line %zu of %zu)%s\n",
         scrubplan::to_string(rep.status), rep.message.c_str(),
         rep.stop_confirmed ? "confirmed" : (rep.stop_sent ? "sent, unconfirmed" : "not sent"),
         rep.last_acknowledged() ? std::to_string(*rep.last_acknowledged()).c_str() : "none",
-        rep.sent);
-    if (stop_q) {
-      std::fprintf(stderr, "scrubplan-run: the arm stopped at q = [");
-      for (int i = 0; i < 6; ++i) std::fprintf(stderr, "%s%.4f", i ? ", " : "", (*stop_q)[i]);
-      std::fprintf(stderr, "] rad\n");
-    }
+        rep.sent, progress.line_of(rep.acknowledged), planner.line_count(), where.c_str());
     return 4;
   }
   return 0;

@@ -344,3 +344,48 @@ target_compile_definitions(test_arm PRIVATE SCRUBPLAN_DATA_DIR="${PROJECT_SOURCE
 # ---- streaming: FIFO, two-thread streamer, segmented planner, stream into the simulator -------
 scrubplan_add_test(test_streaming scrubplan::robot scrubplan::io)
 target_compile_definitions(test_streaming PRIVATE SCRUBPLAN_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+
+# ---- scrubplan-run (issue 5 §4): dry runs, bad input, and runs against rm65-sim on loopback ---
+if(TARGET scrubplan-run AND TARGET rm65-sim)
+  set(_run_dir ${CMAKE_CURRENT_BINARY_DIR}/app_run)
+  file(MAKE_DIRECTORY ${_run_dir})
+  function(scrubplan_run_test name rc)
+    add_test(NAME ${name} COMMAND ${CMAKE_COMMAND} -DAPP=$<TARGET_FILE:scrubplan-run>
+      -DEXPECT_RC=${rc} ${ARGN} -P ${CMAKE_CURRENT_SOURCE_DIR}/app/expect.cmake)
+    set_tests_properties(${name} PROPERTIES LABELS app)
+  endfunction()
+  # With the simulator: loopback.sh starts rm65-sim (SIM_ARGS) and passes its port as @PORT@.
+  function(scrubplan_loopback_test name rc sim_args)
+    add_test(NAME ${name} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/app/loopback.sh
+      ${CMAKE_COMMAND} $<TARGET_FILE:rm65-sim> "${sim_args}"
+      ${CMAKE_CURRENT_SOURCE_DIR}/app/expect.cmake -DAPP=$<TARGET_FILE:scrubplan-run>
+      -DEXPECT_RC=${rc} ${ARGN})
+    set_tests_properties(${name} PROPERTIES LABELS "app;threads" TIMEOUT 180)
+  endfunction()
+  scrubplan_run_test(app.run.help 0 "-DARGS=--help" "-DEXPECT_STDOUT=--segment-points.*--dry-run")
+  scrubplan_run_test(app.run.no_robot 2 "-DARGS=--lines|4" "-DEXPECT_STDERR=--robot HOST:PORT")
+  scrubplan_run_test(app.run.bad_endpoint 2 "-DARGS=--robot|nowhere" "-DEXPECT_STDERR=expected HOST:PORT")
+  scrubplan_run_test(app.run.bad_camera 2 "-DARGS=--camera|webcam|--dry-run"
+    "-DEXPECT_STDERR=--camera: expected virtual")
+  scrubplan_run_test(app.run.openni2_no_device 2 "-DARGS=--camera|openni2|--dry-run"
+    "-DEXPECT_STDERR=openni2: (no depth camera found|this scrubplan-run was built without OpenNI2)")
+  scrubplan_run_test(app.run.refused_link 2 "-DARGS=--robot|127.0.0.1:1|--lines|4"
+    "-DEXPECT_STDERR=--robot 127.0.0.1:1: connect")
+  # Plan both ways on the default scene (no robot): the Table 1 comparison.
+  scrubplan_run_test(app.run.dry_run 0 "-DARGS=--dry-run"
+    "-DEXPECT_STDOUT=19 lines, 19 chunks, [0-9]+ setpoints planned.*time to first command.*Table 1.*before motion.*to completion")
+  scrubplan_run_test(app.run.unreachable 3
+    "-DARGS=--dry-run|--lines|6|--base-T-camera|${_plan_dir}/far_pose.json"
+    "-DEXPECT_STDERR=unreachable: line 0: unreachable pose")
+  # A short run (a patch between the shoulder blades, 2 lines): every setpoint acknowledged, no
+  # underrun, the tracking error against the simulator's log below 0.5 mm.
+  set(_short "--roi|290|220|350|300")
+  string(REPLACE "|290|220|350|300" "|290,220,350,300" _short "${_short}")
+  scrubplan_loopback_test(app.run.loopback_gen3 0 "--log|${_run_dir}/exec3.csv"
+    "-DARGS=--robot|127.0.0.1:@PORT@|${_short}|--lines|2|--standoff|0.01|--move-v|50|--sim-log|${_run_dir}/exec3.csv"
+    "-DEXPECT_STDOUT=motion +[0-9.]+ s streaming \\([0-9]+ setpoints sent, [0-9]+ acknowledged.*0 underruns.*tracking +TCP vs planned path: max 0\\.[0-4][0-9]* mm")
+  # The link dropped mid-stream (2nd generation): slow stop, exit 4, the stop index named.
+  scrubplan_loopback_test(app.run.loopback_drop 4 "--generation|2|--drop-after|300"
+    "-DARGS=--robot|127.0.0.1:@PORT@|--generation|2|${_short}|--lines|2|--standoff|0.01|--move-v|50"
+    "-DEXPECT_STDERR=stream sink failed: .*slow stop (confirmed|sent, unconfirmed); last acknowledged setpoint [0-9]+ of [0-9]+ sent")
+endif()
