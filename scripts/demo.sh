@@ -14,17 +14,7 @@ cmake --build --preset release --target scrubplan-run rm65-sim >/dev/null
 out=build/release/demo
 mkdir -p "$out"
 apps=build/release/apps
-"$apps/rm65-sim" --listen 127.0.0.1:0 --log "$out/sim_exec.csv" >"$out/sim.txt" 2>&1 &
-sim_pid=$!
-trap 'kill "$sim_pid" 2>/dev/null || true; wait "$sim_pid" 2>/dev/null || true' EXIT
-port=""
-for _ in $(seq 1 100); do
-  port=$(sed -n 's/^rm65-sim listening on 127\.0\.0\.1:\([0-9]*\).*/\1/p' "$out/sim.txt")
-  [ -n "$port" ] && break
-  kill -0 "$sim_pid" 2>/dev/null || { cat "$out/sim.txt" >&2; exit 1; }
-  sleep 0.05
-done
-[ -n "$port" ] || { echo "demo: rm65-sim did not start" >&2; exit 1; }
-echo "demo: rm65-sim on 127.0.0.1:$port (log $out/sim_exec.csv)"
-"$apps/scrubplan-run" --robot "127.0.0.1:$port" --lines 4 --sim-log "$out/sim_exec.csv" \
+echo "demo: rm65-sim on loopback (its executed-motion log: $out/sim_exec.csv)"
+bash scripts/with-sim.sh "$apps/rm65-sim" "--log|$out/sim_exec.csv" \
+  "$apps/scrubplan-run" --robot "127.0.0.1:@PORT@" --lines 4 --sim-log "$out/sim_exec.csv" \
   --rt-priority 50

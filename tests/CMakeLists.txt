@@ -63,6 +63,13 @@ foreach(_t test_io_csv test_io_spline_json)
 endforeach()
 
 # ---- the scrubplan-curve app: the real scan line, and bad input (exit 2, one line) ----------
+# An app run checked by tests/app/expect.cmake: exit code, stdout/stderr regexes, files.
+function(scrubplan_expect_test app name rc)
+  add_test(NAME ${name} COMMAND ${CMAKE_COMMAND} -DAPP=$<TARGET_FILE:${app}> -DEXPECT_RC=${rc}
+    ${ARGN} -P ${CMAKE_CURRENT_SOURCE_DIR}/app/expect.cmake)
+  set_tests_properties(${name} PROPERTIES LABELS app)
+endfunction()
+
 if(TARGET scrubplan-curve)
   set(_app_dir ${CMAKE_CURRENT_BINARY_DIR}/app)
   file(MAKE_DIRECTORY ${_app_dir})
@@ -72,9 +79,7 @@ if(TARGET scrubplan-curve)
   file(WRITE ${_app_dir}/dups.csv "x,y,z\n0.1,0.2,0.7\n0.1,0.2,0.7\n0.1,0.2,0.7\n0.1,0.2,0.7\n")
   file(WRITE ${_app_dir}/truncated.csv "x,y,z\n0.1,0.2,0.7\n0.2,0.2")
   function(scrubplan_app_test name rc)
-    add_test(NAME ${name} COMMAND ${CMAKE_COMMAND} -DAPP=$<TARGET_FILE:scrubplan-curve>
-      -DEXPECT_RC=${rc} ${ARGN} -P ${CMAKE_CURRENT_SOURCE_DIR}/app/expect.cmake)
-    set_tests_properties(${name} PROPERTIES LABELS app)
+    scrubplan_expect_test(scrubplan-curve ${name} ${rc} ${ARGN})
   endfunction()
   set(_real ${PROJECT_SOURCE_DIR}/data/five_people_row.csv)
   scrubplan_app_test(app.curve.real_scan_line 0
@@ -172,15 +177,14 @@ scrubplan_add_test(test_accuracy scrubplan::io)
 target_compile_definitions(test_accuracy PRIVATE SCRUBPLAN_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 
 # ---- the scrubplan-plan app: the default scene, real clouds and depth, bad input -------------
+
 if(TARGET scrubplan-plan)
   set(_plan_dir ${CMAKE_CURRENT_BINARY_DIR}/app_plan)
   file(MAKE_DIRECTORY ${_plan_dir})
   file(WRITE ${_plan_dir}/bad_pose.json "{\"base_T_camera\": [[2,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]}\n")
   file(WRITE ${_plan_dir}/truncated.pcd "# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 4\nHEIGHT 2\nPOINTS 8\nDATA binary\nabc")
   function(scrubplan_plan_test name rc)
-    add_test(NAME ${name} COMMAND ${CMAKE_COMMAND} -DAPP=$<TARGET_FILE:scrubplan-plan>
-      -DEXPECT_RC=${rc} ${ARGN} -P ${CMAKE_CURRENT_SOURCE_DIR}/app/expect.cmake)
-    set_tests_properties(${name} PROPERTIES LABELS app)
+    scrubplan_expect_test(scrubplan-plan ${name} ${rc} ${ARGN})
   endfunction()
   set(_d ${PROJECT_SOURCE_DIR}/data/pcl_kinect)
   scrubplan_plan_test(app.plan.default_scene 0
@@ -267,9 +271,7 @@ if(TARGET rm65-sim)
   set(_sim_dir ${CMAKE_CURRENT_BINARY_DIR}/app_sim)
   file(MAKE_DIRECTORY ${_sim_dir})
   function(scrubplan_sim_test name rc)
-    add_test(NAME ${name} COMMAND ${CMAKE_COMMAND} -DAPP=$<TARGET_FILE:rm65-sim>
-      -DEXPECT_RC=${rc} ${ARGN} -P ${CMAKE_CURRENT_SOURCE_DIR}/app/expect.cmake)
-    set_tests_properties(${name} PROPERTIES LABELS app)
+    scrubplan_expect_test(rm65-sim ${name} ${rc} ${ARGN})
   endfunction()
   scrubplan_sim_test(app.sim.help 0 "-DARGS=--help" "-DEXPECT_STDOUT=--generation.*--split-replies")
   scrubplan_sim_test(app.sim.ephemeral_port 0
@@ -350,16 +352,14 @@ if(TARGET scrubplan-run AND TARGET rm65-sim)
   set(_run_dir ${CMAKE_CURRENT_BINARY_DIR}/app_run)
   file(MAKE_DIRECTORY ${_run_dir})
   function(scrubplan_run_test name rc)
-    add_test(NAME ${name} COMMAND ${CMAKE_COMMAND} -DAPP=$<TARGET_FILE:scrubplan-run>
-      -DEXPECT_RC=${rc} ${ARGN} -P ${CMAKE_CURRENT_SOURCE_DIR}/app/expect.cmake)
-    set_tests_properties(${name} PROPERTIES LABELS app)
+    scrubplan_expect_test(scrubplan-run ${name} ${rc} ${ARGN})
   endfunction()
-  # With the simulator: loopback.sh starts rm65-sim (SIM_ARGS) and passes its port as @PORT@.
+  # With the simulator: scripts/with-sim.sh starts rm65-sim (SIM_ARGS) on an ephemeral port and
+  # passes it as @PORT@.
   function(scrubplan_loopback_test name rc sim_args)
-    add_test(NAME ${name} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/app/loopback.sh
-      ${CMAKE_COMMAND} $<TARGET_FILE:rm65-sim> "${sim_args}"
-      ${CMAKE_CURRENT_SOURCE_DIR}/app/expect.cmake -DAPP=$<TARGET_FILE:scrubplan-run>
-      -DEXPECT_RC=${rc} ${ARGN})
+    add_test(NAME ${name} COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/with-sim.sh
+      $<TARGET_FILE:rm65-sim> "${sim_args}" ${CMAKE_COMMAND} -DAPP=$<TARGET_FILE:scrubplan-run>
+      -DEXPECT_RC=${rc} ${ARGN} -P ${CMAKE_CURRENT_SOURCE_DIR}/app/expect.cmake)
     set_tests_properties(${name} PROPERTIES LABELS "app;threads" TIMEOUT 180)
   endfunction()
   scrubplan_run_test(app.run.help 0 "-DARGS=--help" "-DEXPECT_STDOUT=--segment-points.*--dry-run")
@@ -373,7 +373,7 @@ if(TARGET scrubplan-run AND TARGET rm65-sim)
     "-DEXPECT_STDERR=--robot 127.0.0.1:1: connect")
   # Plan both ways on the default scene (no robot): the Table 1 comparison.
   scrubplan_run_test(app.run.dry_run 0 "-DARGS=--dry-run"
-    "-DEXPECT_STDOUT=19 lines, 19 chunks, [0-9]+ setpoints planned.*time to first command.*Table 1.*before motion.*to completion")
+    "-DEXPECT_STDOUT=19 lines, 20 chunks, [0-9]+ setpoints planned.*time to first command.*Table 1.*before motion.*to completion")
   scrubplan_run_test(app.run.unreachable 3
     "-DARGS=--dry-run|--lines|6|--base-T-camera|${_plan_dir}/far_pose.json"
     "-DEXPECT_STDERR=unreachable: line 0: unreachable pose")

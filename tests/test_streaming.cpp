@@ -358,29 +358,37 @@ TEST_CASE("SegmentedPlanner: same frames as plan_frame, continuous chunks within
   const auto plan = plan_frame(sc.cloud, sc.plan);
   REQUIRE(plan.ok());
   REQUIRE(planner.line_count() == plan.frames.size());
-  const std::size_t lines = 4;  // the first four chunks (the rest is the same code)
+  const std::size_t lines = 4;  // the first four lines (the rest is the same code)
   std::vector<Eigen::VectorXd> q;
-  std::vector<std::size_t> chunk_start;
-  for (std::size_t i = 0; i < lines; ++i) {
+  std::vector<std::size_t> chunk_start, chunk_line;
+  while (chunk_line.size() < lines + 1) {
     const auto c = planner.next();
     INFO(planner.message());
     REQUIRE(c);
-    REQUIRE(c->line == i);
     chunk_start.push_back(q.size());
-    // The frames (normals, tool axes, flange poses) are plan_frame's.
-    const auto& ref = plan.frames[i].samples;
-    REQUIRE(c->frames.samples.size() == ref.size());
-    double worst_pos = 0, worst_rot = 0;
-    for (std::size_t k = 0; k < ref.size(); ++k) {
-      REQUIRE(c->frames.samples[k].has_pose == ref[k].has_pose);
-      const auto& a = c->frames.samples[k].base_T_flange;
-      const auto& b = ref[k].base_T_flange;
-      worst_pos = std::max(worst_pos, (a.translation() - b.translation()).norm());
-      worst_rot =
-          std::max(worst_rot, Eigen::AngleAxisd(a.linear().transpose() * b.linear()).angle());
+    chunk_line.push_back(c->line);
+    // Chunk 0 is the approach to line 0 alone; then one chunk per line.
+    const std::size_t expect_line = chunk_line.size() == 1 ? 0 : chunk_line.size() - 2;
+    REQUIRE(c->line == expect_line);
+    if (chunk_line.size() == 1) {
+      REQUIRE(c->frames.samples.empty());
+      for (const auto& sp : c->setpoints) CHECK(sp.phase == Phase::approach);
+    } else {
+      // The frames (normals, tool axes, flange poses) are plan_frame's.
+      const auto& ref = plan.frames[c->line].samples;
+      REQUIRE(c->frames.samples.size() == ref.size());
+      double worst_pos = 0, worst_rot = 0;
+      for (std::size_t k = 0; k < ref.size(); ++k) {
+        REQUIRE(c->frames.samples[k].has_pose == ref[k].has_pose);
+        const auto& a = c->frames.samples[k].base_T_flange;
+        const auto& b = ref[k].base_T_flange;
+        worst_pos = std::max(worst_pos, (a.translation() - b.translation()).norm());
+        worst_rot =
+            std::max(worst_rot, Eigen::AngleAxisd(a.linear().transpose() * b.linear()).angle());
+      }
+      CHECK(worst_pos <= 1e-9);
+      CHECK(worst_rot <= 1e-9);
     }
-    CHECK(worst_pos <= 1e-9);
-    CHECK(worst_rot <= 1e-9);
     for (const auto& sp : c->setpoints) {
       REQUIRE(sp.q.size() == 6);
       CHECK(sp.t == Approx(double(q.size()) * sc.timing.period));

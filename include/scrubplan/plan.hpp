@@ -226,15 +226,12 @@ void turn_symmetric_tool(PathFrames<Scalar>& frames) {
   }
 }
 
-/// Plans one frame (see the file comment). `camera_cloud` is organized, in the camera frame.
+/// Step 1 of plan_frame: the region of `o` (automatic, rect or box) over the cloud; nullopt
+/// with `why` set when there is none or it holds no valid point.
 template <typename Scalar>
-Plan<Scalar> plan_frame(const PointCloud<Scalar>& camera_cloud, const PlanOptions<Scalar>& o) {
-  using clock = std::chrono::steady_clock;
-  const auto seconds = [](clock::time_point a, clock::time_point b) {
-    return std::chrono::duration<double>(b - a).count();
-  };
-  Plan<Scalar> plan;
-  const auto t0 = clock::now();
+std::optional<RegionMask> plan_region(const PointCloud<Scalar>& camera_cloud,
+                                      const PlanOptions<Scalar>& o, std::string& why) {
+  RegionMask region;
   switch (o.region) {
     case RegionMode::automatic: {
       AutoRegionOptions<Scalar> ao = o.auto_region;
@@ -245,24 +242,41 @@ Plan<Scalar> plan_frame(const PointCloud<Scalar>& camera_cloud, const PlanOption
       }
       AutoRegion a = auto_region(camera_cloud, ao);
       if (!a.region) {
-        plan.status = PlanStatus::no_region;
-        plan.message = a.message;
-      } else {
-        plan.region = std::move(*a.region);
+        why = a.message;
+        return std::nullopt;
       }
+      region = std::move(*a.region);
       break;
     }
     case RegionMode::rect:
-      plan.region = region_from_rect(camera_cloud, o.roi);
+      region = region_from_rect(camera_cloud, o.roi);
       break;
     case RegionMode::box:
-      plan.region = o.box_in_base ? region_from_box(camera_cloud, o.box, o.base_T_camera)
-                                  : region_from_box(camera_cloud, o.box);
+      region = o.box_in_base ? region_from_box(camera_cloud, o.box, o.base_T_camera)
+                             : region_from_box(camera_cloud, o.box);
       break;
   }
-  if (plan.ok() && plan.region.count == 0) {
+  if (region.count == 0) {
+    why = "the region holds no valid point";
+    return std::nullopt;
+  }
+  return region;
+}
+
+/// Plans one frame (see the file comment). `camera_cloud` is organized, in the camera frame.
+template <typename Scalar>
+Plan<Scalar> plan_frame(const PointCloud<Scalar>& camera_cloud, const PlanOptions<Scalar>& o) {
+  using clock = std::chrono::steady_clock;
+  const auto seconds = [](clock::time_point a, clock::time_point b) {
+    return std::chrono::duration<double>(b - a).count();
+  };
+  Plan<Scalar> plan;
+  const auto t0 = clock::now();
+  std::optional<RegionMask> region = plan_region(camera_cloud, o, plan.message);
+  if (region) {
+    plan.region = std::move(*region);
+  } else {
     plan.status = PlanStatus::no_region;
-    plan.message = "the region holds no valid point";
   }
   const auto t1 = clock::now();
   plan.timings.region = seconds(t0, t1);

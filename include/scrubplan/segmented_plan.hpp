@@ -15,10 +15,12 @@
 //
 // Motion. Every phase of the joint trajectory (approach, scrub, retreat, travel; timing.hpp)
 // starts and ends at rest, so the motion can be cut between phases without changing it: chunk 0
-// is line 0's approach, scrub and retreat (its start branch chosen over line 0 from every IK
-// solution of the first pose, as time_parameterize() does over the whole back), chunk i > 0 is
-// the travel from line i−1 plus line i's approach, scrub and retreat, its IK continuing from the
-// joints where chunk i−1 ended. Chunks are sampled at the controller period; each chunk's first
+// is line 0's approach alone (its start branch chosen among every IK solution of the first air
+// pose by following line 0's poses, the smallest largest joint step winning — what
+// time_parameterize() judges its start candidates by), so the arm can start before line 0 is
+// timed; chunk 1 is line 0's scrub and retreat; chunk i+1 (i ≥ 1) is the travel from line i−1
+// plus line i's approach, scrub and retreat, its IK continuing from the joints where the
+// previous chunk ended. Chunks are sampled at the controller period; each chunk's first
 // setpoint follows the previous chunk's last by one period (both at rest), so the streamed
 // setpoints are uniform in time.
 //
@@ -29,6 +31,7 @@
 
 #include <chrono>
 #include <cstddef>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -148,10 +151,12 @@ template <typename Scalar>
 struct MotionChunk {
   std::size_t line = 0;                     ///< kept-line index
   std::vector<Setpoint<Scalar>> setpoints;  ///< t from the start of the whole motion
-  PathFrames<Scalar> frames;                ///< the line's tool frames (base frame)
-  double planning_seconds = 0;              ///< wall time spent on this chunk (geometry + timing)
-  double geometry_seconds = 0;              ///< of which fit, samples, normals, frames
-  std::size_t segments = 0;                 ///< geometry segments of its line
+  /// The line's tool frames (base frame), on the chunk that scrubs it (empty on chunk 0, the
+  /// approach to line 0).
+  PathFrames<Scalar> frames;
+  double planning_seconds = 0;  ///< wall time spent on this chunk (geometry + timing)
+  double geometry_seconds = 0;  ///< of which fit, samples, normals, frames
+  std::size_t segments = 0;     ///< geometry segments of its line
 };
 
 enum class SegmentedStatus {
@@ -210,30 +215,10 @@ class SegmentedPlanner {
     const auto t0 = std::chrono::steady_clock::now();
     PlanOptions<Scalar> o = plan_;
     o.scan.fit = false;
-    RegionMask& region = region_;
-    switch (o.region) {
-      case RegionMode::automatic: {
-        AutoRegionOptions<Scalar> ao = o.auto_region;
-        if (!o.box.isEmpty()) {
-          ao.box = o.box;
-          ao.box_frame_T_camera =
-              o.box_in_base ? o.base_T_camera : Pose3<Scalar>(Pose3<Scalar>::Identity());
-        }
-        AutoRegion a = auto_region(cloud_, ao);
-        if (!a.region) return fail(SegmentedStatus::no_region, a.message);
-        region = std::move(*a.region);
-        break;
-      }
-      case RegionMode::rect:
-        region = region_from_rect(cloud_, o.roi);
-        break;
-      case RegionMode::box:
-        region = o.box_in_base ? region_from_box(cloud_, o.box, o.base_T_camera)
-                               : region_from_box(cloud_, o.box);
-        break;
-    }
-    if (region.count == 0)
-      return fail(SegmentedStatus::no_region, "the region holds no valid point");
+    std::string why;
+    auto region = plan_region(cloud_, o, why);
+    if (!region) return fail(SegmentedStatus::no_region, why);
+    region_ = std::move(*region);
     if (o.normals == GridNormalMethod::dense) {
       K_ = o.intrinsics ? o.intrinsics : estimate_intrinsics(cloud_);
       if (!K_) {
@@ -244,7 +229,7 @@ class SegmentedPlanner {
     }
     ScanLineOptions<Scalar> scan = o.scan;
     if (scan.orientation == LineOrientation::horizontal) scan.frame_T_camera = o.base_T_camera;
-    lines_ = extract_scan_lines(cloud_, region, scan);
+    lines_ = extract_scan_lines(cloud_, region_, scan);
     if (lines_.lines.empty()) {
       return fail(SegmentedStatus::no_lines,
                   "no scan line kept (" + std::to_string(lines_.dropped.size()) + " dropped)");
@@ -261,38 +246,63 @@ class SegmentedPlanner {
     if (status_ != SegmentedStatus::ok) return std::nullopt;
     const auto t0 = std::chrono::steady_clock::now();
     // The next line with a usable geometry (dropping those that cannot be sampled).
-    while (cursor_ < lines_.lines.size() && !sample(cursor_)) ++cursor_;
-    if (cursor_ >= lines_.lines.size()) return std::nullopt;
-    const std::size_t i = cursor_++;
-    PathFrames<Scalar> frames = frames_of(i);
+    if (!rest_of_line_) {
+      while (cursor_ < lines_.lines.size() && !sample(cursor_)) ++cursor_;
+      if (cursor_ >= lines_.lines.size()) return std::nullopt;
+    }
+    const std::size_t i = rest_of_line_ ? cursor_ - 1 : cursor_++;
+    PathFrames<Scalar> frames = rest_of_line_ ? std::move(*rest_of_line_) : frames_of(i);
+    rest_of_line_.reset();
     const double geometry = seconds_since(t0);
     MotionChunk<Scalar> chunk;
     chunk.line = i;
     chunk.segments = sampled_[i]->segments;
     JointTrajectory<Scalar> tp;
+    // Which setpoints of `tp` this chunk keeps: [first, last).
+    enum class Keep { all, approach, after_approach, from_travel } keep = Keep::all;
     if (!last_q_) {
-      // The start branch: every IK solution of the first air pose, judged over this line.
-      std::vector<Vec> starts;
+      // Chunk 0: the approach to line 0 alone, so that the arm can start before the line is
+      // timed. The start branch: every IK solution of the first air pose, followed over the
+      // line's poses; the one with the smallest largest joint step wins (as time_parameterize
+      // judges its start candidates).
+      const PathSample<Scalar>* first_pose = nullptr;
       for (const auto& smp : frames.samples) {
-        if (!smp.has_pose) continue;
-        starts =
-            arm_.inverse_all(detail::at_press(smp, -timing_.standoff, timing_.tool.tool_length));
-        break;
+        if (smp.has_pose) {
+          first_pose = &smp;
+          break;
+        }
       }
-      tp = time_parameterize(std::vector<PathFrames<Scalar>>{frames}, arm_.ik(), arm_.limits(),
-                             timing_, starts);
+      if (!first_pose) {
+        fail(SegmentedStatus::unreachable, "line " + std::to_string(i) + ": no sample with a pose");
+        return std::nullopt;
+      }
+      const auto start = choose_start(frames, i);
+      if (!start) return std::nullopt;
+      PathFrames<Scalar> one;
+      one.samples.push_back(*first_pose);
+      one.report.samples = one.report.with_pose = 1;
+      const Vec q0 = *start;
+      tp = time_parameterize(std::vector<PathFrames<Scalar>>{one}, ik_from(q0), arm_.limits(),
+                             timing_, std::vector<Vec>{q0});
+      keep = Keep::approach;
+      rest_of_line_ = std::move(frames);
+      start_q_ = q0;
+    } else if (start_q_) {
+      // Chunk 1: the rest of line 0 (its scrub and retreat), from the same start.
+      const Vec q0 = *start_q_;
+      tp = time_parameterize(std::vector<PathFrames<Scalar>>{frames}, ik_from(q0), arm_.limits(),
+                             timing_, std::vector<Vec>{q0});
+      keep = Keep::after_approach;
+      start_q_.reset();
     } else {
       // From where the arm is: the previous line's last pose alone (its phases are cut off),
       // the travel, then this line.
       PathFrames<Scalar> from;
       from.samples.push_back(last_sample_);
       from.report.samples = from.report.with_pose = 1;
-      const Vec q0 = *last_q_;
-      const auto ik = [this, q0](const Pose3<Scalar>& T, const Vec* previous) {
-        return arm_.inverse(T, previous ? previous : &q0);
-      };
-      tp = time_parameterize(std::vector<PathFrames<Scalar>>{from, frames}, ik, arm_.limits(),
-                             timing_);
+      tp = time_parameterize(std::vector<PathFrames<Scalar>>{from, frames}, ik_from(*last_q_),
+                             arm_.limits(), timing_);
+      keep = Keep::from_travel;
     }
     if (tp.status != TimingStatus::ok) {
       status_ = tp.status == TimingStatus::unreachable     ? SegmentedStatus::unreachable
@@ -301,16 +311,30 @@ class SegmentedPlanner {
       message_ = "line " + std::to_string(i) + ": " + tp.message;
       return std::nullopt;
     }
-    std::size_t first = 0;
-    if (last_q_) {
-      while (first < tp.setpoints.size() && tp.setpoints[first].phase != Phase::travel) ++first;
-      if (first == tp.setpoints.size()) first = 0;
+    std::size_t first = 0, last = tp.setpoints.size();
+    const auto phase_at = [&](std::size_t k) { return tp.setpoints[k].phase; };
+    switch (keep) {
+      case Keep::all:
+        break;
+      case Keep::approach:
+        // The approach. Both calls time it identically from t = 0, so chunk 1 picks up at the
+        // very next period of the same motion.
+        last = 0;
+        while (last < tp.setpoints.size() && phase_at(last) == Phase::approach) ++last;
+        break;
+      case Keep::after_approach:
+        while (first < tp.setpoints.size() && phase_at(first) == Phase::approach) ++first;
+        break;
+      case Keep::from_travel:
+        while (first < tp.setpoints.size() && phase_at(first) != Phase::travel) ++first;
+        if (first == tp.setpoints.size()) first = 0;
+        break;
     }
     max_speed_ratio_ = std::max(max_speed_ratio_, tp.max_speed_ratio);
     max_accel_ratio_ = std::max(max_accel_ratio_, tp.max_accel_ratio);
     ik_calls_ += tp.ik_calls;
-    chunk.setpoints.reserve(tp.setpoints.size() - first);
-    for (std::size_t k = first; k < tp.setpoints.size(); ++k) {
+    chunk.setpoints.reserve(last > first ? last - first : 0);
+    for (std::size_t k = first; k < last; ++k) {
       Setpoint<Scalar> sp = std::move(tp.setpoints[k]);
       sp.t = Scalar(emitted_) * timing_.period;
       if (sp.line > 0 || last_q_) sp.line = i;  // time_parameterize numbered {from, line} 0, 1
@@ -324,7 +348,7 @@ class SegmentedPlanner {
         break;
       }
     }
-    chunk.frames = std::move(frames);
+    if (!rest_of_line_) chunk.frames = std::move(frames);
     chunk.planning_seconds = seconds_since(t0);
     chunk.geometry_seconds = geometry;
     planning_seconds_ += chunk.planning_seconds;
@@ -358,6 +382,60 @@ class SegmentedPlanner {
     status_ = s;
     message_ = std::move(why);
     return false;
+  }
+
+  // The arm's IK, continuing from `q0` where time_parameterize has no reference (its first pose).
+  auto ik_from(Vec q0) const {
+    return [this, q0 = std::move(q0)](const Pose3<Scalar>& T, const Vec* previous) {
+      return arm_.inverse(T, previous ? previous : &q0);
+    };
+  }
+
+  // The start joints for line i: the IK solution of its first air pose from which following the
+  // line's poses (IK continuation) has the smallest largest single-joint step. nullopt (and the
+  // status set) when no solution follows the whole line.
+  std::optional<Vec> choose_start(const PathFrames<Scalar>& frames, std::size_t i) {
+    const PathSample<Scalar>* first = nullptr;
+    for (const auto& smp : frames.samples) {
+      if (smp.has_pose) {
+        first = &smp;
+        break;
+      }
+    }
+    const auto starts =
+        arm_.inverse_all(detail::at_press(*first, -timing_.standoff, timing_.tool.tool_length));
+    std::optional<Vec> best;
+    Scalar best_step = std::numeric_limits<Scalar>::infinity();
+    std::size_t failed_at = 0;
+    for (const auto& cand : starts) {
+      Vec q = cand;
+      Scalar worst = 0;
+      bool ok = true;
+      for (std::size_t k = 0; k < frames.samples.size() && ok; ++k) {
+        const auto& smp = frames.samples[k];
+        if (!smp.has_pose) continue;
+        ++ik_calls_;
+        const auto next = arm_.inverse(smp.base_T_flange, &q);
+        if (!next) {
+          ok = false;
+          failed_at = std::max(failed_at, k);
+          break;
+        }
+        worst = std::max(worst, (*next - q).cwiseAbs().maxCoeff());
+        q = *next;
+      }
+      if (ok && worst < best_step) {
+        best_step = worst;
+        best = cand;
+      }
+    }
+    if (!best) {
+      fail(SegmentedStatus::unreachable,
+           "line " + std::to_string(i) + ": unreachable pose at line " + std::to_string(i) +
+               ", sample " + std::to_string(failed_at) +
+               (starts.empty() ? " (the first pose has no IK solution)" : ""));
+    }
+    return best;
   }
 
   // Samples line i (once); false if it cannot be (then it is dropped).
@@ -440,6 +518,8 @@ class SegmentedPlanner {
   std::string message_;
   std::size_t cursor_ = 0, emitted_ = 0, ik_calls_ = 0;
   std::optional<Vec> last_q_;
+  std::optional<Vec> start_q_;                      // chunk 1 continues line 0 from here
+  std::optional<PathFrames<Scalar>> rest_of_line_;  // line 0's frames between chunks 0 and 1
   PathSample<Scalar> last_sample_{};
   double prepare_seconds_ = 0, planning_seconds_ = 0, geometry_seconds_ = 0;
   Scalar max_speed_ratio_ = 0, max_accel_ratio_ = 0;
