@@ -102,3 +102,17 @@ if(SCRUBPLAN_BUILD_TESTS)
     "--benchmark_filter=BM_HandEye/(park|refine)/10$" --benchmark_min_time=0.01)
   set_tests_properties(bench.smoke.hand_eye PROPERTIES LABELS bench)
 endif()
+
+# Streaming (issue 5 §6): bench_streaming.cpp times the setpoint FIFO beside Debian's
+# moodycamel::ReaderWriterQueue (optional, header-only, libreaderwriterqueue-dev: without it the
+# peer is skipped with a message), the time to the first command (segmented vs plan everything
+# first) and the period jitter of a Stream over a null sink with a busy core.
+target_sources(scrubplan-bench PRIVATE bench_streaming.cpp)
+find_package(Threads REQUIRED)
+target_link_libraries(scrubplan-bench PRIVATE Threads::Threads)
+find_path(SCRUBPLAN_READERWRITERQUEUE_INCLUDE_DIR readerwriterqueue/readerwriterqueue.h)
+if(SCRUBPLAN_READERWRITERQUEUE_INCLUDE_DIR)
+  message(STATUS "scrubplan: moodycamel::ReaderWriterQueue found; the queue bench times it")
+  target_include_directories(scrubplan-bench SYSTEM PRIVATE ${SCRUBPLAN_READERWRITERQUEUE_INCLUDE_DIR})
+  target_compile_definitions(scrubplan-bench PRIVATE SCRUBPLAN_BENCH_HAVE_READERWRITERQUEUE=1)
+endif()

@@ -1,0 +1,583 @@
+// bench/bench_streaming.cpp — streaming (issue 5 §6, docs/PERFORMANCE.md "Streaming"):
+//
+//  * BM_Queue/...         the setpoint FIFO: scrubplan::SpscQueue beside Debian's
+//                         moodycamel::ReaderWriterQueue (libreaderwriterqueue-dev, optional:
+//                         skipped with a message when not found at configure time) on the item
+//                         the stream moves (an index + a 6-vector of joints):
+//      single/<queue>         push + pop pairs on one thread (items are pairs)
+//      throughput/<queue>     a producer thread pushes 2^20 items, the consumer pops them
+//                             (items/s; a failed try spins, yielding every 64 tries)
+//      pingpong/<queue>       one item there and back over two queues between two threads
+//                             (round trip; p50/p99/max counters in ns from per-trip clocks)
+//  * BM_FirstCommand/...  frame in memory → first setpoint, on the default scene with the
+//                         scrubplan-run defaults:
+//      segmented              SegmentedPlanner prepare() + the first next() (counters: the two
+//                             parts and the geometry / joint-timing split of the first chunk)
+//      plan_everything_first  plan_frame + start candidates + time_parameterize of the whole
+//                             back (counters: the two parts)
+//      segmented_total        prepare() + every next() (the whole back, chunk by chunk)
+//      prepare_stages         prepare()'s two stages alone: auto_region, extract_scan_lines
+//  * BM_Jitter/...        a Stream over a null sink for a fixed number of periods with a busy-loop
+//                         thread keeping another core busy; one iteration each:
+//      stream/period_us:T/periods:N/rt:R/spin_us:S   R = 1: SCHED_FIFO (priority 80)
+//      sleep_until/period_us:T/periods:N/rt:R        raw baseline: sleep_until absolute deadlines
+//                         Counters: lateness p50/p99/max (µs after the deadline), slips,
+//                         underruns, periods, realtime (1 when SCHED_FIFO was granted). The
+//                         period counts can be raised for a long run by hand with
+//                         SCRUBPLAN_BENCH_JITTER_PERIODS (e.g. 100000: 200 s at 2 ms).
+#include <benchmark/benchmark.h>
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstdlib>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <vector>
+
+#if defined(__unix__)
+#include <pthread.h>
+#include <sched.h>
+#endif
+
+#if SCRUBPLAN_BENCH_HAVE_READERWRITERQUEUE
+#include <readerwriterqueue/readerwriterqueue.h>
+#endif
+
+#include "scrubplan/arm.hpp"
+#include "scrubplan/depth_noise.hpp"
+#include "scrubplan/io/obj.hpp"
+#include "scrubplan/plan.hpp"
+#include "scrubplan/region.hpp"
+#include "scrubplan/scan_lines.hpp"
+#include "scrubplan/segmented_plan.hpp"
+#include "scrubplan/spsc_queue.hpp"
+#include "scrubplan/streaming.hpp"
+#include "scrubplan/subdivision.hpp"
+#include "scrubplan/timing.hpp"
+#include "scrubplan/virtual_camera.hpp"
+
+namespace {
+
+using Joints6 = Eigen::Matrix<double, 6, 1>;
+using clock_type = std::chrono::steady_clock;
+
+double seconds_since(clock_type::time_point t0) {
+  return std::chrono::duration<double>(clock_type::now() - t0).count();
+}
+
+// ---- queues ----------------------------------------------------------------------------------
+
+// The streamed item (as Stream's own): the setpoint's index and its joints.
+struct Item {
+  std::size_t index = 0;
+  Joints6 q = Joints6::Zero();
+};
+
+struct ScrubplanQueue {
+  explicit ScrubplanQueue(std::size_t capacity) : q(capacity) {}
+  bool push(const Item& x) { return q.try_push(x); }
+  bool pop(Item& x) { return q.try_pop(x); }
+  scrubplan::SpscQueue<Item> q;
+};
+
+#if SCRUBPLAN_BENCH_HAVE_READERWRITERQUEUE
+struct MoodycamelQueue {
+  // try_enqueue never allocates: the capacity is reserved here.
+  explicit MoodycamelQueue(std::size_t capacity) : q(capacity) {}
+  bool push(const Item& x) { return q.try_enqueue(x); }
+  bool pop(Item& x) { return q.try_dequeue(x); }
+  moodycamel::ReaderWriterQueue<Item> q;
+};
+#endif
+
+// A failed try spins, yielding the core every 64 tries (the machine may have fewer free cores
+// than threads).
+template <typename F>
+void until(F&& attempt) {
+  for (unsigned n = 1; !attempt(); ++n) {
+    if (n % 64 == 0) std::this_thread::yield();
+  }
+}
+
+template <typename Q>
+void queue_single(benchmark::State& state) {
+  Q q(8192);
+  Item in, out;
+  in.q.setConstant(0.25);
+  for (auto _ : state) {
+    ++in.index;
+    benchmark::DoNotOptimize(q.push(in));
+    benchmark::DoNotOptimize(q.pop(out));
+    benchmark::ClobberMemory();
+  }
+  if (out.index != in.index) state.SkipWithError("the queue lost an item");
+  state.SetItemsProcessed(state.iterations());
+}
+
+template <typename Q>
+void queue_throughput(benchmark::State& state) {
+  const auto n = static_cast<std::size_t>(state.range(0));
+  std::size_t bad = 0;
+  for (auto _ : state) {
+    Q q(1024);
+    std::thread producer([&] {
+      Item x;
+      for (std::size_t i = 0; i < n; ++i) {
+        x.index = i;
+        x.q[0] = double(i);
+        until([&] { return q.push(x); });
+      }
+    });
+    Item y;
+    for (std::size_t i = 0; i < n; ++i) {
+      until([&] { return q.pop(y); });
+      if (y.index != i || y.q[0] != double(i)) ++bad;
+    }
+    producer.join();
+  }
+  if (bad) state.SkipWithError("items out of order");
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()) *
+                          static_cast<std::int64_t>(n));
+}
+
+template <typename Q>
+void queue_pingpong(benchmark::State& state) {
+  Q there(16), back(16);
+  std::atomic<bool> stop{false};
+  std::thread echo([&] {
+    Item x;
+    for (unsigned n = 1; !stop.load(std::memory_order_relaxed); ++n) {
+      if (there.pop(x)) {
+        until([&] { return back.push(x); });
+      } else if (n % 64 == 0) {
+        std::this_thread::yield();
+      }
+    }
+  });
+  std::vector<double> trip;
+  trip.reserve(std::size_t(1) << 22);
+  Item x, y;
+  bool lost = false;
+  for (auto _ : state) {
+    const auto t0 = clock_type::now();
+    ++x.index;
+    until([&] { return there.push(x); });
+    until([&] { return back.pop(y); });
+    const double dt = seconds_since(t0);
+    state.SetIterationTime(dt);
+    if (trip.size() < trip.capacity()) trip.push_back(dt);
+    lost |= y.index != x.index;
+  }
+  stop.store(true);
+  echo.join();
+  if (lost) state.SkipWithError("the echo lost an item");
+  const auto d = scrubplan::duration_stats(trip);
+  state.counters["p50_ns"] = d.p50 * 1e9;
+  state.counters["p99_ns"] = d.p99 * 1e9;
+  state.counters["max_ns"] = d.max * 1e9;
+}
+
+BENCHMARK_TEMPLATE(queue_single, ScrubplanQueue)->Name("BM_Queue/single/scrubplan");
+BENCHMARK_TEMPLATE(queue_throughput, ScrubplanQueue)
+    ->Name("BM_Queue/throughput/scrubplan")
+    ->Arg(1 << 20)
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_TEMPLATE(queue_pingpong, ScrubplanQueue)
+    ->Name("BM_Queue/pingpong/scrubplan")
+    ->UseManualTime()
+    ->Unit(benchmark::kNanosecond);
+#if SCRUBPLAN_BENCH_HAVE_READERWRITERQUEUE
+BENCHMARK_TEMPLATE(queue_single, MoodycamelQueue)->Name("BM_Queue/single/moodycamel");
+BENCHMARK_TEMPLATE(queue_throughput, MoodycamelQueue)
+    ->Name("BM_Queue/throughput/moodycamel")
+    ->Arg(1 << 20)
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_TEMPLATE(queue_pingpong, MoodycamelQueue)
+    ->Name("BM_Queue/pingpong/moodycamel")
+    ->UseManualTime()
+    ->Unit(benchmark::kNanosecond);
+#else
+void missing_peer(benchmark::State& state) {
+  for (auto _ : state) {
+  }
+  state.SkipWithError(
+      "moodycamel::ReaderWriterQueue not found at configure time (Debian "
+      "libreaderwriterqueue-dev): peer skipped");
+}
+
+BENCHMARK(missing_peer)->Name("BM_Queue/moodycamel")->Iterations(1);
+#endif
+
+// ---- time to first command -------------------------------------------------------------------
+
+constexpr double kPi = 3.14159265358979323846;
+
+// The default scene as scrubplan-run --camera virtual renders it: the MakeHuman back
+// Loop-subdivided twice, D435-like camera 0.7 m behind, D435-like noise, seed 1.
+struct Scene {
+  scrubplan::PointCloud<double> cloud;
+  Eigen::AlignedBox3d crop;
+};
+
+const Scene& default_scene() {
+  static const Scene s = [] {
+    scrubplan::io::ObjOptions oo;
+    oo.scale = scrubplan::makehuman::kScale;
+    oo.groups = {"body"};
+    auto obj = scrubplan::io::read_obj(std::string(SCRUBPLAN_DATA_DIR) + "/makehuman/base.obj", oo);
+    if (!obj) throw std::runtime_error(obj.error());
+    const auto mesh = scrubplan::loop_subdivide(obj.value().mesh, 2);
+    const auto T = scrubplan::default_back_camera(0.7);
+    const auto render =
+        scrubplan::render_depth(mesh, scrubplan::PinholeIntrinsics<double>::d435_like(), T);
+    Scene out;
+    out.cloud =
+        scrubplan::apply_depth_noise(render, scrubplan::DepthNoiseModel<double>::d435_like(), 1)
+            .camera_p;
+    out.crop = scrubplan::makehuman::back_box_in_camera(T);
+    return out;
+  }();
+  return s;
+}
+
+// scrubplan-run's defaults (apps/plan_cli.cpp configure(…, robot = true), timing_options()).
+scrubplan::PlanOptions<double> run_plan_options() {
+  scrubplan::PlanOptions<double> o;
+  o.region = scrubplan::RegionMode::automatic;
+  o.box = default_scene().crop;
+  o.auto_region.max_incidence = 60.0 * kPi / 180.0;
+  o.scan.lines = 20;
+  o.scan.median_window = 5;
+  o.scan.serpentine = true;
+  o.symmetric_tool = true;
+  o.normals = scrubplan::GridNormalMethod::dense;
+  o.intrinsics = scrubplan::PinholeIntrinsics<double>::d435_like();
+  o.frames.flange_T_tool = scrubplan::flange_T_tool(scrubplan::ToolGeometry<double>{0.10, 0.005});
+  o.frames.contour_threshold = 5.0 * kPi / 180.0;
+  o.frames.mode = scrubplan::OrientationMode::smooth;
+  o.frames.smooth_half_window = 10;
+  o.base_T_camera = scrubplan::default_base_T_camera(0.7);
+  return o;
+}
+
+scrubplan::TimingOptions<double> run_timing_options() {
+  scrubplan::TimingOptions<double> to;
+  to.scrub_speed = 0.05;
+  to.period = 0.01;
+  to.standoff = 0.03;
+  to.tool = {0.10, 0.005};
+  return to;
+}
+
+const scrubplan::Arm<double>& rm65_b() {
+  static const auto arm = scrubplan::Arm<double>::from_rm65(scrubplan::rm65::rm65_b());
+  return arm;
+}
+
+void first_command_segmented(benchmark::State& state) {
+  const auto& cloud = default_scene().cloud;
+  const auto o = run_plan_options();
+  const auto to = run_timing_options();
+  double prepare = 0, next = 0, geometry = 0;
+  std::size_t setpoints = 0;
+  for (auto _ : state) {
+    const auto t0 = clock_type::now();
+    scrubplan::SegmentedPlanner<double> planner(cloud, o, rm65_b(), to);
+    if (!planner.prepare()) {
+      state.SkipWithError(planner.message().c_str());
+      return;
+    }
+    const auto t1 = clock_type::now();
+    const auto chunk = planner.next();
+    if (!chunk || chunk->setpoints.empty()) {
+      state.SkipWithError(("first chunk: " + planner.message()).c_str());
+      return;
+    }
+    benchmark::DoNotOptimize(chunk->setpoints.front().q.data());
+    const auto t2 = clock_type::now();
+    prepare += std::chrono::duration<double>(t1 - t0).count();
+    next += std::chrono::duration<double>(t2 - t1).count();
+    geometry += chunk->geometry_seconds;
+    setpoints = chunk->setpoints.size();
+  }
+  const auto avg = benchmark::Counter::kAvgIterations;
+  state.counters["prepare_ms"] = benchmark::Counter(prepare * 1e3, avg);
+  state.counters["next_ms"] = benchmark::Counter(next * 1e3, avg);
+  state.counters["next_geometry_ms"] = benchmark::Counter(geometry * 1e3, avg);
+  state.counters["next_timing_ms"] = benchmark::Counter((next - geometry) * 1e3, avg);
+  state.counters["chunk_setpoints"] = double(setpoints);
+}
+
+std::vector<Eigen::VectorXd> start_candidates(
+    const std::vector<scrubplan::PathFrames<double>>& frames,
+    const scrubplan::TimingOptions<double>& to) {
+  for (const auto& f : frames) {
+    for (const auto& smp : f.samples) {
+      if (smp.has_pose) {
+        return rm65_b().inverse_all(
+            scrubplan::detail::at_press(smp, -to.standoff, to.tool.tool_length));
+      }
+    }
+  }
+  return {};
+}
+
+void first_command_whole(benchmark::State& state) {
+  const auto& cloud = default_scene().cloud;
+  const auto o = run_plan_options();
+  const auto to = run_timing_options();
+  const auto& arm = rm65_b();
+  double plan_s = 0, timing_s = 0;
+  std::size_t setpoints = 0;
+  for (auto _ : state) {
+    const auto t0 = clock_type::now();
+    const auto plan = scrubplan::plan_frame(cloud, o);
+    if (!plan.ok()) {
+      state.SkipWithError(plan.message.c_str());
+      return;
+    }
+    const auto t1 = clock_type::now();
+    const auto starts = start_candidates(plan.frames, to);
+    const auto j = scrubplan::time_parameterize(plan.frames, arm.ik(), arm.limits(), to, starts);
+    if (!j.ok() || j.setpoints.empty()) {
+      state.SkipWithError(j.message.c_str());
+      return;
+    }
+    benchmark::DoNotOptimize(j.setpoints.front().q.data());
+    const auto t2 = clock_type::now();
+    plan_s += std::chrono::duration<double>(t1 - t0).count();
+    timing_s += std::chrono::duration<double>(t2 - t1).count();
+    setpoints = j.setpoints.size();
+  }
+  const auto avg = benchmark::Counter::kAvgIterations;
+  state.counters["plan_frame_ms"] = benchmark::Counter(plan_s * 1e3, avg);
+  state.counters["time_parameterize_ms"] = benchmark::Counter(timing_s * 1e3, avg);
+  state.counters["setpoints"] = double(setpoints);
+}
+
+void segmented_total(benchmark::State& state) {
+  const auto& cloud = default_scene().cloud;
+  const auto o = run_plan_options();
+  const auto to = run_timing_options();
+  std::size_t chunks = 0, setpoints = 0;
+  for (auto _ : state) {
+    scrubplan::SegmentedPlanner<double> planner(cloud, o, rm65_b(), to);
+    if (!planner.prepare()) {
+      state.SkipWithError(planner.message().c_str());
+      return;
+    }
+    chunks = 0;
+    while (auto chunk = planner.next()) {
+      benchmark::DoNotOptimize(chunk->setpoints.data());
+      ++chunks;
+    }
+    if (planner.status() != scrubplan::SegmentedStatus::ok) {
+      state.SkipWithError(planner.message().c_str());
+      return;
+    }
+    setpoints = planner.setpoints_emitted();
+  }
+  state.counters["chunks"] = double(chunks);
+  state.counters["setpoints"] = double(setpoints);
+}
+
+// prepare()'s stages alone, as prepare() calls them.
+void prepare_stages(benchmark::State& state) {
+  const auto& cloud = default_scene().cloud;
+  const auto o = run_plan_options();
+  double region_s = 0, lines_s = 0;
+  std::size_t lines = 0;
+  for (auto _ : state) {
+    const auto t0 = clock_type::now();
+    scrubplan::AutoRegionOptions<double> ao = o.auto_region;
+    ao.box = o.box;
+    auto a = scrubplan::auto_region(cloud, ao);
+    if (!a.region) {
+      state.SkipWithError(a.message.c_str());
+      return;
+    }
+    const auto t1 = clock_type::now();
+    scrubplan::ScanLineOptions<double> scan = o.scan;
+    scan.fit = false;
+    const auto s = scrubplan::extract_scan_lines(cloud, *a.region, scan);
+    benchmark::DoNotOptimize(s.lines.data());
+    const auto t2 = clock_type::now();
+    region_s += std::chrono::duration<double>(t1 - t0).count();
+    lines_s += std::chrono::duration<double>(t2 - t1).count();
+    lines = s.lines.size();
+  }
+  const auto avg = benchmark::Counter::kAvgIterations;
+  state.counters["auto_region_ms"] = benchmark::Counter(region_s * 1e3, avg);
+  state.counters["scan_lines_ms"] = benchmark::Counter(lines_s * 1e3, avg);
+  state.counters["lines"] = double(lines);
+}
+
+BENCHMARK(first_command_segmented)
+    ->Name("BM_FirstCommand/segmented")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(first_command_whole)
+    ->Name("BM_FirstCommand/plan_everything_first")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(segmented_total)->Name("BM_FirstCommand/segmented_total")->Unit(benchmark::kMillisecond);
+BENCHMARK(prepare_stages)->Name("BM_FirstCommand/prepare_stages")->Unit(benchmark::kMillisecond);
+
+// ---- period jitter ---------------------------------------------------------------------------
+
+// A sink that takes every setpoint and reports nothing.
+struct NullSink {
+  std::size_t n = 0;
+  std::optional<scrubplan::SinkError> send(std::size_t, const Joints6&) {
+    ++n;
+    return std::nullopt;
+  }
+  std::optional<scrubplan::SinkError> poll() { return std::nullopt; }
+  std::optional<scrubplan::SinkError> finish(double) { return std::nullopt; }
+  std::size_t acknowledged() const { return n; }
+  bool stop() { return true; }
+};
+
+// Keeps a core busy with floating-point arithmetic until destroyed.
+class BusyCore {
+ public:
+  BusyCore()
+      : thread_([this] {
+          double x = 1.0;
+          std::uint64_t n = 0;
+          while (!stop_.load(std::memory_order_relaxed)) {
+            for (int i = 0; i < 4096; ++i) x = x * 1.0000001 + 1e-9;
+            n += 4096;
+          }
+          loops_.store(n);
+          sink_.store(x);
+        }) {}
+  BusyCore(const BusyCore&) = delete;
+  BusyCore& operator=(const BusyCore&) = delete;
+  ~BusyCore() {
+    stop_.store(true);
+    thread_.join();
+  }
+
+ private:
+  std::atomic<bool> stop_{false};
+  std::atomic<std::uint64_t> loops_{0};
+  std::atomic<double> sink_{0};
+  std::thread thread_;
+};
+
+constexpr int kRealtimePriority = 80;
+
+void jitter_counters(benchmark::State& state, const scrubplan::DurationStats& late,
+                     std::size_t slips, std::size_t underruns, std::size_t periods, bool rt) {
+  state.counters["p50_us"] = late.p50 * 1e6;
+  state.counters["p99_us"] = late.p99 * 1e6;
+  state.counters["max_us"] = late.max * 1e6;
+  state.counters["slips"] = double(slips);
+  state.counters["underruns"] = double(underruns);
+  state.counters["periods"] = double(periods);
+  state.counters["realtime"] = rt ? 1.0 : 0.0;
+}
+
+// Args: period (µs), periods, SCHED_FIFO (0/1), spin (µs).
+void jitter_stream(benchmark::State& state) {
+  const double period = double(state.range(0)) * 1e-6;
+  const auto n = static_cast<std::size_t>(state.range(1));
+  scrubplan::StreamOptions so;
+  so.period = period;
+  so.queue_capacity = n;  // the producer pushes everything at once, never waits
+  so.spin = double(state.range(3)) * 1e-6;
+  so.realtime_priority = state.range(2) ? kRealtimePriority : 0;
+  scrubplan::StreamReport r;
+  for (auto _ : state) {
+    NullSink sink;
+    scrubplan::Stream<NullSink> stream(sink, so);
+    BusyCore busy;
+    r = stream.run([&](auto push) {
+      Joints6 q = Joints6::Zero();
+      for (std::size_t k = 0; k < n; ++k) {
+        q[0] = 1e-4 * double(k);
+        if (!push(q)) return;
+      }
+    });
+  }
+  if (r.status != scrubplan::StreamStatus::ok || r.sent != n) {
+    state.SkipWithError(("stream: " + r.message).c_str());
+    return;
+  }
+  jitter_counters(state, r.lateness, r.slips, r.underruns, r.periods, r.realtime);
+}
+
+// The raw baseline: sleep_until absolute deadlines k·T from the first (no spin, no queue).
+void jitter_sleep_until(benchmark::State& state) {
+  const auto period = std::chrono::duration_cast<clock_type::duration>(
+      std::chrono::duration<double>(double(state.range(0)) * 1e-6));
+  const auto n = static_cast<std::size_t>(state.range(1));
+  std::vector<double> late;
+  late.reserve(n);
+  bool rt = false;
+  for (auto _ : state) {
+    late.clear();
+    BusyCore busy;
+#if defined(__unix__)
+    int old_policy = 0;
+    sched_param old_param{};
+    if (state.range(2) && pthread_getschedparam(pthread_self(), &old_policy, &old_param) == 0) {
+      sched_param p{};
+      p.sched_priority = kRealtimePriority;
+      rt = pthread_setschedparam(pthread_self(), SCHED_FIFO, &p) == 0;
+    }
+#endif
+    auto deadline = clock_type::now();
+    for (std::size_t k = 0; k < n; ++k) {
+      deadline += period;
+      std::this_thread::sleep_until(deadline);
+      late.push_back(std::chrono::duration<double>(clock_type::now() - deadline).count());
+    }
+#if defined(__unix__)
+    if (rt) pthread_setschedparam(pthread_self(), old_policy, &old_param);
+#endif
+  }
+  const auto d = scrubplan::duration_stats(late);
+  jitter_counters(state, d, 0, 0, n, rt);
+}
+
+std::int64_t jitter_periods(std::int64_t fallback) {
+  if (const char* s = std::getenv("SCRUBPLAN_BENCH_JITTER_PERIODS")) {
+    const long long v = std::atoll(s);
+    if (v > 0) return v;
+  }
+  return fallback;
+}
+
+[[maybe_unused]] const bool jitter_registered = [] {
+  // 10 ms (the default controller period) and 2 ms; 500 and 2000 periods: 5 s and 4 s a run.
+  const std::int64_t configs[][2] = {{10000, jitter_periods(500)}, {2000, jitter_periods(2000)}};
+  for (const auto& c : configs) {
+    for (const std::int64_t rt : {0, 1}) {
+      for (const std::int64_t spin : {100, 0}) {
+        benchmark::RegisterBenchmark("BM_Jitter/stream", jitter_stream)
+            ->ArgNames({"period_us", "periods", "rt", "spin_us"})
+            ->Args({c[0], c[1], rt, spin})
+            ->Iterations(1)
+            ->UseRealTime()
+            ->Unit(benchmark::kMillisecond);
+      }
+      benchmark::RegisterBenchmark("BM_Jitter/sleep_until", jitter_sleep_until)
+          ->ArgNames({"period_us", "periods", "rt"})
+          ->Args({c[0], c[1], rt})
+          ->Iterations(1)
+          ->UseRealTime()
+          ->Unit(benchmark::kMillisecond);
+    }
+  }
+  return true;
+}();
+
+}  // namespace
