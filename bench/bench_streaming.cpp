@@ -544,8 +544,13 @@ void jitter_sleep_until(benchmark::State& state) {
     if (rt) pthread_setschedparam(pthread_self(), old_policy, &old_param);
 #endif
   }
+  // Its "slips": wake-ups later than half a period (it does not re-anchor; later deadlines are
+  // then already past, a burst).
+  const double half = 0.5 * double(state.range(0)) * 1e-6;
+  const auto slips = static_cast<std::size_t>(
+      std::count_if(late.begin(), late.end(), [&](double x) { return x > half; }));
   const auto d = scrubplan::duration_stats(late);
-  jitter_counters(state, d, 0, 0, n, rt);
+  jitter_counters(state, d, slips, 0, n, rt);
 }
 
 std::int64_t jitter_periods(std::int64_t fallback) {
