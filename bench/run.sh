@@ -12,10 +12,13 @@
 #   bench_notrim.* scipy_notrim.*  the fits again with glibc's heap trimming off (diagnostic:
 #                               separates page-fault cost from compute; skip with NOTRIM=0)
 #   summary.md                  the tables (bench/summarize.py)
+#   streaming.md                the Streaming tables (bench/summarize_streaming.py: queues, time
+#                               to first command, period jitter with a busy core)
 # Other knobs: REPS (default 5), BENCH_FILTER (a --benchmark_filter regex), PYTHON (an
 # interpreter with scipy; default /usr/bin/python3), SCRUBPLAN_SOURCE_ID (names the source in
 # machine.txt when it is not a git checkout, e.g. an exported snapshot of a commit).
-# Takes about 15 minutes on a 2-core machine; run it on an otherwise idle machine.
+# Takes about 20 minutes on a 2-core machine (the jitter runs take ~1 min a repetition); run it
+# on an otherwise idle machine.
 set -euo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -74,4 +77,5 @@ if [[ "${NOTRIM:-1}" != 0 ]]; then
 fi
 
 python3 "$here/summarize.py" "$out" | tee "$out/summary.md"
+python3 "$here/summarize_streaming.py" "$out/bench.json" | tee "$out/streaming.md"
 echo "results in $out"

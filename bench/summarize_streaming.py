@@ -1,0 +1,154 @@
+#!/usr/bin/env python3
+"""The "Streaming" tables of docs/PERFORMANCE.md from scrubplan-bench JSON output.
+
+Usage: summarize_streaming.py RUN.json [RUN.json ...]
+
+Each file is one `scrubplan-bench --benchmark_filter='Queue|FirstCommand|Jitter'
+--benchmark_out=RUN.json --benchmark_out_format=json` run (bench/run.sh's bench.json works too).
+With several runs, or repetitions reported one by one, every figure is the range min–max over
+them; with aggregates only, the median. Ratios are computed within each run (peer ÷ ours, > 1:
+scrubplan is faster), then their range is given.
+"""
+import json
+import sys
+
+UNIT = {"ns": 1e-9, "us": 1e-6, "ms": 1e-3, "s": 1.0}
+
+
+def load(path):
+    with open(path) as f:
+        d = json.load(f)
+    runs = {}  # name -> list of benchmark entries (iterations, or the median aggregate)
+    medians = {}
+    for b in d["benchmarks"]:
+        if b.get("error_occurred"):
+            runs.setdefault(b["run_name"], [])
+            continue
+        if b.get("run_type") == "aggregate":
+            if b.get("aggregate_name") == "median":
+                medians[b["run_name"]] = b
+            continue
+        runs.setdefault(b["run_name"], []).append(b)
+    for name, b in medians.items():
+        if not runs.get(name):
+            runs[name] = [b]
+    return runs
+
+
+def secs(b):
+    return b["real_time"] * UNIT[b.get("time_unit", "ns")]
+
+
+def num(x):
+    """Three significant digits, without an exponent."""
+    if x == 0:
+        return "0"
+    if abs(x) >= 100:
+        return f"{x:.0f}"
+    return f"{x:.3g}"
+
+
+def rng(values, fmt=None):
+    values = [v for v in values if v is not None]
+    if not values:
+        return "—"
+    lo, hi = min(values), max(values)
+    f = fmt.format if fmt else num
+    if f(lo) == f(hi):
+        return f(lo)
+    return f(lo) + "–" + f(hi)
+
+
+def main():
+    if len(sys.argv) < 2:
+        sys.exit(__doc__)
+    runs = [load(p) for p in sys.argv[1:]]
+
+    def values(name, key=None, scale=1.0):
+        out = []
+        for r in runs:
+            for b in r.get(name, []):
+                out.append(scale * (secs(b) if key is None else b[key]))
+        return out
+
+    def per_run_ratio(peer, ours, key=None):
+        out = []
+        for r in runs:
+            p, o = r.get(peer), r.get(ours)
+            if not p or not o:
+                continue
+            pv = [secs(b) if key is None else b[key] for b in p]
+            ov = [secs(b) if key is None else b[key] for b in o]
+            pm, om = sorted(pv)[len(pv) // 2], sorted(ov)[len(ov) // 2]
+            out.append(pm / om if key is None else om / pm)
+        return out
+
+    print(f"{len(runs)} run(s); ranges are min–max over them.\n")
+    print("#### Queue (item: index + 6 doubles)\n")
+    print("| benchmark | scrubplan::SpscQueue | moodycamel::ReaderWriterQueue | ratio |")
+    print("|---|---|---|---|")
+    q = "BM_Queue/{}/{}"
+    s, m = q.format("single", "scrubplan"), q.format("single", "moodycamel")
+    print(f"| push + pop, one thread (ns a pair) | {rng(values(s, scale=1e9))} | "
+          f"{rng(values(m, scale=1e9))} | {rng(per_run_ratio(m, s), '{:.2f}')}× |")
+    s = q.format("throughput", "scrubplan") + "/1048576/real_time"
+    m = q.format("throughput", "moodycamel") + "/1048576/real_time"
+    print(f"| two threads, 2^20 items (M items/s) | "
+          f"{rng(values(s, 'items_per_second', 1e-6))} | "
+          f"{rng(values(m, 'items_per_second', 1e-6))} | "
+          f"{rng(per_run_ratio(m, s, 'items_per_second'), '{:.2f}')}× |")
+    s = q.format("pingpong", "scrubplan") + "/manual_time"
+    m = q.format("pingpong", "moodycamel") + "/manual_time"
+    for key, what in (("p50_ns", "p50"), ("p99_ns", "p99")):
+        print(f"| ping-pong round trip, {what} (µs) | {rng(values(s, key, 1e-3))} | "
+              f"{rng(values(m, key, 1e-3))} | "
+              f"{rng([1 / x for x in per_run_ratio(m, s, key)], '{:.2f}')}× |")
+    print(f"| ping-pong round trip, mean (µs) | {rng(values(s, scale=1e6))} | "
+          f"{rng(values(m, scale=1e6))} | {rng(per_run_ratio(m, s), '{:.2f}')}× |")
+
+    print("\n#### Time to first command (default scene, scrubplan-run defaults)\n")
+    print("| benchmark | wall (ms) | parts (ms) |")
+    print("|---|---|---|")
+    f = "BM_FirstCommand/"
+    print(f"| segmented: prepare() + first next() | {rng(values(f + 'segmented', scale=1e3))} | "
+          f"prepare {rng(values(f + 'segmented', 'prepare_ms'))}; first next "
+          f"{rng(values(f + 'segmented', 'next_ms'))} (geometry "
+          f"{rng(values(f + 'segmented', 'next_geometry_ms'))}, joint timing "
+          f"{rng(values(f + 'segmented', 'next_timing_ms'))}) |")
+    print(f"| plan everything first | {rng(values(f + 'plan_everything_first', scale=1e3))} | "
+          f"plan_frame {rng(values(f + 'plan_everything_first', 'plan_frame_ms'))}; "
+          f"start candidates + time_parameterize "
+          f"{rng(values(f + 'plan_everything_first', 'time_parameterize_ms'))} |")
+    print(f"| segmented, every chunk | {rng(values(f + 'segmented_total', scale=1e3))} | "
+          f"{rng(values(f + 'segmented_total', 'chunks'))} chunks, "
+          f"{rng(values(f + 'segmented_total', 'setpoints'), '{:.0f}')} setpoints |")
+    print(f"| prepare()'s stages | {rng(values(f + 'prepare_stages', scale=1e3))} | "
+          f"auto_region {rng(values(f + 'prepare_stages', 'auto_region_ms'))}; scan lines "
+          f"{rng(values(f + 'prepare_stages', 'scan_lines_ms'))} |")
+    print(f"\nRatio plan everything first ÷ segmented first command: "
+          f"{rng(per_run_ratio(f + 'plan_everything_first', f + 'segmented'), '{:.1f}')}×")
+
+    print("\n#### Period jitter (null sink, busy-loop thread; lateness after the deadline)\n")
+    print("| period | periods | SCHED_FIFO | spin | p50 (µs) | p99 (µs) | max (ms) | slips | "
+          "underruns |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    names = sorted({n for r in runs for n in r if n.startswith("BM_Jitter/")},
+                   key=lambda n: (-int(n.split("period_us:")[1].split("/")[0]),
+                                  "sleep_until" in n, n))
+    for n in names:
+        fields = dict(p.split(":") for p in n.split("/") if ":" in p)
+        kind = "sleep_until baseline" if "sleep_until" in n else (
+            f"{fields.get('spin_us')} µs" if fields.get("spin_us") != "0" else "0")
+        period = f"{int(fields['period_us']) / 1000:g} ms"
+        rt = "yes" if fields.get("rt") == "1" else "no"
+        granted = values(n, "realtime")
+        if rt == "yes" and granted and min(granted) < 1:
+            rt = "asked, not granted"
+        print(f"| {period} | {fields['periods']} | {rt} | {kind} | "
+              f"{rng(values(n, 'p50_us'))} | {rng(values(n, 'p99_us'))} | "
+              f"{rng(values(n, 'max_us', 1e-3))} | {rng(values(n, 'slips'), '{:.0f}')} | "
+              f"{'—' if 'sleep_until' in n else rng(values(n, 'underruns'), '{:.0f}')} |")
+
+
+if __name__ == "__main__":
+    main()
