@@ -287,7 +287,7 @@ void first_command_segmented(benchmark::State& state) {
   const auto o = run_plan_options();
   const auto to = run_timing_options();
   double prepare = 0, next = 0, geometry = 0;
-  std::size_t setpoints = 0;
+  std::size_t setpoints = 0, ik_calls = 0;
   for (auto _ : state) {
     const auto t0 = clock_type::now();
     scrubplan::SegmentedPlanner<double> planner(cloud, o, rm65_b(), to);
@@ -307,6 +307,7 @@ void first_command_segmented(benchmark::State& state) {
     next += std::chrono::duration<double>(t2 - t1).count();
     geometry += chunk->geometry_seconds;
     setpoints = chunk->setpoints.size();
+    ik_calls = planner.ik_calls();
   }
   const auto avg = benchmark::Counter::kAvgIterations;
   state.counters["prepare_ms"] = benchmark::Counter(prepare * 1e3, avg);
@@ -314,6 +315,7 @@ void first_command_segmented(benchmark::State& state) {
   state.counters["next_geometry_ms"] = benchmark::Counter(geometry * 1e3, avg);
   state.counters["next_timing_ms"] = benchmark::Counter((next - geometry) * 1e3, avg);
   state.counters["chunk_setpoints"] = double(setpoints);
+  state.counters["ik_calls"] = double(ik_calls);
 }
 
 std::vector<Eigen::VectorXd> start_candidates(
@@ -336,7 +338,7 @@ void first_command_whole(benchmark::State& state) {
   const auto to = run_timing_options();
   const auto& arm = rm65_b();
   double plan_s = 0, timing_s = 0;
-  std::size_t setpoints = 0;
+  std::size_t setpoints = 0, ik_calls = 0;
   for (auto _ : state) {
     const auto t0 = clock_type::now();
     const auto plan = scrubplan::plan_frame(cloud, o);
@@ -356,18 +358,20 @@ void first_command_whole(benchmark::State& state) {
     plan_s += std::chrono::duration<double>(t1 - t0).count();
     timing_s += std::chrono::duration<double>(t2 - t1).count();
     setpoints = j.setpoints.size();
+    ik_calls = j.ik_calls;
   }
   const auto avg = benchmark::Counter::kAvgIterations;
   state.counters["plan_frame_ms"] = benchmark::Counter(plan_s * 1e3, avg);
   state.counters["time_parameterize_ms"] = benchmark::Counter(timing_s * 1e3, avg);
   state.counters["setpoints"] = double(setpoints);
+  state.counters["ik_calls"] = double(ik_calls);
 }
 
 void segmented_total(benchmark::State& state) {
   const auto& cloud = default_scene().cloud;
   const auto o = run_plan_options();
   const auto to = run_timing_options();
-  std::size_t chunks = 0, setpoints = 0;
+  std::size_t chunks = 0, setpoints = 0, ik_calls = 0;
   for (auto _ : state) {
     scrubplan::SegmentedPlanner<double> planner(cloud, o, rm65_b(), to);
     if (!planner.prepare()) {
@@ -384,9 +388,11 @@ void segmented_total(benchmark::State& state) {
       return;
     }
     setpoints = planner.setpoints_emitted();
+    ik_calls = planner.ik_calls();
   }
   state.counters["chunks"] = double(chunks);
   state.counters["setpoints"] = double(setpoints);
+  state.counters["ik_calls"] = double(ik_calls);
 }
 
 // prepare()'s stages alone, as prepare() calls them.

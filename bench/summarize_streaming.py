@@ -68,7 +68,8 @@ def main():
         out = []
         for r in runs:
             for b in r.get(name, []):
-                out.append(scale * (secs(b) if key is None else b[key]))
+                if key is None or key in b:
+                    out.append(scale * (secs(b) if key is None else b[key]))
         return out
 
     def per_run_ratio(peer, ours, key=None):
@@ -114,14 +115,17 @@ def main():
           f"prepare {rng(values(f + 'segmented', 'prepare_ms'))}; first next "
           f"{rng(values(f + 'segmented', 'next_ms'))} (geometry "
           f"{rng(values(f + 'segmented', 'next_geometry_ms'))}, joint timing "
-          f"{rng(values(f + 'segmented', 'next_timing_ms'))}) |")
+          f"{rng(values(f + 'segmented', 'next_timing_ms'))}); "
+          f"{rng(values(f + 'segmented', 'ik_calls'), '{:.0f}')} IK calls |")
     print(f"| plan everything first | {rng(values(f + 'plan_everything_first', scale=1e3))} | "
           f"plan_frame {rng(values(f + 'plan_everything_first', 'plan_frame_ms'))}; "
           f"start candidates + time_parameterize "
-          f"{rng(values(f + 'plan_everything_first', 'time_parameterize_ms'))} |")
+          f"{rng(values(f + 'plan_everything_first', 'time_parameterize_ms'))}; "
+          f"{rng(values(f + 'plan_everything_first', 'ik_calls'), '{:.0f}')} IK calls |")
     print(f"| segmented, every chunk | {rng(values(f + 'segmented_total', scale=1e3))} | "
           f"{rng(values(f + 'segmented_total', 'chunks'))} chunks, "
-          f"{rng(values(f + 'segmented_total', 'setpoints'), '{:.0f}')} setpoints |")
+          f"{rng(values(f + 'segmented_total', 'setpoints'), '{:.0f}')} setpoints, "
+          f"{rng(values(f + 'segmented_total', 'ik_calls'), '{:.0f}')} IK calls |")
     print(f"| prepare()'s stages | {rng(values(f + 'prepare_stages', scale=1e3))} | "
           f"auto_region {rng(values(f + 'prepare_stages', 'auto_region_ms'))}; scan lines "
           f"{rng(values(f + 'prepare_stages', 'scan_lines_ms'))} |")
