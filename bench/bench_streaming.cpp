@@ -20,6 +20,8 @@
 //  * BM_Jitter/...        a Stream over a null sink for a fixed number of periods with a busy-loop
 //                         thread keeping another core busy; one iteration each:
 //      stream/period_us:T/periods:N/rt:R/spin_us:S   R = 1: SCHED_FIFO (priority 80)
+//      planner/period_us:T/periods:N/rt:R            the same fed by the segmented planner of the
+//                                                    default scene (spin 100 µs): real underruns
 //      sleep_until/period_us:T/periods:N/rt:R        raw baseline: sleep_until absolute deadlines
 //                         Counters: lateness p50/p99/max (µs after the deadline), slips,
 //                         underruns, periods, realtime (1 when SCHED_FIFO was granted). The
@@ -282,10 +284,12 @@ const scrubplan::Arm<double>& rm65_b() {
   return arm;
 }
 
+// Args: the controller period (µs; scrubplan-run's default is 10 ms).
 void first_command_segmented(benchmark::State& state) {
   const auto& cloud = default_scene().cloud;
   const auto o = run_plan_options();
-  const auto to = run_timing_options();
+  auto to = run_timing_options();
+  to.period = double(state.range(0)) * 1e-6;
   double prepare = 0, next = 0, geometry = 0;
   std::size_t setpoints = 0, ik_calls = 0;
   for (auto _ : state) {
@@ -428,6 +432,11 @@ void prepare_stages(benchmark::State& state) {
 
 BENCHMARK(first_command_segmented)
     ->Name("BM_FirstCommand/segmented")
+    ->Arg(10000)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(first_command_segmented)
+    ->Name("BM_FirstCommand/segmented_2ms")
+    ->Arg(2000)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(first_command_whole)
     ->Name("BM_FirstCommand/plan_everything_first")
@@ -520,6 +529,44 @@ void jitter_stream(benchmark::State& state) {
   jitter_counters(state, r.lateness, r.slips, r.underruns, r.periods, r.realtime);
 }
 
+// The same with the real producer: the segmented planner of the default scene (timed at the
+// stream's period) pushes its chunks as it plans them, until N setpoints. Args: period (µs),
+// periods, SCHED_FIFO (0/1); spin 100 µs.
+void jitter_planner(benchmark::State& state) {
+  const double period = double(state.range(0)) * 1e-6;
+  const auto n = static_cast<std::size_t>(state.range(1));
+  const auto& cloud = default_scene().cloud;  // rendered before the stream starts
+  const auto o = run_plan_options();
+  auto to = run_timing_options();
+  to.period = period;
+  scrubplan::StreamOptions so;
+  so.period = period;
+  so.realtime_priority = state.range(2) ? kRealtimePriority : 0;
+  scrubplan::StreamReport r;
+  for (auto _ : state) {
+    NullSink sink;
+    scrubplan::Stream<NullSink> stream(sink, so);
+    BusyCore busy;
+    r = stream.run([&](auto push) {
+      scrubplan::SegmentedPlanner<double> planner(cloud, o, rm65_b(), to);
+      if (!planner.prepare()) return;
+      std::size_t k = 0;
+      while (auto chunk = planner.next()) {
+        for (const auto& sp : chunk->setpoints) {
+          if (k++ == n || !push(Joints6(sp.q))) return;
+        }
+      }
+    });
+  }
+  if (r.status != scrubplan::StreamStatus::ok || r.sent != n) {
+    state.SkipWithError(("stream: " + r.message + ", " + std::to_string(r.sent) + " sent").c_str());
+    return;
+  }
+  jitter_counters(state, r.lateness, r.slips, r.underruns, r.periods, r.realtime);
+  state.counters["first_command_ms"] = r.time_to_first_command * 1e3;
+  state.counters["planning_ms"] = r.producer_busy * 1e3;
+}
+
 // The raw baseline: sleep_until absolute deadlines k·T from the first (no spin, no queue).
 void jitter_sleep_until(benchmark::State& state) {
   const auto period = std::chrono::duration_cast<clock_type::duration>(
@@ -580,6 +627,12 @@ std::int64_t jitter_periods(std::int64_t fallback) {
             ->UseRealTime()
             ->Unit(benchmark::kMillisecond);
       }
+      benchmark::RegisterBenchmark("BM_Jitter/planner", jitter_planner)
+          ->ArgNames({"period_us", "periods", "rt"})
+          ->Args({c[0], c[1], rt})
+          ->Iterations(1)
+          ->UseRealTime()
+          ->Unit(benchmark::kMillisecond);
       benchmark::RegisterBenchmark("BM_Jitter/sleep_until", jitter_sleep_until)
           ->ArgNames({"period_us", "periods", "rt"})
           ->Args({c[0], c[1], rt})

@@ -67,7 +67,7 @@ def main():
     def values(name, key=None, scale=1.0):
         out = []
         for r in runs:
-            for b in r.get(name, []):
+            for b in r.get(name, []) or r.get(name + "/10000", []):
                 if key is None or key in b:
                     out.append(scale * (secs(b) if key is None else b[key]))
         return out
@@ -75,7 +75,7 @@ def main():
     def per_run_ratio(peer, ours, key=None):
         out = []
         for r in runs:
-            p, o = r.get(peer), r.get(ours)
+            p, o = r.get(peer), r.get(ours) or r.get(ours + "/10000")
             if not p or not o:
                 continue
             pv = [secs(b) if key is None else b[key] for b in p]
@@ -117,6 +117,11 @@ def main():
           f"{rng(values(f + 'segmented', 'next_geometry_ms'))}, joint timing "
           f"{rng(values(f + 'segmented', 'next_timing_ms'))}); "
           f"{rng(values(f + 'segmented', 'ik_calls'), '{:.0f}')} IK calls |")
+    g = f + "segmented_2ms/2000"
+    print(f"| segmented at T = 2 ms: prepare() + first next() | {rng(values(g, scale=1e3))} | "
+          f"prepare {rng(values(g, 'prepare_ms'))}; first next {rng(values(g, 'next_ms'))}; "
+          f"{rng(values(g, 'chunk_setpoints'), '{:.0f}')} setpoints, "
+          f"{rng(values(g, 'ik_calls'), '{:.0f}')} IK calls |")
     print(f"| plan everything first | {rng(values(f + 'plan_everything_first', scale=1e3))} | "
           f"plan_frame {rng(values(f + 'plan_everything_first', 'plan_frame_ms'))}; "
           f"start candidates + time_parameterize "
@@ -138,10 +143,11 @@ def main():
     print("|---|---|---|---|---|---|---|---|---|")
     names = sorted({n for r in runs for n in r if n.startswith("BM_Jitter/")},
                    key=lambda n: (-int(n.split("period_us:")[1].split("/")[0]),
-                                  "sleep_until" in n, n))
+                                  "sleep_until" in n, "/planner/" in n, n))
     for n in names:
         fields = dict(p.split(":") for p in n.split("/") if ":" in p)
-        kind = "sleep_until baseline" if "sleep_until" in n else (
+        kind = "sleep_until baseline" if "sleep_until" in n else "planner-fed, 100 µs" if (
+            "/planner/" in n) else (
             f"{fields.get('spin_us')} µs" if fields.get("spin_us") != "0" else "0")
         period = f"{int(fields['period_us']) / 1000:g} ms"
         rt = "yes" if fields.get("rt") == "1" else "no"
@@ -152,6 +158,15 @@ def main():
               f"{rng(values(n, 'p50_us'))} | {rng(values(n, 'p99_us'))} | "
               f"{rng(values(n, 'max_us', 1e-3))} | {rng(values(n, 'slips'), '{:.0f}')} | "
               f"{'—' if 'sleep_until' in n else rng(values(n, 'underruns'), '{:.0f}')} |")
+    planner = [n for n in names if "/planner/" in n]
+    if planner:
+        print("\nPlanner-fed streams: time to first command (ms) and the producer's planning time "
+              "(ms, until it stopped at N setpoints)\n")
+        print("| stream | first command (ms) | planning (ms) |")
+        print("|---|---|---|")
+        for n in planner:
+            print(f"| {n.split('/iterations')[0]} | {rng(values(n, 'first_command_ms'))} | "
+                  f"{rng(values(n, 'planning_ms'))} |")
 
 
 if __name__ == "__main__":
