@@ -163,7 +163,7 @@ void queue_pingpong(benchmark::State& state) {
     }
   });
   std::vector<double> trip;
-  trip.reserve(std::size_t(1) << 22);
+  trip.reserve(std::size_t(1) << 20);  // the first 2^20 trips give the percentiles
   Item x, y;
   bool lost = false;
   for (auto _ : state) {

@@ -17,7 +17,7 @@
 # Other knobs: REPS (default 5), BENCH_FILTER (a --benchmark_filter regex), PYTHON (an
 # interpreter with scipy; default /usr/bin/python3), SCRUBPLAN_SOURCE_ID (names the source in
 # machine.txt when it is not a git checkout, e.g. an exported snapshot of a commit).
-# Takes about 20 minutes on a 2-core machine (the jitter runs take ~1 min a repetition); run it
+# Takes about 20 minutes on a 2-core machine (the jitter runs take ~1.5 min a repetition); run it
 # on an otherwise idle machine.
 set -euo pipefail
 
