@@ -25,9 +25,11 @@
 // the constant-acceleration integral over each node interval; setpoints are taken at t = k·T
 // over the whole motion (and at its end), each by interpolating the fine path (position linear,
 // orientation slerp) and solving IK from the previous setpoint's joints. The result is checked
-// afterwards by finite differences of the setpoints (max joint speed and acceleration against
-// the limits, reported as ratios) and the press depth at every setpoint (brush tip beyond the
-// skin along K) against [0, brush range] while in contact.
+// afterwards by finite differences of the setpoints (max joint speed against the limits from
+// consecutive setpoints, acceleration over `accel_window`, by default consecutive too, reported
+// as ratios) and the
+// press depth at every setpoint (brush tip beyond the skin along K) against [0, brush range] while
+// in contact.
 //
 // The IK is the caller's: any callable
 //   std::optional<Eigen::VectorX<Scalar>> (const Pose3<Scalar>& base_T_flange,
@@ -108,6 +110,11 @@ struct TimingOptions {
   /// Largest single-joint change between fine-path nodes before the IK is declared
   /// discontinuous (a branch flip) (rad).
   Scalar max_node_step = Scalar(0.2);
+  /// Joint accelerations are measured (and bounded) by central differences of setpoints this far
+  /// apart in time (s; 0 or anything below a period: consecutive setpoints, the default and the
+  /// strictest). A longer window ignores the small velocity kinks where the setpoints cross the
+  /// 0.5 mm fine-path nodes, which a controller's own interpolation smooths.
+  Scalar accel_window = Scalar(0);
   /// The tool: its length d gives the press depth of every setpoint.
   ToolGeometry<Scalar> tool{};
 };
@@ -254,7 +261,7 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
   detail::require(o.period > 0 && o.scrub_speed > 0 && o.approach_speed > 0 && o.travel_speed > 0 &&
                       o.tcp_accel > 0 && o.standoff > 0 && o.resolution > 0 &&
                       o.rotation_radius >= 0 && o.speed_margin > 0 && o.speed_margin <= 1 &&
-                      o.max_node_step > 0,
+                      o.max_node_step > 0 && o.accel_window >= 0 && std::isfinite(o.accel_window),
                   "time_parameterize: period, speeds, accel, standoff, resolution, margin and "
                   "max_node_step must be > 0 (margin ≤ 1), rotation_radius ≥ 0");
   detail::require(std::isfinite(o.period + o.scrub_speed + o.approach_speed + o.travel_speed +
@@ -523,6 +530,17 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
   };
   for (std::size_t p = 0; p < phases.size(); ++p) profile(p);
 
+  // Joint acceleration at setpoint k − stride by central differences over `stride` setpoints
+  // (accel_window); empty where the times do not increase.
+  const std::size_t stride =
+      std::max<std::size_t>(1, std::size_t(std::lround(double(o.accel_window / o.period))));
+  const auto accel_at = [stride](const std::vector<Setpoint<Scalar>>& sp, std::size_t k) {
+    const std::size_t b = k - stride, a = k - 2 * stride;
+    const Scalar dt1 = sp[b].t - sp[a].t, dt2 = sp[k].t - sp[b].t;
+    if (!(dt1 > 0 && dt2 > 0)) return Vec();
+    return Vec(Scalar(2) * ((sp[k].q - sp[b].q) / dt2 - (sp[b].q - sp[a].q) / dt1) / (dt1 + dt2));
+  };
+
   // 3. Time along the fine nodes, setpoints at k·T. The caps bound q″ on the fine nodes' scale;
   // setpoints a period apart can still see more where the path bends between nodes. Where the
   // setpoints' finite-difference acceleration exceeds the margin, the caps around the node are
@@ -586,29 +604,35 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
       origin.push_back(c);
     }
 
-    // Acceleration check against the margin; lower the caps where it is exceeded.
+    // Acceleration check against the margin; lower the caps where it is exceeded. Each node is
+    // lowered once per round, by the strongest factor any violation near it asks for (applied
+    // once per violating setpoint, the factors would compound wherever several setpoints share
+    // a node — at short periods every node — and crawl the motion).
     bool over = false;
     const auto& sps = out.setpoints;
-    for (std::size_t k = 2; k < sps.size() && round < 12; ++k) {
-      const Scalar dt1 = sps[k - 1].t - sps[k - 2].t, dt2 = sps[k].t - sps[k - 1].t;
-      if (!(dt1 > 0 && dt2 > 0)) continue;
-      const Vec a = Scalar(2) *
-                    ((sps[k].q - sps[k - 1].q) / dt2 - (sps[k - 1].q - sps[k - 2].q) / dt1) /
-                    (dt1 + dt2);
+    std::vector<std::vector<Scalar>> node_scale(phases.size());
+    for (std::size_t p = 0; p < phases.size(); ++p) node_scale[p].assign(caps[p].size(), Scalar(1));
+    for (std::size_t k = 2 * stride; k < sps.size() && round < 12; ++k) {
+      const Vec a = accel_at(sps, k);
+      if (!a.size()) continue;
       const Scalar ratio = (a.cwiseAbs().array() / qdd.array()).maxCoeff();
       if (!(ratio > 1)) continue;
       over = true;
       const Scalar scale = Scalar(0.9) / std::sqrt(ratio);
-      for (std::size_t j = k - 2; j <= k; ++j) {
+      for (std::size_t j = k - 2 * stride; j <= k; ++j) {
         const Timed& at = clock[origin[j]];
-        auto& cap = caps[at.phase];
-        auto& acc = accs[at.phase];
+        auto& ns = node_scale[at.phase];
         const std::size_t lo = at.node >= 4 ? at.node - 4 : 0;
-        const std::size_t hi = std::min(cap.size(), at.node + 6);
-        for (std::size_t m = lo; m < hi; ++m) {
-          cap[m] = std::min(cap[m], std::max(fine[at.phase][m].v, o.resolution) * scale);
-          acc[m] *= scale * scale;
-        }
+        const std::size_t hi = std::min(ns.size(), at.node + 6);
+        for (std::size_t m = lo; m < hi; ++m) ns[m] = std::min(ns[m], scale);
+      }
+    }
+    for (std::size_t p = 0; p < phases.size() && over; ++p) {
+      for (std::size_t m = 0; m < caps[p].size(); ++m) {
+        const Scalar sc = node_scale[p][m];
+        if (!(sc < 1)) continue;
+        caps[p][m] = std::min(caps[p][m], std::max(fine[p][m].v, o.resolution) * sc);
+        accs[p][m] *= sc * sc;
       }
     }
     if (!over) break;
@@ -637,12 +661,9 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
         }
       }
     }
-    if (k > 1) {
-      const Scalar dt1 = sps[k - 1].t - sps[k - 2].t, dt2 = sps[k].t - sps[k - 1].t;
-      if (dt1 > 0 && dt2 > 0) {
-        const Vec a = Scalar(2) *
-                      ((sps[k].q - sps[k - 1].q) / dt2 - (sps[k - 1].q - sps[k - 2].q) / dt1) /
-                      (dt1 + dt2);
+    if (k >= 2 * stride) {
+      const Vec a = accel_at(sps, k);
+      if (a.size()) {
         out.max_accel_ratio = std::max(
             out.max_accel_ratio, (a.cwiseAbs().array() / limits.max_accel.array()).maxCoeff());
       }
