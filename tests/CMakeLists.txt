@@ -4,6 +4,13 @@ include(Catch)
 add_library(scrubplan_test_main OBJECT main.cpp)
 target_link_libraries(scrubplan_test_main PUBLIC Catch2::Catch2)
 
+# Test executables that run threads (client and simulator over sockets, streaming). Their tests
+# get the label `threads` beside `unit`, and the target scrubplan_threaded_tests builds whichever
+# of them are added (a name not added yet costs nothing): the tsan preset builds only that target
+# and runs only that label.
+set(SCRUBPLAN_THREADED_TESTS test_robot_client test_rm65_sim test_streaming)
+add_custom_target(scrubplan_threaded_tests)
+
 # One test executable per public header (STYLE.md §12).
 function(scrubplan_add_test name)
   add_executable(${name} ${name}.cpp)
@@ -11,6 +18,15 @@ function(scrubplan_add_test name)
   target_link_libraries(${name} PRIVATE scrubplan_test_main scrubplan::core scrubplan_warnings
     ${ARGN})
   catch_discover_tests(${name} PROPERTIES LABELS unit)
+  if(name IN_LIST SCRUBPLAN_THREADED_TESTS)
+    # Catch's discovery splits a list-valued property, so the second label is set by a script
+    # that ctest reads after the discovered tests (${name}_TESTS lists them).
+    set(_labels ${CMAKE_CURRENT_BINARY_DIR}/${name}_threads_label.cmake)
+    file(WRITE ${_labels} "if(DEFINED ${name}_TESTS)\n"
+      "  set_tests_properties(\${${name}_TESTS} PROPERTIES LABELS \"unit;threads\")\nendif()\n")
+    set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${_labels})
+    add_dependencies(scrubplan_threaded_tests ${name})
+  endif()
 endfunction()
 
 scrubplan_add_test(test_bspline)
