@@ -376,7 +376,7 @@ if(TARGET scrubplan-run AND TARGET rm65-sim)
     add_test(NAME ${name} COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/with-sim.sh
       $<TARGET_FILE:rm65-sim> "${sim_args}" ${CMAKE_COMMAND} -DAPP=$<TARGET_FILE:scrubplan-run>
       -DEXPECT_RC=${rc} ${ARGN} -P ${CMAKE_CURRENT_SOURCE_DIR}/app/expect.cmake)
-    set_tests_properties(${name} PROPERTIES LABELS "app;threads" TIMEOUT 180)
+    set_tests_properties(${name} PROPERTIES LABELS app TIMEOUT 180)
   endfunction()
   scrubplan_run_test(app.run.help 0 "-DARGS=--help" "-DEXPECT_STDOUT=--segment-points.*--dry-run")
   scrubplan_run_test(app.run.no_robot 2 "-DARGS=--lines|4" "-DEXPECT_STDERR=--robot HOST:PORT")
