@@ -191,20 +191,10 @@ int run(int argc, char** argv) {
   std::optional<Joints> stop_q;
   if (dry_run) {
     // Plan only: the producer into a sink that takes every setpoint at once.
-    struct Null {
-      std::size_t n = 0;
-      std::optional<scrubplan::SinkError> send(std::size_t, const Joints&) {
-        ++n;
-        return std::nullopt;
-      }
-      std::optional<scrubplan::SinkError> poll() { return std::nullopt; }
-      std::optional<scrubplan::SinkError> finish(double) { return std::nullopt; }
-      std::size_t acknowledged() const { return n; }
-      bool stop() { return true; }
-    } null;
+    scrubplan::NullSink<Joints> null;
     scrubplan::StreamOptions so;
     so.period = 1e-6;  // as fast as the planner
-    scrubplan::Stream<Null> stream(null, so);
+    scrubplan::Stream<scrubplan::NullSink<Joints>> stream(null, so);
     rep = stream.run(produce);
   } else {
     scrubplan::robot::ClientOptions co;

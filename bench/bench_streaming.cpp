@@ -446,18 +446,7 @@ BENCHMARK(prepare_stages)->Name("BM_FirstCommand/prepare_stages")->Unit(benchmar
 
 // ---- period jitter ---------------------------------------------------------------------------
 
-// A sink that takes every setpoint and reports nothing.
-struct NullSink {
-  std::size_t n = 0;
-  std::optional<scrubplan::SinkError> send(std::size_t, const Joints6&) {
-    ++n;
-    return std::nullopt;
-  }
-  std::optional<scrubplan::SinkError> poll() { return std::nullopt; }
-  std::optional<scrubplan::SinkError> finish(double) { return std::nullopt; }
-  std::size_t acknowledged() const { return n; }
-  bool stop() { return true; }
-};
+using NullSink = scrubplan::NullSink<Joints6>;
 
 // Keeps a core busy with floating-point arithmetic until destroyed.
 class BusyCore {

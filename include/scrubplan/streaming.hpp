@@ -163,6 +163,21 @@ struct StreamReport {
   DurationStats lateness;  ///< each send's delay after its deadline
 };
 
+/// A sink that takes every setpoint at once and acknowledges it: dry runs (plan at the
+/// producer's pace through the same code path) and benchmarks.
+template <typename Joints = Eigen::Matrix<double, 6, 1>>
+struct NullSink {
+  std::size_t sent = 0;
+  std::optional<SinkError> send(std::size_t /*index*/, const Joints& /*q*/) {
+    ++sent;
+    return std::nullopt;
+  }
+  std::optional<SinkError> poll() { return std::nullopt; }
+  std::optional<SinkError> finish(double /*timeout_s*/) { return std::nullopt; }
+  std::size_t acknowledged() const { return sent; }
+  bool stop() { return true; }
+};
+
 /// The two-thread streamer over a Sink (see the file comment). One run() per object.
 template <typename Sink, typename Joints = Eigen::Matrix<double, 6, 1>>
 class Stream {
