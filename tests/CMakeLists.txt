@@ -385,6 +385,10 @@ if(TARGET scrubplan-run AND TARGET rm65-sim)
     "-DEXPECT_STDERR=--camera: expected virtual")
   scrubplan_run_test(app.run.openni2_no_device 2 "-DARGS=--camera|openni2|--dry-run"
     "-DEXPECT_STDERR=openni2: (no depth camera found|this scrubplan-run was built without OpenNI2)")
+  # libOpenNI2's dlopen'ed drivers keep allocations past OpenNI::shutdown() (unknown modules in
+  # LeakSanitizer's report, none of ours): no leak check for this one run under ASan.
+  set_tests_properties(app.run.openni2_no_device PROPERTIES ENVIRONMENT
+    "ASAN_OPTIONS=detect_leaks=0:abort_on_error=1")
   scrubplan_run_test(app.run.refused_link 2 "-DARGS=--robot|127.0.0.1:1|--lines|4"
     "-DEXPECT_STDERR=--robot 127.0.0.1:1: connect")
   # Plan both ways on the default scene (no robot): the Table 1 comparison.
