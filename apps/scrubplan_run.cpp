@@ -161,7 +161,7 @@ int run(int argc, char** argv) {
   scrubplan::SegmentedPlanner<double> planner(frame.cloud, c.o, arm, to,
                                               {segment_points, segment_overlap});
   Progress progress;
-  std::vector<Eigen::Vector3d> planned_tcp;  // written by the producer, read after join
+  std::vector<Joints> planned_q;  // written by the producer, read after join
   const auto tool = c.o.frames.flange_T_tool;
   double prepare_s = 0, first_chunk_s = 0;
   std::size_t planned = 0, chunks = 0;
@@ -176,8 +176,8 @@ int run(int argc, char** argv) {
       if (chunks == 0) first_chunk_s = seconds_since(t_start);
       ++chunks;
       for (const auto& sp : chunk->setpoints) {
-        planned_tcp.push_back((arm.forward(sp.q) * tool).translation());
-        if (!push(Joints(sp.q))) return;
+        planned_q.emplace_back(sp.q);
+        if (!push(planned_q.back())) return;
         ++planned;
       }
       std::lock_guard<std::mutex> lock(progress.m);
@@ -248,7 +248,7 @@ int run(int argc, char** argv) {
   // ---- tracking error against the simulator's executed log ----
   std::optional<scrubplan::PathDeviation<double>> tracking;
   std::size_t exec_rows = 0;
-  if (!sim_log.empty() && !dry_run && !planned_tcp.empty()) {
+  if (!sim_log.empty() && !dry_run && !planned_q.empty()) {
     std::optional<std::vector<scrubplan::robot::ExecRecord>> log;
     for (int attempt = 0; attempt < 40 && !log; ++attempt) {  // the simulator flushes on close
       auto r = scrubplan::robot::read_exec_log(sim_log);
@@ -266,6 +266,10 @@ int run(int argc, char** argv) {
       executed.push_back((arm.forward(e.q) * tool).translation());
     }
     exec_rows = executed.size();
+    // The planned TCP from the streamed joints, after the run (not on the producer's path).
+    std::vector<Eigen::Vector3d> planned_tcp;
+    planned_tcp.reserve(planned_q.size());
+    for (const auto& q : planned_q) planned_tcp.push_back((arm.forward(q) * tool).translation());
     if (!executed.empty()) tracking = scrubplan::path_deviation(planned_tcp, executed);
   }
 

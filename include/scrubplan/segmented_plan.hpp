@@ -276,7 +276,7 @@ class SegmentedPlanner {
         fail(SegmentedStatus::unreachable, "line " + std::to_string(i) + ": no sample with a pose");
         return std::nullopt;
       }
-      const auto start = choose_start(frames, i);
+      const auto start = choose_start(frames, *first_pose, i);
       if (!start) return std::nullopt;
       PathFrames<Scalar> one;
       one.samples.push_back(*first_pose);
@@ -394,16 +394,10 @@ class SegmentedPlanner {
   // The start joints for line i: the IK solution of its first air pose from which following the
   // line's poses (IK continuation) has the smallest largest single-joint step. nullopt (and the
   // status set) when no solution follows the whole line.
-  std::optional<Vec> choose_start(const PathFrames<Scalar>& frames, std::size_t i) {
-    const PathSample<Scalar>* first = nullptr;
-    for (const auto& smp : frames.samples) {
-      if (smp.has_pose) {
-        first = &smp;
-        break;
-      }
-    }
+  std::optional<Vec> choose_start(const PathFrames<Scalar>& frames, const PathSample<Scalar>& first,
+                                  std::size_t i) {
     const auto starts =
-        arm_.inverse_all(detail::at_press(*first, -timing_.standoff, timing_.tool.tool_length));
+        arm_.inverse_all(detail::at_press(first, -timing_.standoff, timing_.tool.tool_length));
     std::optional<Vec> best;
     Scalar best_step = std::numeric_limits<Scalar>::infinity();
     std::size_t failed_at = 0;
