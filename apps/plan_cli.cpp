@@ -91,6 +91,10 @@ void add_plan_options(CLI::App& app, PlanCli& c) {
       ->check(CLI::Range(1.0, 90.0));
   app.add_option("--inset", c.o.auto_region.inset, "auto region: inset margin (px, default 4)")
       ->check(CLI::NonNegativeNumber);
+  app.add_option("--region-stride", c.o.auto_region.stride,
+                 "auto region: lattice stride (px, default 1 = every pixel; 4: about 5x faster, "
+                 "fuller on noisy depth)")
+      ->check(CLI::Range(1, 16));
   app.add_option("--lines", c.lines, "number of scan lines N (default 20)")
       ->check(CLI::PositiveNumber);
   app.add_option("--point-spacing", c.o.scan.point_spacing,

@@ -47,14 +47,19 @@ extern "C" void on_sigint(int) {
 // Where the streamed setpoints came from: chunk boundaries for the progress line.
 struct Progress {
   std::mutex m;
-  std::vector<std::size_t> chunk_end;  // setpoint count after each chunk
+  std::vector<std::size_t> chunk_end;   // setpoint count after each chunk
+  std::vector<std::size_t> chunk_line;  // and its scan line
   std::size_t lines = 0;
   bool planning_done = false;
+  // The 1-based line of setpoint `sent` (the line of the chunk it is in, or of the next).
   std::size_t line_of(std::size_t sent) {
     std::lock_guard<std::mutex> lock(m);
     std::size_t i = 0;
     while (i < chunk_end.size() && chunk_end[i] <= sent) ++i;
-    return std::min(i + 1, std::max<std::size_t>(lines, 1));
+    const std::size_t line = i < chunk_line.size() ? chunk_line[i] + 1
+                             : chunk_line.empty()  ? 1
+                                                   : chunk_line.back() + 2;
+    return std::min(line, std::max<std::size_t>(lines, 1));
   }
 };
 
@@ -182,6 +187,8 @@ int run(int argc, char** argv) {
       }
       std::lock_guard<std::mutex> lock(progress.m);
       progress.chunk_end.push_back(planned);
+      progress.chunk_line.push_back(chunk->line);
+      progress.lines = planner.line_count();  // all of them from the second chunk on
     }
     std::lock_guard<std::mutex> lock(progress.m);
     progress.planning_done = true;
@@ -275,7 +282,7 @@ int run(int argc, char** argv) {
 
   // ---- report ----
   const double T = to.period;
-  std::printf("  region + scan lines %.3f ms; %zu lines, %zu chunks, %zu setpoints planned\n",
+  std::printf("  region + line 0     %.3f ms; %zu lines, %zu chunks, %zu setpoints planned\n",
               prepare_s * 1e3, planner.line_count(), chunks, planned);
   std::printf("  time to first command %.3f ms (first chunk planned at %.3f ms)\n",
               rep.time_to_first_command * 1e3, first_chunk_s * 1e3);

@@ -33,7 +33,8 @@ scrubplan_add_test(test_bspline)
 scrubplan_add_test(test_gauss_legendre)
 scrubplan_add_test(test_error)
 scrubplan_add_test(test_normals)
-scrubplan_add_test(test_region)
+scrubplan_add_test(test_region scrubplan::io)
+target_compile_definitions(test_region PRIVATE SCRUBPLAN_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 scrubplan_add_test(test_scan_lines)
 scrubplan_add_test(test_cloud)
 scrubplan_add_test(test_camera)
@@ -393,7 +394,7 @@ if(TARGET scrubplan-run AND TARGET rm65-sim)
     "-DEXPECT_STDERR=--robot 127.0.0.1:1: connect")
   # Plan both ways on the default scene (no robot): the Table 1 comparison.
   scrubplan_run_test(app.run.dry_run 0 "-DARGS=--dry-run"
-    "-DEXPECT_STDOUT=19 lines, 20 chunks, [0-9]+ setpoints planned.*time to first command.*Table 1.*before motion.*to completion")
+    "-DEXPECT_STDOUT=19 lines, 21 chunks, [0-9]+ setpoints planned.*time to first command.*Table 1.*before motion.*to completion")
   scrubplan_run_test(app.run.unreachable 3
     "-DARGS=--dry-run|--lines|6|--base-T-camera|${_plan_dir}/far_pose.json"
     "-DEXPECT_STDERR=unreachable: line 0: unreachable pose")

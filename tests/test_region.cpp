@@ -4,7 +4,9 @@
 
 #include <catch2/catch.hpp>
 
+#include "scrubplan/io/pcd.hpp"
 #include "support/analytic_scene.hpp"
+#include "support/back_scene.hpp"
 
 namespace {
 
@@ -75,6 +77,8 @@ TEST_CASE("auto_region picks the nearest camera-facing surface, not the floor or
   scrubplan::AutoRegionOptions<double> o;
   o.min_pixels = 200;
   o.inset = 3;
+  o.stride = GENERATE(1, 2, 4);
+  CAPTURE(o.stride);
   const auto a = scrubplan::auto_region(scene.cloud, o);
   REQUIRE(a.region);
   CHECK(a.components >= 2);
@@ -116,10 +120,124 @@ TEST_CASE("auto_region reports an empty scene as a value") {
   CHECK(b.message.find("no connected") != std::string::npos);
   o.min_pixels = 40 * 30;
   o.inset = 2;
+  o.stride = 1;  // the per-pixel erosion: exactly 2 pixels
   const auto c = scrubplan::auto_region(plate, o);
   REQUIRE(c.region);
   // Inset 2 from the plate's own border (the image border): (40 − 4) × (30 − 4) pixels.
   CHECK(c.region->count == 36 * 26);
   CHECK(c.region->bounds.u0 == 2);
   CHECK(c.region->bounds.v1 == 28);
+}
+
+namespace {
+
+// A 64 × 48 fronto-parallel plate at z = 0.8 m split at column 30 (between the stride-4 node
+// columns 28 and 32): the right part is `right_z`, or invalid (NaN) on column 30 alone.
+scrubplan::PointCloud<double> split_plate(double right_z, bool groove) {
+  scrubplan::PointCloud<double> c(64, 48);
+  for (std::size_t v = 0; v < 48; ++v) {
+    for (std::size_t u = 0; u < 64; ++u) {
+      const double z = u < 30 ? 0.8 : right_z;
+      if (groove && u == 30) continue;
+      c.points[v * 64 + u] = Eigen::Vector3d((double(u) - 32) * 0.002, (double(v) - 24) * 0.002, z);
+    }
+  }
+  return c;
+}
+
+}  // namespace
+
+TEST_CASE("the lattice region follows the full-resolution pixels between its nodes") {
+  scrubplan::AutoRegionOptions<double> o;
+  o.stride = 4;
+  o.min_pixels = 300;
+  o.inset = 0;
+  // A depth step of 0.1 m (well beyond the 0.015 + 0.01·z jump, and beyond it over the two
+  // pixels from a node) and a one-pixel invalid groove: neither falls on a node column, both
+  // split the plate; the nearest part (or, for the groove, the first found) is the region.
+  for (const bool groove : {false, true}) {
+    CAPTURE(groove);
+    const auto c = split_plate(groove ? 0.8 : 0.9, groove);
+    const auto a = scrubplan::auto_region(c, o);
+    REQUIRE(a.region);
+    CHECK(a.components == 2);
+    CHECK(a.region->bounds.u1 <= 30);
+    CHECK(a.region->bounds.u0 == 0);
+    CHECK(a.region->count == 30 * 48);  // every pixel of the left part, inset 0
+    // A seed right of the split selects the other part, but for column 30: it is in the cell
+    // of node column 28 (cells span [4a − 1, 4a + 3)), whose surface it does not continue, so it
+    // belongs to neither part (the groove's column is invalid anyway).
+    auto os = o;
+    os.seed = std::make_pair(std::size_t{50}, std::size_t{20});
+    const auto b = scrubplan::auto_region(c, os);
+    REQUIRE(b.region);
+    CHECK(b.region->bounds.u0 == 31);
+    CHECK(b.region->count == 33 * 48);
+  }
+  // One surface without the split: one component, the whole plate.
+  const auto whole = scrubplan::auto_region(split_plate(0.8, false), o);
+  REQUIRE(whole.region);
+  CHECK(whole.components == 1);
+  CHECK(whole.region->count == 64 * 48);
+}
+
+namespace {
+
+// |a ∩ b| / |a ∪ b| and the share of a's pixels outside b.
+std::pair<double, double> overlap(const scrubplan::RegionMask& a, const scrubplan::RegionMask& b) {
+  std::size_t both = 0, either = 0, a_only = 0;
+  for (std::size_t i = 0; i < a.mask.size(); ++i) {
+    both += (a.mask[i] && b.mask[i]) ? 1 : 0;
+    either += (a.mask[i] || b.mask[i]) ? 1 : 0;
+    a_only += (a.mask[i] && !b.mask[i]) ? 1 : 0;
+  }
+  return {double(both) / double(either), double(a_only) / double(a.count)};
+}
+
+}  // namespace
+
+TEST_CASE("the lattice region matches the per-pixel region on the rendered back and a real cloud") {
+  // The per-pixel algorithm (stride 1) is the reference. The lattice's region differs only
+  // along its border: its erosion is ⌈inset / stride⌉ nodes (4 to 6 px against exactly 4) and
+  // its cells follow the nodes' connectivity, so on a region of ~10⁵ pixels with a perimeter of
+  // ~2·10³ the border band of ~2 px is a few per cent of the area.
+  struct Case {
+    const char* name;
+    scrubplan::PointCloud<double> cloud;
+    Eigen::AlignedBox3d box;
+  };
+  std::vector<Case> cases;
+  const auto& back = scrubplan::test::back_scene();
+  cases.push_back({"rendered MakeHuman back", back.render.camera_p, back.crop});
+  auto five =
+      scrubplan::io::read_pcd(std::string(SCRUBPLAN_DATA_DIR) + "/pcl_kinect/five_people.pcd");
+  REQUIRE(five);
+  // The nearest person's back in the real Kinect cloud (as the app.plan.five_people test).
+  cases.push_back(
+      {"five_people.pcd", five.value(),
+       Eigen::AlignedBox3d(Eigen::Vector3d(0.3, -0.6, 1.5), Eigen::Vector3d(0.9, 0.4, 2.2))});
+  for (const auto& c : cases) {
+    CAPTURE(c.name);
+    scrubplan::AutoRegionOptions<double> o;
+    o.box = c.box;
+    o.stride = 1;
+    const auto exact = scrubplan::auto_region(c.cloud, o);
+    REQUIRE(exact.region);
+    for (const int stride : {2, 4}) {
+      CAPTURE(stride);
+      o.stride = stride;
+      const auto lattice = scrubplan::auto_region(c.cloud, o);
+      REQUIRE(lattice.region);
+      const auto [iou, outside] = overlap(*lattice.region, *exact.region);
+      CAPTURE(iou, outside, lattice.region->count, exact.region->count);
+      CHECK(iou > 0.9);
+      // Outside the reference: on the real cloud the per-pixel test rejects single pixels
+      // whose noisy normal exceeds the incidence limit and erodes holes around them; the
+      // lattice tests incidence at its nodes only. Measured at strides 2 and 4: IoU 0.990 and
+      // 0.977, outside 0.3 % and 0.6 % on the render; IoU 0.964 and 0.919, outside 2.2 % and
+      // 5.4 % on the Kinect cloud.
+      CHECK(outside < (c.name[0] == 'r' ? 0.01 : 0.08));
+      CHECK(std::abs(lattice.median_depth - exact.median_depth) < 0.01);
+    }
+  }
 }

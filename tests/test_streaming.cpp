@@ -357,20 +357,22 @@ TEST_CASE("SegmentedPlanner: same frames as plan_frame, continuous chunks within
   REQUIRE(planner.prepare());
   const auto plan = plan_frame(sc.cloud, sc.plan);
   REQUIRE(plan.ok());
-  REQUIRE(planner.line_count() == plan.frames.size());
-  const std::size_t lines = 4;  // the first four lines (the rest is the same code)
+  CHECK(planner.line_count() == 1);  // line 0 alone before the first command
+  const std::size_t lines = 4;       // the first four lines (the rest is the same code)
   std::vector<Eigen::VectorXd> q;
   std::vector<std::size_t> chunk_start, chunk_line;
-  while (chunk_line.size() < lines + 1) {
+  while (chunk_line.size() < lines + 2) {
     const auto c = planner.next();
     INFO(planner.message());
     REQUIRE(c);
     chunk_start.push_back(q.size());
     chunk_line.push_back(c->line);
-    // Chunk 0 is the approach to line 0 alone; then one chunk per line.
-    const std::size_t expect_line = chunk_line.size() == 1 ? 0 : chunk_line.size() - 2;
+    // Chunk 0 is the start joints alone, chunk 1 the rest of the approach to line 0; then one
+    // chunk per line.
+    const std::size_t expect_line = chunk_line.size() <= 2 ? 0 : chunk_line.size() - 3;
     REQUIRE(c->line == expect_line);
-    if (chunk_line.size() == 1) {
+    if (chunk_line.size() == 1) CHECK(c->setpoints.size() == 1);
+    if (chunk_line.size() <= 2) {
       REQUIRE(c->frames.samples.empty());
       for (const auto& sp : c->setpoints) CHECK(sp.phase == Phase::approach);
     } else {
@@ -398,6 +400,7 @@ TEST_CASE("SegmentedPlanner: same frames as plan_frame, continuous chunks within
     }
   }
   CHECK(planner.status() == SegmentedStatus::ok);
+  CHECK(planner.line_count() == plan.frames.size());
   // Chunks join at rest: the step across a join is no larger than a resting step.
   for (std::size_t i = 1; i < chunk_start.size(); ++i) {
     const std::size_t k = chunk_start[i];
@@ -431,7 +434,7 @@ TEST_CASE("SegmentedPlanner: segments of 8 data points follow the whole-line pla
   std::vector<Eigen::VectorXd> q;
   std::size_t joins = 0;
   const std::size_t lines = 3;
-  for (std::size_t i = 0; i < lines; ++i) {
+  for (std::size_t i = 0; i < lines + 2; ++i) {  // chunks 0 and 1: the start, the approach
     const auto c = planner.next();
     INFO(planner.message());
     REQUIRE(c);

@@ -108,6 +108,13 @@ struct AutoRegionOptions {
   /// The region is eroded by this many pixels (square structuring element), away from its
   /// borders where depth is least reliable.
   int inset = 4;
+  /// Lattice stride (px) of the incidence test, the labelling and the erosion (see
+  /// auto_region); 1 = every pixel. 4 is about 5× faster on a 640 × 480 frame; its region is
+  /// fuller on noisy depth (single pixels whose normal fails the incidence test neither leave
+  /// the region nor erode holes around them): IoU 0.98 with stride 1 on a noise-free render,
+  /// 0.92 on a real Kinect cloud (tests/test_region.cpp), so a robot placement tuned to the
+  /// stride-1 region may find the fuller one's ends out of reach.
+  int stride = 1;
   /// Optional: only components that contain this pixel (u, v) are candidates.
   std::optional<std::pair<std::size_t, std::size_t>> seed;
   /// Optional crop: only points inside this box (in the frame of box_frame_T_camera, e.g. the
@@ -160,68 +167,107 @@ inline void erode(std::vector<std::uint8_t>& mask, std::size_t W, std::size_t H,
 
 /// The connected surface nearest the camera (smallest median depth among the components of at
 /// least min_pixels), bounded by depth discontinuities, eroded by `inset`.
+///
+/// The incidence test, the labelling and the erosion run on a lattice of nodes, every
+/// `stride`-th pixel of every `stride`-th row: two neighbouring nodes are connected when both
+/// pass the incidence test and every full-resolution step between them (the `stride` pixels of
+/// the row or column that joins them) is a valid point within the depth range and within the
+/// depth jump, so a discontinuity that crosses the lattice is found exactly as at full
+/// resolution. The region is then the pixels of the kept nodes' cells (the pixels nearest each
+/// node) that pass the cheap tests (valid, depth range, box) and are continuous in depth with
+/// their node (within the jump per pixel of Chebyshev distance): a cell's pixels beyond a
+/// discontinuity inside the cell belong to no region, never to the wrong one. Components are
+/// measured in pixels (nodes × stride²) and eroded by ⌈inset / stride⌉ nodes. stride = 1 is the
+/// plain per-pixel algorithm; a discontinuity that stays inside one cell (narrower than the stride)
+/// is not seen, which the inset margin covers.
 template <typename Scalar>
 AutoRegion auto_region(const PointCloud<Scalar>& cloud, const AutoRegionOptions<Scalar>& o = {}) {
+  using Point = Eigen::Matrix<Scalar, 3, 1>;
   cloud.check();
   detail::require(cloud.organized(), "auto_region: the cloud is not organized");
-  detail::require(o.inset >= 0 && o.normal_radius >= 1,
-                  "auto_region: inset must be >= 0 and "
-                  "normal_radius >= 1");
+  detail::require(o.inset >= 0 && o.normal_radius >= 1 && o.stride >= 1,
+                  "auto_region: inset must be >= 0, normal_radius and stride >= 1, got ", o.inset,
+                  ", ", o.normal_radius, ", ", o.stride);
   const std::size_t W = cloud.width, H = cloud.height;
+  const auto s = static_cast<std::size_t>(o.stride);
   DenseNormalOptions<Scalar> no;
   no.radius = o.normal_radius;
   no.max_depth_jump_abs = o.max_depth_jump_abs;
   no.max_depth_jump_rel = o.max_depth_jump_rel;
   const Scalar cos_max = std::cos(o.max_incidence), cos2_max = cos_max * cos_max;
   const auto nr = static_cast<std::size_t>(o.normal_radius);
-  // Pass 1 over the image: the cheap tests (valid, depth range, box) and their bounding box; the
-  // rest works on that window only (labels, normals, erosion: O(window), not O(image)).
-  std::vector<std::uint8_t> candidate(cloud.size(), 0);
-  std::size_t bu0 = W, bv0 = H, bu1 = 0, bv1 = 0;
-  for (std::size_t v = 0; v < H; ++v) {
-    for (std::size_t u = 0; u < W; ++u) {
-      const std::size_t i = v * W + u;
-      const auto& p = cloud.points[i];
-      if (!cloud.valid(i) || p.z() < o.near || p.z() > o.far) continue;
-      if (o.box && !o.box->contains(o.box_frame_T_camera * p)) continue;
-      candidate[i] = 1;
-      bu0 = std::min(bu0, u);
-      bv0 = std::min(bv0, v);
-      bu1 = std::max(bu1, u + 1);
-      bv1 = std::max(bv1, v + 1);
+  const auto& pts = cloud.points;
+  const auto in_range = [&](const Point& p) {
+    return PointCloud<Scalar>::is_valid(p) && p.z() >= o.near && p.z() <= o.far;
+  };
+  const auto cheap = [&](const Point& p) {
+    return in_range(p) && (!o.box || o.box->contains(o.box_frame_T_camera * p));
+  };
+  const auto jump = [&](Scalar z) { return o.max_depth_jump_abs + o.max_depth_jump_rel * z; };
+  // Pass 1 over the nodes (u = s·a, v = s·b): the cheap tests and their bounding box of nodes;
+  // the rest works on that window only.
+  const std::size_t A = (W + s - 1) / s, B = (H + s - 1) / s;
+  std::size_t ba0 = A, bb0 = B, ba1 = 0, bb1 = 0;
+  std::vector<std::uint8_t> candidate(A * B, 0);
+  for (std::size_t b = 0; b < B; ++b) {
+    for (std::size_t a = 0; a < A; ++a) {
+      if (!cheap(pts[b * s * W + a * s])) continue;
+      candidate[b * A + a] = 1;
+      ba0 = std::min(ba0, a);
+      bb0 = std::min(bb0, b);
+      ba1 = std::max(ba1, a + 1);
+      bb1 = std::max(bb1, b + 1);
     }
   }
   AutoRegion out;
-  if (bu1 <= bu0) {
+  if (ba1 <= ba0) {
     out.message = "auto_region: no valid point within the depth range" +
                   std::string(o.box ? " and the box" : "");
     return out;
   }
-  const std::size_t bw = bu1 - bu0, bh = bv1 - bv0;
-  // Incidence: angle between the normal and the direction back to the camera (−p); the normal
-  // only where the cheaper tests passed. Neighbours outside the window still count. `depth`
-  // keeps the window's z contiguous for the connectivity test.
+  const std::size_t bw = ba1 - ba0, bh = bb1 - bb0;
+  const auto pixel_of = [&](std::size_t k) {  // window node → image pixel index
+    return ((bb0 + k / bw) * s) * W + (ba0 + k % bw) * s;
+  };
+  // Node a's cell: the pixels [s·a − h, s·a − h + s), h = ⌊(s − 1)/2⌋, the first from 0 and the
+  // last to the image border, so that the cells tile the image.
+  const std::size_t h = (s - 1) / 2;
+  const auto cell = [h, s](std::size_t a, std::size_t nodes, std::size_t size) {
+    const std::size_t c = a * s;
+    return std::make_pair(a == 0 ? 0 : c - h, a + 1 == nodes ? size : c + s - h);
+  };
+  // Incidence at the nodes: angle between the normal and the direction back to the camera (−p);
+  // cos(incidence) = |p·n| / (|p| |n|) ≥ cos_max, squared: no square roots, and the orientation
+  // of n does not matter. `depth` keeps the window's z contiguous.
   std::vector<std::uint8_t> usable(bw * bh, 0);
   std::vector<Scalar> depth(bw * bh, Scalar(0));
-  for (std::size_t v = 0; v < bh; ++v) {
-    for (std::size_t u = 0; u < bw; ++u) {
-      const std::size_t i = (bv0 + v) * W + bu0 + u, k = v * bw + u;
-      if (!candidate[i]) continue;
-      // cos(incidence) = |p·n| / (|p| |n|) ≥ cos_max, squared: no square roots, and the
-      // orientation of n does not matter.
-      Eigen::Matrix<Scalar, 3, 1> n;
-      if (detail::dual_sum_at_pixel(cloud.points, W, H, bu0 + u, bv0 + v, nr, no, n) == 0) continue;
-      const auto& p = cloud.points[i];
-      const Scalar pn = p.dot(n), nn = n.squaredNorm();
-      if (!(nn > Scalar(0)) || !std::isfinite(nn)) continue;
-      usable[k] = (cos_max <= Scalar(0) || pn * pn >= cos2_max * p.squaredNorm() * nn) ? 1 : 0;
-      depth[k] = p.z();
-    }
+  for (std::size_t k = 0; k < usable.size(); ++k) {
+    if (!candidate[(bb0 + k / bw) * A + ba0 + k % bw]) continue;
+    const std::size_t i = pixel_of(k);
+    Point n;
+    if (detail::dual_sum_at_pixel(pts, W, H, i % W, i / W, nr, no, n) == 0) continue;
+    const Point& p = pts[i];
+    const Scalar pn = p.dot(n), nn = n.squaredNorm();
+    if (!(nn > Scalar(0)) || !std::isfinite(nn)) continue;
+    usable[k] = (cos_max <= Scalar(0) || pn * pn >= cos2_max * p.squaredNorm() * nn) ? 1 : 0;
+    depth[k] = p.z();
   }
-  const auto connected = [&](std::size_t a, std::size_t b) {
-    return usable[b] &&
-           std::abs(depth[a] - depth[b]) <= o.max_depth_jump_abs + o.max_depth_jump_rel * depth[a];
+  // Edges to the right and downward neighbour: both nodes usable and every pixel step between
+  // them valid, in range and within the jump.
+  const auto chain = [&](std::size_t i, std::size_t step) {
+    for (std::size_t t = 0; t < s; ++t, i += step) {
+      const Point &p = pts[i], &q = pts[i + step];
+      if (!in_range(q) || std::abs(q.z() - p.z()) > jump(p.z())) return false;
+    }
+    return true;
   };
+  std::vector<std::uint8_t> right(usable.size(), 0), down(usable.size(), 0);
+  for (std::size_t k = 0; k < usable.size(); ++k) {
+    if (!usable[k]) continue;
+    const std::size_t i = pixel_of(k);
+    if (k % bw + 1 < bw && usable[k + 1]) right[k] = chain(i, 1) ? 1 : 0;
+    if (k / bw + 1 < bh && usable[k + bw]) down[k] = chain(i, W) ? 1 : 0;
+  }
   std::vector<std::int32_t> label(usable.size(), -1);
   std::vector<std::size_t> queue;
   std::int32_t best_label = -1;
@@ -234,23 +280,31 @@ AutoRegion auto_region(const PointCloud<Scalar>& cloud, const AutoRegionOptions<
     queue.clear();
     queue.push_back(start);
     label[start] = id;
+    const auto visit = [&](std::size_t j) {
+      if (label[j] < 0) {
+        label[j] = id;
+        queue.push_back(j);
+      }
+    };
     for (std::size_t q = 0; q < queue.size(); ++q) {
       const std::size_t k = queue[q];
-      const std::size_t u = k % bw, v = k / bw;
-      const std::size_t nbs[4] = {u + 1 < bw ? k + 1 : k, u > 0 ? k - 1 : k,
-                                  v + 1 < bh ? k + bw : k, v > 0 ? k - bw : k};
-      for (std::size_t j : nbs) {
-        if (j != k && label[j] < 0 && connected(k, j)) {
-          label[j] = id;
-          queue.push_back(j);
-        }
-      }
+      if (right[k]) visit(k + 1);
+      if (down[k]) visit(k + bw);
+      if (k % bw > 0 && right[k - 1]) visit(k - 1);
+      if (k >= bw && down[k - bw]) visit(k - bw);
     }
-    if (queue.size() < o.min_pixels) continue;
+    std::size_t area = 0;  // pixels of the component's cells
+    for (std::size_t k : queue) {
+      const auto cu = cell(ba0 + k % bw, A, W), cv = cell(bb0 + k / bw, B, H);
+      area += (cu.second - cu.first) * (cv.second - cv.first);
+    }
+    if (area < o.min_pixels) continue;
     if (o.seed) {
-      const std::size_t su = o.seed->first, sv = o.seed->second;
-      if (su < bu0 || su >= bu1 || sv < bv0 || sv >= bv1) continue;
-      if (label[(sv - bv0) * bw + (su - bu0)] != id) continue;
+      // The seed's node: the nearest one.
+      const std::size_t sa = std::min((o.seed->first + s / 2) / s, A - 1);
+      const std::size_t sb = std::min((o.seed->second + s / 2) / s, B - 1);
+      if (sa < ba0 || sa >= ba1 || sb < bb0 || sb >= bb1) continue;
+      if (label[(sb - bb0) * bw + (sa - ba0)] != id) continue;
     }
     ++out.components;
     depths.clear();
@@ -268,15 +322,33 @@ AutoRegion auto_region(const PointCloud<Scalar>& cloud, const AutoRegionOptions<
                   std::to_string(o.min_pixels) + " pixels";
     return out;
   }
-  // Erode in the window (outside it the mask is 0, as at the image border), then place it.
-  std::vector<std::uint8_t> window(usable.size(), 0);
-  for (std::size_t k = 0; k < window.size(); ++k) window[k] = label[k] == best_label ? 1 : 0;
-  detail::erode(window, bw, bh, static_cast<std::size_t>(o.inset));
-  RegionMask r{W, H, std::vector<std::uint8_t>(cloud.size(), 0), 0, {}};
-  for (std::size_t v = 0; v < bh; ++v) {
-    std::copy_n(&window[v * bw], bw, &r.mask[(bv0 + v) * W + bu0]);
+  // Erode the nodes in the window (outside it the mask is 0, as at the image border), then fill
+  // the kept nodes' cells.
+  std::vector<std::uint8_t> keep(usable.size(), 0);
+  for (std::size_t k = 0; k < keep.size(); ++k) keep[k] = label[k] == best_label ? 1 : 0;
+  detail::erode(keep, bw, bh, (static_cast<std::size_t>(o.inset) + s - 1) / s);
+  RegionMask r{W, H, std::vector<std::uint8_t>(cloud.size(), 0), 0, {W, H, 0, 0}};
+  for (std::size_t k = 0; k < keep.size(); ++k) {
+    if (!keep[k]) continue;
+    const std::size_t i = pixel_of(k), un = i % W, vn = i / W;
+    const Scalar zn = depth[k], per_pixel = jump(zn);
+    const auto cu = cell(ba0 + k % bw, A, W), cv = cell(bb0 + k / bw, B, H);
+    for (std::size_t v = cv.first; v < cv.second; ++v) {
+      const std::size_t dv = v > vn ? v - vn : vn - v;
+      for (std::size_t u = cu.first; u < cu.second; ++u) {
+        const std::size_t du = u > un ? u - un : un - u, j = v * W + u;
+        const Point& p = pts[j];
+        if (!cheap(p) || std::abs(p.z() - zn) > Scalar(std::max(du, dv)) * per_pixel) continue;
+        r.mask[j] = 1;
+        ++r.count;
+        r.bounds.u0 = std::min(r.bounds.u0, u);
+        r.bounds.v0 = std::min(r.bounds.v0, v);
+        r.bounds.u1 = std::max(r.bounds.u1, u + 1);
+        r.bounds.v1 = std::max(r.bounds.v1, v + 1);
+      }
+    }
   }
-  r.update();
+  if (r.count == 0) r.bounds = {};
   out.median_depth = best_depth;
   if (r.count == 0) {
     out.message = "auto_region: the nearest surface vanishes under an inset of " +

@@ -22,6 +22,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -117,8 +118,19 @@ Eigen::Matrix<Scalar, 3, Eigen::Dynamic> median_filter(
     const auto len = static_cast<std::size_t>(2 * r + 1);
     for (int c = 0; c < 3; ++c) {
       for (Eigen::Index k = -r; k <= r; ++k) buf[static_cast<std::size_t>(k + r)] = raw(c, j + k);
-      std::nth_element(buf.begin(), buf.begin() + static_cast<std::ptrdiff_t>(len / 2),
-                       buf.begin() + static_cast<std::ptrdiff_t>(len));
+      if (len <= 15) {
+        // Insertion sort: for the usual windows (3 to 15) several times cheaper than
+        // nth_element's introselect.
+        for (std::size_t a = 1; a < len; ++a) {
+          const Scalar x = buf[a];
+          std::size_t b = a;
+          for (; b > 0 && x < buf[b - 1]; --b) buf[b] = buf[b - 1];
+          buf[b] = x;
+        }
+      } else {
+        std::nth_element(buf.begin(), buf.begin() + static_cast<std::ptrdiff_t>(len / 2),
+                         buf.begin() + static_cast<std::ptrdiff_t>(len));
+      }
       out(c, j) = buf[len / 2];
     }
   }
@@ -174,64 +186,88 @@ Eigen::Matrix<Scalar, 3, Eigen::Dynamic> longest_piece(
 
 }  // namespace detail
 
-/// Scan lines over `region` of `cloud` (camera frame). See the file comment.
-/// @throws scrubplan::Error for a cloud that is not organized, a region of another size, or
-///         options out of range (no lines, spacing or step ≤ 0, an even median window).
+/// The scan lines over `region` of `cloud` (camera frame) one at a time, in order (see the file
+/// comment): the constructor places the levels, each next() extracts the next kept line (the
+/// ones before it that are dropped are reported in dropped()), nullopt after the last. A caller
+/// that needs line 0 before the others (segmented planning: the first command) takes it alone.
+/// Keeps references to the cloud and the region.
 template <typename Scalar>
-ScanLines<Scalar> extract_scan_lines(const PointCloud<Scalar>& cloud, const RegionMask& region,
-                                     const ScanLineOptions<Scalar>& o = {}) {
+class ScanLineExtractor {
+ public:
   using Point = Eigen::Matrix<Scalar, 3, 1>;
-  cloud.check();
-  detail::require(cloud.organized(), "extract_scan_lines: the cloud is not organized");
-  detail::require(region.width == cloud.width && region.height == cloud.height &&
-                      region.mask.size() == cloud.size(),
-                  "extract_scan_lines: region ", region.width, " x ", region.height,
-                  " for a cloud ", cloud.width, " x ", cloud.height);
-  detail::require(o.lines >= 1, "extract_scan_lines: lines must be >= 1");
-  detail::require(o.point_spacing > Scalar(0) && o.step > Scalar(0) && std::isfinite(o.step) &&
-                      std::isfinite(o.point_spacing),
-                  "extract_scan_lines: point spacing and step must be finite and > 0, got ",
-                  o.point_spacing, ", ", o.step);
-  detail::require(o.median_window >= 1 && o.median_window % 2 == 1,
-                  "extract_scan_lines: the median window must be odd and >= 1, got ",
-                  o.median_window);
-  detail::require(o.max_gap > Scalar(0), "extract_scan_lines: max_gap must be > 0");
-  ScanLines<Scalar> out;
-  if (region.count == 0) return out;
-  const std::size_t W = cloud.width;
-  const bool rows = o.orientation == LineOrientation::image_rows;
 
-  // Levels: image rows evenly over the region's rows, or heights evenly over its height range.
-  std::vector<Scalar> levels;
-  const auto height_of = [&](const Point& p) { return (o.frame_T_camera * p).z(); };
-  if (rows) {
-    const double v0 = double(region.bounds.v0), v1 = double(region.bounds.v1 - 1);
-    for (std::size_t i = 0; i < o.lines; ++i) {
-      const double f = o.lines == 1 ? 0.5 : double(i) / double(o.lines - 1);
-      levels.push_back(Scalar(std::round(v0 + f * (v1 - v0))));
+  /// @throws scrubplan::Error for a cloud that is not organized, a region of another size, or
+  ///         options out of range (no lines, spacing or step ≤ 0, an even median window).
+  ScanLineExtractor(const PointCloud<Scalar>& cloud, const RegionMask& region,
+                    ScanLineOptions<Scalar> options = {})
+      : cloud_(cloud), region_(region), o_(std::move(options)) {
+    const auto& o = o_;
+    cloud.check();
+    detail::require(cloud.organized(), "extract_scan_lines: the cloud is not organized");
+    detail::require(region.width == cloud.width && region.height == cloud.height &&
+                        region.mask.size() == cloud.size(),
+                    "extract_scan_lines: region ", region.width, " x ", region.height,
+                    " for a cloud ", cloud.width, " x ", cloud.height);
+    detail::require(o.lines >= 1, "extract_scan_lines: lines must be >= 1");
+    detail::require(o.point_spacing > Scalar(0) && o.step > Scalar(0) && std::isfinite(o.step) &&
+                        std::isfinite(o.point_spacing),
+                    "extract_scan_lines: point spacing and step must be finite and > 0, got ",
+                    o.point_spacing, ", ", o.step);
+    detail::require(o.median_window >= 1 && o.median_window % 2 == 1,
+                    "extract_scan_lines: the median window must be odd and >= 1, got ",
+                    o.median_window);
+    detail::require(o.max_gap > Scalar(0), "extract_scan_lines: max_gap must be > 0");
+    if (region.count == 0) return;
+    // Levels: image rows evenly over the region's rows, or heights evenly over its height
+    // range.
+    if (rows()) {
+      const double v0 = double(region.bounds.v0), v1 = double(region.bounds.v1 - 1);
+      for (std::size_t i = 0; i < o.lines; ++i) {
+        const double f = o.lines == 1 ? 0.5 : double(i) / double(o.lines - 1);
+        levels_.push_back(Scalar(std::round(v0 + f * (v1 - v0))));
+      }
+      levels_.erase(std::unique(levels_.begin(), levels_.end()), levels_.end());
+    } else {
+      Scalar lo = std::numeric_limits<Scalar>::infinity(), hi = -lo;
+      for (std::size_t i = 0; i < cloud.size(); ++i) {
+        if (!region.mask[i]) continue;
+        const Scalar h = height_of(cloud.points[i]);
+        lo = std::min(lo, h);
+        hi = std::max(hi, h);
+      }
+      // Top to bottom (decreasing height), like image rows; inset half a spacing from the ends.
+      const Scalar gap = (hi - lo) / Scalar(o.lines);
+      for (std::size_t i = 0; i < o.lines; ++i)
+        levels_.push_back(hi - gap * (Scalar(i) + Scalar(0.5)));
     }
-    levels.erase(std::unique(levels.begin(), levels.end()), levels.end());
-  } else {
-    Scalar lo = std::numeric_limits<Scalar>::infinity(), hi = -lo;
-    for (std::size_t i = 0; i < cloud.size(); ++i) {
-      if (!region.mask[i]) continue;
-      const Scalar h = height_of(cloud.points[i]);
-      lo = std::min(lo, h);
-      hi = std::max(hi, h);
-    }
-    // Top to bottom (decreasing height), like image rows; inset half a spacing from the ends.
-    const Scalar gap = (hi - lo) / Scalar(o.lines);
-    for (std::size_t i = 0; i < o.lines; ++i)
-      levels.push_back(hi - gap * (Scalar(i) + Scalar(0.5)));
   }
 
-  std::vector<Point> raw;
-  for (const Scalar level : levels) {
-    raw.clear();
-    if (rows) {
+  /// The next kept line, or nullopt when every level is done.
+  std::optional<ScanLine<Scalar>> next() {
+    while (cursor_ < levels_.size()) {
+      if (auto line = extract(levels_[cursor_++])) return line;
+    }
+    return std::nullopt;
+  }
+  bool done() const { return cursor_ >= levels_.size(); }
+  const std::vector<Scalar>& levels() const { return levels_; }
+  const std::vector<DroppedLine>& dropped() const { return dropped_; }
+  std::size_t kept() const { return kept_; }
+
+ private:
+  bool rows() const { return o_.orientation == LineOrientation::image_rows; }
+  Scalar height_of(const Point& p) const { return (o_.frame_T_camera * p).z(); }
+
+  std::optional<ScanLine<Scalar>> extract(Scalar level) {
+    const auto& o = o_;
+    const auto& region = region_;
+    const auto& cloud = cloud_;
+    const std::size_t W = cloud.width;
+    raw_.clear();
+    if (rows()) {
       const auto v = static_cast<std::size_t>(level);
       for (std::size_t u = region.bounds.u0; u < region.bounds.u1; ++u) {
-        if (region.mask[v * W + u]) raw.push_back(cloud.points[v * W + u]);
+        if (region.mask[v * W + u]) raw_.push_back(cloud.points[v * W + u]);
       }
     } else {
       for (std::size_t u = region.bounds.u0; u < region.bounds.u1; ++u) {
@@ -244,7 +280,7 @@ ScanLines<Scalar> extract_scan_lines(const PointCloud<Scalar>& cloud, const Regi
           const Scalar ha = height_of(pa) - level, hb = height_of(pb) - level;
           if ((ha > Scalar(0)) == (hb > Scalar(0)) || ha == hb) continue;
           const Scalar t = ha / (ha - hb);
-          raw.push_back(pa + t * (pb - pa));
+          raw_.push_back(pa + t * (pb - pa));
           break;  // one crossing per column: the topmost
         }
       }
@@ -252,14 +288,12 @@ ScanLines<Scalar> extract_scan_lines(const PointCloud<Scalar>& cloud, const Regi
     std::size_t pieces = 0;
     ScanLine<Scalar> line;
     line.level = level;
-    line.raw = detail::longest_piece(raw, o.max_gap, pieces);
+    line.raw = detail::longest_piece(raw_, o.max_gap, pieces);
     const auto drop = [&](std::string why) {
-      out.dropped.push_back({double(level), std::move(why)});
+      dropped_.push_back({double(level), std::move(why)});
+      return std::nullopt;
     };
-    if (line.raw.cols() < 2) {
-      drop("fewer than 2 raw points");
-      continue;
-    }
+    if (line.raw.cols() < 2) return drop("fewer than 2 raw points");
     line.filtered = detail::median_filter(line.raw, o.median_window);
     line.data = detail::space_points(line.filtered, o.point_spacing);
     Scalar polygon = 0;
@@ -267,39 +301,48 @@ ScanLines<Scalar> extract_scan_lines(const PointCloud<Scalar>& cloud, const Regi
       polygon += (line.data.col(j) - line.data.col(j - 1)).norm();
     }
     if (static_cast<std::size_t>(line.data.cols()) < o.min_points) {
-      drop(std::to_string(line.data.cols()) + " data points, fewer than " +
-           std::to_string(o.min_points));
-      continue;
+      return drop(std::to_string(line.data.cols()) + " data points, fewer than " +
+                  std::to_string(o.min_points));
     }
     if (polygon < o.min_length) {
-      drop("length " + std::to_string(polygon) + " m below " + std::to_string(o.min_length));
-      continue;
+      return drop("length " + std::to_string(polygon) + " m below " + std::to_string(o.min_length));
     }
-    line.reversed = o.serpentine && (out.lines.size() % 2 == 1);
+    line.reversed = o.serpentine && (kept_ % 2 == 1);
     if (line.reversed) {
       line.raw = line.raw.rowwise().reverse().eval();
       line.filtered = line.filtered.rowwise().reverse().eval();
       line.data = line.data.rowwise().reverse().eval();
     }
-    if (!o.fit) {
-      line.index = out.lines.size();
-      out.lines.push_back(std::move(line));
-      continue;
+    if (o.fit) {
+      line.fit = interpolate(line.data, o.interpolation);
+      if (!line.fit.ok()) return drop("interpolation: " + line.fit.message);
+      line.samples = sample_arc_length(*line.fit.spline, o.step, o.stepper);
+      if (!line.samples.ok()) return drop("sampling: " + line.samples.message);
+      line.error = interpolation_error(line.fit, line.samples);
     }
-    line.fit = interpolate(line.data, o.interpolation);
-    if (!line.fit.ok()) {
-      drop("interpolation: " + line.fit.message);
-      continue;
-    }
-    line.samples = sample_arc_length(*line.fit.spline, o.step, o.stepper);
-    if (!line.samples.ok()) {
-      drop("sampling: " + line.samples.message);
-      continue;
-    }
-    line.error = interpolation_error(line.fit, line.samples);
-    line.index = out.lines.size();
-    out.lines.push_back(std::move(line));
+    line.index = kept_++;
+    return line;
   }
+
+  const PointCloud<Scalar>& cloud_;
+  const RegionMask& region_;
+  ScanLineOptions<Scalar> o_;
+  std::vector<Scalar> levels_;
+  std::size_t cursor_ = 0, kept_ = 0;
+  std::vector<DroppedLine> dropped_;
+  std::vector<Point> raw_;
+};
+
+/// Scan lines over `region` of `cloud` (camera frame), all of them. See the file comment.
+/// @throws scrubplan::Error for a cloud that is not organized, a region of another size, or
+///         options out of range (no lines, spacing or step ≤ 0, an even median window).
+template <typename Scalar>
+ScanLines<Scalar> extract_scan_lines(const PointCloud<Scalar>& cloud, const RegionMask& region,
+                                     const ScanLineOptions<Scalar>& o = {}) {
+  ScanLineExtractor<Scalar> x(cloud, region, o);
+  ScanLines<Scalar> out;
+  while (auto line = x.next()) out.lines.push_back(std::move(*line));
+  out.dropped = x.dropped();
   return out;
 }
 

@@ -15,10 +15,11 @@
 //
 // Motion. Every phase of the joint trajectory (approach, scrub, retreat, travel; timing.hpp)
 // starts and ends at rest, so the motion can be cut between phases without changing it: chunk 0
-// is line 0's approach alone (its start branch chosen among every IK solution of the first air
-// pose by following line 0's poses, the smallest largest joint step winning — what
-// time_parameterize() judges its start candidates by), so the arm can start before line 0 is
-// timed; chunk 1 is line 0's scrub and retreat; chunk i+1 (i ≥ 1) is the travel from line i−1
+// is the start joints alone, the first command (line 0's first air pose, its branch chosen among
+// every IK solution by following line 0's poses, the smallest largest joint step winning — what
+// time_parameterize() judges its start candidates by); it needs the region, line 0's data
+// points and line 0's geometry only, the other lines come after it. Chunk 1 is the rest of line
+// 0's approach, chunk 2 its scrub and retreat; chunk i+2 (i ≥ 1) is the travel from line i−1
 // plus line i's approach, scrub and retreat, its IK continuing from the joints where the
 // previous chunk ended. Chunks are sampled at the controller period; each chunk's first
 // setpoint follows the previous chunk's last by one period (both at rest), so the streamed
@@ -209,8 +210,12 @@ class SegmentedPlanner {
         seg_(segments) {
     detail::require(seg_.points >= 4, "SegmentedPlanner: segments need at least 4 data points");
   }
+  // The line extractor refers to region_: the planner stays where it was built.
+  SegmentedPlanner(const SegmentedPlanner&) = delete;
+  SegmentedPlanner& operator=(const SegmentedPlanner&) = delete;
 
-  /// Region and scan lines (data points only). false: status() and message() say why.
+  /// The region and line 0's data points (the other lines come with the second next(), after
+  /// the first command). false: status() and message() say why.
   bool prepare() {
     const auto t0 = std::chrono::steady_clock::now();
     PlanOptions<Scalar> o = plan_;
@@ -229,12 +234,11 @@ class SegmentedPlanner {
     }
     ScanLineOptions<Scalar> scan = o.scan;
     if (scan.orientation == LineOrientation::horizontal) scan.frame_T_camera = o.base_T_camera;
-    lines_ = extract_scan_lines(cloud_, region_, scan);
-    if (lines_.lines.empty()) {
+    extractor_.emplace(cloud_, region_, scan);
+    if (!have_line(0)) {
       return fail(SegmentedStatus::no_lines,
                   "no scan line kept (" + std::to_string(lines_.dropped.size()) + " dropped)");
     }
-    sampled_.resize(lines_.lines.size());
     prepare_seconds_ = seconds_since(t0);
     prepared_ = true;
     return true;
@@ -245,10 +249,12 @@ class SegmentedPlanner {
     detail::require(prepared_, "SegmentedPlanner::next: call prepare() first");
     if (status_ != SegmentedStatus::ok) return std::nullopt;
     const auto t0 = std::chrono::steady_clock::now();
+    // After the first command: every other line's data points.
+    if (last_q_) have_line(std::numeric_limits<std::size_t>::max());
     // The next line with a usable geometry (dropping those that cannot be sampled).
     if (!rest_of_line_) {
-      while (cursor_ < lines_.lines.size() && !sample(cursor_)) ++cursor_;
-      if (cursor_ >= lines_.lines.size()) return std::nullopt;
+      while (have_line(cursor_) && !sample(cursor_)) ++cursor_;
+      if (!have_line(cursor_)) return std::nullopt;
     }
     const std::size_t i = rest_of_line_ ? cursor_ - 1 : cursor_++;
     PathFrames<Scalar> frames = rest_of_line_ ? std::move(*rest_of_line_) : frames_of(i);
@@ -261,10 +267,10 @@ class SegmentedPlanner {
     // Which setpoints of `tp` this chunk keeps: [first, last).
     enum class Keep { all, approach, after_approach, from_travel } keep = Keep::all;
     if (!last_q_) {
-      // Chunk 0: the approach to line 0 alone, so that the arm can start before the line is
-      // timed. The start branch: every IK solution of the first air pose, followed over the
-      // line's poses; the one with the smallest largest joint step wins (as time_parameterize
-      // judges its start candidates).
+      // Chunk 0: the start joints alone (the first air pose), the first command (a controller
+      // moves there with a planned move before streaming). The start branch: every IK solution
+      // of the first air pose, followed over the line's poses; the one with the smallest largest
+      // joint step wins (as time_parameterize judges its start candidates).
       const PathSample<Scalar>* first_pose = nullptr;
       for (const auto& smp : frames.samples) {
         if (smp.has_pose) {
@@ -278,17 +284,43 @@ class SegmentedPlanner {
       }
       const auto start = choose_start(frames, *first_pose, i);
       if (!start) return std::nullopt;
+      Setpoint<Scalar> sp;
+      sp.t = 0;
+      sp.phase = Phase::approach;
+      sp.line = i;
+      sp.base_T_flange = detail::at_press(*first_pose, -timing_.standoff, timing_.tool.tool_length);
+      sp.q = *start;
+      sp.press = -timing_.standoff;
+      chunk.setpoints.push_back(std::move(sp));
+      ++emitted_;
+      last_q_ = start_q_ = *start;
+      first_pose_ = *first_pose;
+      rest_of_line_ = std::move(frames);
+      chunk.planning_seconds = chunk.geometry_seconds = seconds_since(t0);
+      planning_seconds_ += chunk.planning_seconds;
+      geometry_seconds_ += chunk.geometry_seconds;
+      return chunk;
+    } else if (first_pose_) {
+      // Chunk 1: the approach to line 0 from the start joints (setpoint 0 of its timing is
+      // chunk 0's setpoint, the same joints).
       PathFrames<Scalar> one;
-      one.samples.push_back(*first_pose);
+      one.samples.push_back(*first_pose_);
       one.report.samples = one.report.with_pose = 1;
-      const Vec q0 = *start;
+      first_pose_.reset();
+      const Vec q0 = *start_q_;
       tp = time_parameterize(std::vector<PathFrames<Scalar>>{one}, ik_from(q0), arm_.limits(),
                              timing_, std::vector<Vec>{q0});
       keep = Keep::approach;
       rest_of_line_ = std::move(frames);
-      start_q_ = q0;
+      if (tp.status == TimingStatus::ok &&
+          (tp.setpoints.empty() || (tp.setpoints[0].q - q0).cwiseAbs().maxCoeff() > Scalar(1e-9))) {
+        status_ = SegmentedStatus::discontinuous;
+        message_ =
+            "line " + std::to_string(i) + ": the approach does not start at the start joints";
+        return std::nullopt;
+      }
     } else if (start_q_) {
-      // Chunk 1: the rest of line 0 (its scrub and retreat), from the same start.
+      // Chunk 2: the rest of line 0 (its scrub and retreat), from the same start.
       const Vec q0 = *start_q_;
       tp = time_parameterize(std::vector<PathFrames<Scalar>>{frames}, ik_from(q0), arm_.limits(),
                              timing_, std::vector<Vec>{q0});
@@ -317,10 +349,12 @@ class SegmentedPlanner {
       case Keep::all:
         break;
       case Keep::approach:
-        // The approach. Both calls time it identically from t = 0, so chunk 1 picks up at the
-        // very next period of the same motion.
+        // The approach after its setpoint 0 (chunk 0). Both calls time it identically from
+        // t = 0, so chunk 2 picks up at the very next period of the same motion.
+        first = 1;
         last = 0;
         while (last < tp.setpoints.size() && phase_at(last) == Phase::approach) ++last;
+        last = std::max(last, first);
         break;
       case Keep::after_approach:
         while (first < tp.setpoints.size() && phase_at(first) == Phase::approach) ++first;
@@ -358,6 +392,7 @@ class SegmentedPlanner {
 
   SegmentedStatus status() const { return status_; }
   const std::string& message() const { return message_; }
+  /// The kept scan lines: line 0 alone after prepare(), all of them from the second next() on.
   std::size_t line_count() const { return lines_.lines.size(); }
   const ScanLines<Scalar>& lines() const { return lines_; }
   const std::vector<DroppedLine>& dropped() const { return dropped_; }
@@ -398,28 +433,38 @@ class SegmentedPlanner {
                                   std::size_t i) {
     const auto starts =
         arm_.inverse_all(detail::at_press(first, -timing_.standoff, timing_.tool.tool_length));
-    std::optional<Vec> best;
-    Scalar best_step = std::numeric_limits<Scalar>::infinity();
+    std::vector<std::size_t> follow;  // the posed samples
+    for (std::size_t k = 0; k < frames.samples.size(); ++k) {
+      if (frames.samples[k].has_pose) follow.push_back(k);
+    }
     std::size_t failed_at = 0;
-    for (const auto& cand : starts) {
-      Vec q = cand;
+    // Follows the line from q over `ks`; the largest step, or nullopt when a pose fails or the
+    // step reaches `bound`.
+    const auto follow_from = [&](Vec q, const std::vector<std::size_t>& ks,
+                                 Scalar bound) -> std::optional<Scalar> {
       Scalar worst = 0;
-      bool ok = true;
-      for (std::size_t k = 0; k < frames.samples.size() && ok; ++k) {
-        const auto& smp = frames.samples[k];
-        if (!smp.has_pose) continue;
+      for (std::size_t k : ks) {
         ++ik_calls_;
-        const auto next = arm_.inverse(smp.base_T_flange, &q);
+        const auto next = arm_.inverse(frames.samples[k].base_T_flange, &q);
         if (!next) {
-          ok = false;
           failed_at = std::max(failed_at, k);
-          break;
+          return std::nullopt;
         }
         worst = std::max(worst, (*next - q).cwiseAbs().maxCoeff());
+        if (worst >= bound) return std::nullopt;
         q = *next;
       }
-      if (ok && worst < best_step) {
-        best_step = worst;
+      return worst;
+    };
+    // Branch and bound: each candidate's pass stops as soon as its largest step reaches the best
+    // one's so far. The winner is the first candidate (in inverse_all's order) with the smallest
+    // largest step, exactly as following every candidate in full — ties are common (wrist-flip
+    // twins have equal steps) and broken by that order, as time_parameterize breaks them.
+    std::optional<Vec> best;
+    Scalar best_step = std::numeric_limits<Scalar>::infinity();
+    for (const auto& cand : starts) {
+      if (const auto w = follow_from(cand, follow, best_step)) {
+        best_step = *w;
         best = cand;
       }
     }
@@ -434,7 +479,7 @@ class SegmentedPlanner {
 
   // Samples line i (once); false if it cannot be (then it is dropped).
   bool sample(std::size_t i) {
-    if (i >= lines_.lines.size()) return false;
+    if (!have_line(i)) return false;
     if (sampled_[i]) return sampled_[i]->ok;
     const auto& line = lines_.lines[i];
     sampled_[i] = sample_segmented(line.data, plan_.scan.step, seg_, plan_.scan.interpolation,
@@ -456,7 +501,7 @@ class SegmentedPlanner {
     std::vector<Eigen::Matrix<Scalar, 3, Eigen::Dynamic>> grid;
     std::size_t own = 0;
     const bool dense = plan_.normals == GridNormalMethod::dense;
-    for (std::size_t j = i > 0 ? i - 1 : 0; j <= i + 1 && j < lines_.lines.size(); ++j) {
+    for (std::size_t j = i > 0 ? i - 1 : 0; j <= i + 1 && have_line(j); ++j) {
       if (j != i && (dense || !sample(j))) continue;
       if (j == i) own = grid.size();
       grid.push_back(points_of(j));
@@ -497,6 +542,18 @@ class SegmentedPlanner {
     return f;
   }
 
+  // Extracts kept lines until line i exists (or every level is done); false if there is none.
+  bool have_line(std::size_t i) {
+    while (lines_.lines.size() <= i && extractor_ && !extractor_->done()) {
+      auto line = extractor_->next();
+      lines_.dropped = extractor_->dropped();
+      if (!line) break;
+      lines_.lines.push_back(std::move(*line));
+      sampled_.emplace_back();
+    }
+    return i < lines_.lines.size();
+  }
+
   const PointCloud<Scalar>& cloud_;
   PlanOptions<Scalar> plan_;
   const Arm<Scalar>& arm_;
@@ -504,6 +561,7 @@ class SegmentedPlanner {
   SegmentOptions seg_;
   ScanLines<Scalar> lines_;
   RegionMask region_;
+  std::optional<ScanLineExtractor<Scalar>> extractor_;  // over region_
   std::optional<PinholeIntrinsics<Scalar>> K_;
   std::vector<std::optional<SegmentedSampling<Scalar>>> sampled_;
   std::vector<DroppedLine> dropped_;
@@ -512,7 +570,8 @@ class SegmentedPlanner {
   std::string message_;
   std::size_t cursor_ = 0, emitted_ = 0, ik_calls_ = 0;
   std::optional<Vec> last_q_;
-  std::optional<Vec> start_q_;                      // chunk 1 continues line 0 from here
+  std::optional<Vec> start_q_;                      // chunks 1, 2 continue line 0 from here
+  std::optional<PathSample<Scalar>> first_pose_;    // line 0's first pose, for chunk 1
   std::optional<PathFrames<Scalar>> rest_of_line_;  // line 0's frames between chunks 0 and 1
   PathSample<Scalar> last_sample_{};
   double prepare_seconds_ = 0, planning_seconds_ = 0, geometry_seconds_ = 0;
