@@ -11,12 +11,15 @@
 //                             (round trip; p50/p99/max counters in ns from per-trip clocks)
 //  * BM_FirstCommand/...  frame in memory → first setpoint, on the default scene with the
 //                         scrubplan-run defaults:
-//      segmented              SegmentedPlanner prepare() + the first next() (counters: the two
-//                             parts and the geometry / joint-timing split of the first chunk)
+//      segmented/period_us:T/stride:S
+//                             SegmentedPlanner prepare() + the first next(), the start joints
+//                             (counters: the two parts, the first chunk's geometry and start
+//                             branch choice; approach_chunk_ms: the second next(), untimed);
+//                             S: the auto region's lattice stride
 //      plan_everything_first  plan_frame + start candidates + time_parameterize of the whole
 //                             back (counters: the two parts)
 //      segmented_total        prepare() + every next() (the whole back, chunk by chunk)
-//      prepare_stages         prepare()'s two stages alone: auto_region, extract_scan_lines
+//      prepare_stages/stride:S  auto_region and every line's extract_scan_lines
 //  * BM_Jitter/...        a Stream over a null sink for a fixed number of periods with a busy-loop
 //                         thread keeping another core busy; one iteration each:
 //      stream/period_us:T/periods:N/rt:R/spin_us:S   R = 1: SCHED_FIFO (priority 80)
@@ -284,13 +287,16 @@ const scrubplan::Arm<double>& rm65_b() {
   return arm;
 }
 
-// Args: the controller period (µs; scrubplan-run's default is 10 ms).
+// Args: the controller period (µs; scrubplan-run's default is 10 ms), the auto region's lattice
+// stride (1: the default, every pixel). Also times the second next() (chunk 1, the approach:
+// what streaming needs once the arm has reached the start), outside the first-command time.
 void first_command_segmented(benchmark::State& state) {
   const auto& cloud = default_scene().cloud;
-  const auto o = run_plan_options();
+  auto o = run_plan_options();
+  o.auto_region.stride = int(state.range(1));
   auto to = run_timing_options();
   to.period = double(state.range(0)) * 1e-6;
-  double prepare = 0, next = 0, geometry = 0;
+  double prepare = 0, next = 0, geometry = 0, approach = 0;
   std::size_t setpoints = 0, ik_calls = 0;
   for (auto _ : state) {
     const auto t0 = clock_type::now();
@@ -312,6 +318,12 @@ void first_command_segmented(benchmark::State& state) {
     geometry += chunk->geometry_seconds;
     setpoints = chunk->setpoints.size();
     ik_calls = planner.ik_calls();
+    state.PauseTiming();
+    const auto t3 = clock_type::now();
+    const auto second = planner.next();
+    approach += std::chrono::duration<double>(clock_type::now() - t3).count();
+    benchmark::DoNotOptimize(second);
+    state.ResumeTiming();
   }
   const auto avg = benchmark::Counter::kAvgIterations;
   state.counters["prepare_ms"] = benchmark::Counter(prepare * 1e3, avg);
@@ -320,6 +332,7 @@ void first_command_segmented(benchmark::State& state) {
   state.counters["next_timing_ms"] = benchmark::Counter((next - geometry) * 1e3, avg);
   state.counters["chunk_setpoints"] = double(setpoints);
   state.counters["ik_calls"] = double(ik_calls);
+  state.counters["approach_chunk_ms"] = benchmark::Counter(approach * 1e3, avg);
 }
 
 std::vector<Eigen::VectorXd> start_candidates(
@@ -400,9 +413,11 @@ void segmented_total(benchmark::State& state) {
 }
 
 // prepare()'s stages alone, as prepare() calls them.
+// Args: the auto region's lattice stride.
 void prepare_stages(benchmark::State& state) {
   const auto& cloud = default_scene().cloud;
-  const auto o = run_plan_options();
+  auto o = run_plan_options();
+  o.auto_region.stride = int(state.range(0));
   double region_s = 0, lines_s = 0;
   std::size_t lines = 0;
   for (auto _ : state) {
@@ -432,17 +447,25 @@ void prepare_stages(benchmark::State& state) {
 
 BENCHMARK(first_command_segmented)
     ->Name("BM_FirstCommand/segmented")
-    ->Arg(10000)
+    ->ArgNames({"period_us", "stride"})
+    ->Args({10000, 1})
+    ->Args({10000, 4})
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(first_command_segmented)
     ->Name("BM_FirstCommand/segmented_2ms")
-    ->Arg(2000)
+    ->ArgNames({"period_us", "stride"})
+    ->Args({2000, 1})
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(first_command_whole)
     ->Name("BM_FirstCommand/plan_everything_first")
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(segmented_total)->Name("BM_FirstCommand/segmented_total")->Unit(benchmark::kMillisecond);
-BENCHMARK(prepare_stages)->Name("BM_FirstCommand/prepare_stages")->Unit(benchmark::kMillisecond);
+BENCHMARK(prepare_stages)
+    ->Name("BM_FirstCommand/prepare_stages")
+    ->ArgNames({"stride"})
+    ->Arg(1)
+    ->Arg(4)
+    ->Unit(benchmark::kMillisecond);
 
 // ---- period jitter ---------------------------------------------------------------------------
 

@@ -111,17 +111,20 @@ def main():
     print("| benchmark | wall (ms) | parts (ms) |")
     print("|---|---|---|")
     f = "BM_FirstCommand/"
-    print(f"| segmented: prepare() + first next() | {rng(values(f + 'segmented', scale=1e3))} | "
-          f"prepare {rng(values(f + 'segmented', 'prepare_ms'))}; first next "
-          f"{rng(values(f + 'segmented', 'next_ms'))} (geometry "
-          f"{rng(values(f + 'segmented', 'next_geometry_ms'))}, joint timing "
-          f"{rng(values(f + 'segmented', 'next_timing_ms'))}); "
-          f"{rng(values(f + 'segmented', 'ik_calls'), '{:.0f}')} IK calls |")
-    g = f + "segmented_2ms/2000"
+    for stride in (1, 4):
+        n = f + f"segmented/period_us:10000/stride:{stride}"
+        print(f"| segmented, region stride {stride}: prepare() + first next() | "
+              f"{rng(values(n, scale=1e3))} | "
+              f"prepare {rng(values(n, 'prepare_ms'))}; first next "
+              f"{rng(values(n, 'next_ms'))} (geometry "
+              f"{rng(values(n, 'next_geometry_ms'))}, start branch "
+              f"{rng(values(n, 'next_timing_ms'))}); "
+              f"{rng(values(n, 'ik_calls'), '{:.0f}')} IK calls; then the approach chunk "
+              f"{rng(values(n, 'approach_chunk_ms'))} |")
+    g = f + "segmented_2ms/period_us:2000/stride:1"
     print(f"| segmented at T = 2 ms: prepare() + first next() | {rng(values(g, scale=1e3))} | "
           f"prepare {rng(values(g, 'prepare_ms'))}; first next {rng(values(g, 'next_ms'))}; "
-          f"{rng(values(g, 'chunk_setpoints'), '{:.0f}')} setpoints, "
-          f"{rng(values(g, 'ik_calls'), '{:.0f}')} IK calls |")
+          f"then the approach chunk {rng(values(g, 'approach_chunk_ms'))} |")
     print(f"| plan everything first | {rng(values(f + 'plan_everything_first', scale=1e3))} | "
           f"plan_frame {rng(values(f + 'plan_everything_first', 'plan_frame_ms'))}; "
           f"start candidates + time_parameterize "
@@ -131,11 +134,16 @@ def main():
           f"{rng(values(f + 'segmented_total', 'chunks'))} chunks, "
           f"{rng(values(f + 'segmented_total', 'setpoints'), '{:.0f}')} setpoints, "
           f"{rng(values(f + 'segmented_total', 'ik_calls'), '{:.0f}')} IK calls |")
-    print(f"| prepare()'s stages | {rng(values(f + 'prepare_stages', scale=1e3))} | "
-          f"auto_region {rng(values(f + 'prepare_stages', 'auto_region_ms'))}; scan lines "
-          f"{rng(values(f + 'prepare_stages', 'scan_lines_ms'))} |")
-    print(f"\nRatio plan everything first ÷ segmented first command: "
-          f"{rng(per_run_ratio(f + 'plan_everything_first', f + 'segmented'), '{:.1f}')}×")
+    for stride in (1, 4):
+        n = f + f"prepare_stages/stride:{stride}"
+        print(f"| auto_region (stride {stride}) and every scan line | "
+              f"{rng(values(n, scale=1e3))} | "
+              f"auto_region {rng(values(n, 'auto_region_ms'))}; scan lines "
+              f"{rng(values(n, 'scan_lines_ms'))} |")
+    for stride in (1, 4):
+        n = f + f"segmented/period_us:10000/stride:{stride}"
+        print(f"\nRatio plan everything first ÷ segmented first command (stride {stride}): "
+              f"{rng(per_run_ratio(f + 'plan_everything_first', n), '{:.1f}')}×")
 
     print("\n#### Period jitter (null sink, busy-loop thread; lateness after the deadline)\n")
     print("| period | periods | SCHED_FIFO | spin | p50 (µs) | p99 (µs) | max (ms) | slips | "

@@ -226,9 +226,6 @@ AutoRegion auto_region(const PointCloud<Scalar>& cloud, const AutoRegionOptions<
     return out;
   }
   const std::size_t bw = ba1 - ba0, bh = bb1 - bb0;
-  const auto pixel_of = [&](std::size_t k) {  // window node → image pixel index
-    return ((bb0 + k / bw) * s) * W + (ba0 + k % bw) * s;
-  };
   // Node a's cell: the pixels [s·a − h, s·a − h + s), h = ⌊(s − 1)/2⌋, the first from 0 and the
   // last to the image border, so that the cells tile the image.
   const std::size_t h = (s - 1) / 2;
@@ -241,32 +238,38 @@ AutoRegion auto_region(const PointCloud<Scalar>& cloud, const AutoRegionOptions<
   // of n does not matter. `depth` keeps the window's z contiguous.
   std::vector<std::uint8_t> usable(bw * bh, 0);
   std::vector<Scalar> depth(bw * bh, Scalar(0));
-  for (std::size_t k = 0; k < usable.size(); ++k) {
-    if (!candidate[(bb0 + k / bw) * A + ba0 + k % bw]) continue;
-    const std::size_t i = pixel_of(k);
-    Point n;
-    if (detail::dual_sum_at_pixel(pts, W, H, i % W, i / W, nr, no, n) == 0) continue;
-    const Point& p = pts[i];
-    const Scalar pn = p.dot(n), nn = n.squaredNorm();
-    if (!(nn > Scalar(0)) || !std::isfinite(nn)) continue;
-    usable[k] = (cos_max <= Scalar(0) || pn * pn >= cos2_max * p.squaredNorm() * nn) ? 1 : 0;
-    depth[k] = p.z();
+  for (std::size_t b = 0, k = 0; b < bh; ++b) {
+    for (std::size_t a = 0; a < bw; ++a, ++k) {
+      if (!candidate[(bb0 + b) * A + ba0 + a]) continue;
+      const std::size_t u = (ba0 + a) * s, v = (bb0 + b) * s;
+      Point n;
+      if (detail::dual_sum_at_pixel(pts, W, H, u, v, nr, no, n) == 0) continue;
+      const Point& p = pts[v * W + u];
+      const Scalar pn = p.dot(n), nn = n.squaredNorm();
+      if (!(nn > Scalar(0)) || !std::isfinite(nn)) continue;
+      usable[k] = (cos_max <= Scalar(0) || pn * pn >= cos2_max * p.squaredNorm() * nn) ? 1 : 0;
+      depth[k] = p.z();
+    }
   }
   // Edges to the right and downward neighbour: both nodes usable and every pixel step between
   // them valid, in range and within the jump.
+  const Point* P = pts.data();
   const auto chain = [&](std::size_t i, std::size_t step) {
     for (std::size_t t = 0; t < s; ++t, i += step) {
-      const Point &p = pts[i], &q = pts[i + step];
-      if (!in_range(q) || std::abs(q.z() - p.z()) > jump(p.z())) return false;
+      const Point &p = P[i], &q = P[i + step];
+      if ((s > 1 && !in_range(q)) || std::abs(q.z() - p.z()) > jump(p.z())) return false;
     }
     return true;
   };
+  // (The last column's right and the last row's down stay 0.)
   std::vector<std::uint8_t> right(usable.size(), 0), down(usable.size(), 0);
-  for (std::size_t k = 0; k < usable.size(); ++k) {
-    if (!usable[k]) continue;
-    const std::size_t i = pixel_of(k);
-    if (k % bw + 1 < bw && usable[k + 1]) right[k] = chain(i, 1) ? 1 : 0;
-    if (k / bw + 1 < bh && usable[k + bw]) down[k] = chain(i, W) ? 1 : 0;
+  for (std::size_t b = 0, k = 0; b < bh; ++b) {
+    for (std::size_t a = 0; a < bw; ++a, ++k) {
+      if (!usable[k]) continue;
+      const std::size_t i = (bb0 + b) * s * W + (ba0 + a) * s;
+      if (a + 1 < bw && usable[k + 1]) right[k] = chain(i, 1) ? 1 : 0;
+      if (b + 1 < bh && usable[k + bw]) down[k] = chain(i, W) ? 1 : 0;
+    }
   }
   std::vector<std::int32_t> label(usable.size(), -1);
   std::vector<std::size_t> queue;
@@ -290,13 +293,16 @@ AutoRegion auto_region(const PointCloud<Scalar>& cloud, const AutoRegionOptions<
       const std::size_t k = queue[q];
       if (right[k]) visit(k + 1);
       if (down[k]) visit(k + bw);
-      if (k % bw > 0 && right[k - 1]) visit(k - 1);
+      if (k > 0 && right[k - 1]) visit(k - 1);  // right is 0 at the last column
       if (k >= bw && down[k - bw]) visit(k - bw);
     }
-    std::size_t area = 0;  // pixels of the component's cells
-    for (std::size_t k : queue) {
-      const auto cu = cell(ba0 + k % bw, A, W), cv = cell(bb0 + k / bw, B, H);
-      area += (cu.second - cu.first) * (cv.second - cv.first);
+    std::size_t area = queue.size();  // pixels of the component's cells
+    if (s > 1) {
+      area = 0;
+      for (std::size_t k : queue) {
+        const auto cu = cell(ba0 + k % bw, A, W), cv = cell(bb0 + k / bw, B, H);
+        area += (cu.second - cu.first) * (cv.second - cv.first);
+      }
     }
     if (area < o.min_pixels) continue;
     if (o.seed) {
@@ -328,23 +334,32 @@ AutoRegion auto_region(const PointCloud<Scalar>& cloud, const AutoRegionOptions<
   for (std::size_t k = 0; k < keep.size(); ++k) keep[k] = label[k] == best_label ? 1 : 0;
   detail::erode(keep, bw, bh, (static_cast<std::size_t>(o.inset) + s - 1) / s);
   RegionMask r{W, H, std::vector<std::uint8_t>(cloud.size(), 0), 0, {W, H, 0, 0}};
-  for (std::size_t k = 0; k < keep.size(); ++k) {
-    if (!keep[k]) continue;
-    const std::size_t i = pixel_of(k), un = i % W, vn = i / W;
-    const Scalar zn = depth[k], per_pixel = jump(zn);
-    const auto cu = cell(ba0 + k % bw, A, W), cv = cell(bb0 + k / bw, B, H);
-    for (std::size_t v = cv.first; v < cv.second; ++v) {
-      const std::size_t dv = v > vn ? v - vn : vn - v;
-      for (std::size_t u = cu.first; u < cu.second; ++u) {
-        const std::size_t du = u > un ? u - un : un - u, j = v * W + u;
-        const Point& p = pts[j];
-        if (!cheap(p) || std::abs(p.z() - zn) > Scalar(std::max(du, dv)) * per_pixel) continue;
-        r.mask[j] = 1;
-        ++r.count;
-        r.bounds.u0 = std::min(r.bounds.u0, u);
-        r.bounds.v0 = std::min(r.bounds.v0, v);
-        r.bounds.u1 = std::max(r.bounds.u1, u + 1);
-        r.bounds.v1 = std::max(r.bounds.v1, v + 1);
+  const auto add = [&r](std::size_t u, std::size_t v, std::size_t j) {
+    r.mask[j] = 1;
+    ++r.count;
+    r.bounds.u0 = std::min(r.bounds.u0, u);
+    r.bounds.v0 = std::min(r.bounds.v0, v);
+    r.bounds.u1 = std::max(r.bounds.u1, u + 1);
+    r.bounds.v1 = std::max(r.bounds.v1, v + 1);
+  };
+  for (std::size_t b = 0, k = 0; b < bh; ++b) {
+    for (std::size_t a = 0; a < bw; ++a, ++k) {
+      if (!keep[k]) continue;
+      const std::size_t un = (ba0 + a) * s, vn = (bb0 + b) * s;
+      if (s == 1) {  // the node is the pixel, and it passed every test
+        add(un, vn, vn * W + un);
+        continue;
+      }
+      const Scalar zn = depth[k], per_pixel = jump(zn);
+      const auto cu = cell(ba0 + a, A, W), cv = cell(bb0 + b, B, H);
+      for (std::size_t v = cv.first; v < cv.second; ++v) {
+        const std::size_t dv = v > vn ? v - vn : vn - v;
+        for (std::size_t u = cu.first; u < cu.second; ++u) {
+          const std::size_t du = u > un ? u - un : un - u, j = v * W + u;
+          const Point& p = P[j];
+          if (!cheap(p) || std::abs(p.z() - zn) > Scalar(std::max(du, dv)) * per_pixel) continue;
+          add(u, v, j);
+        }
       }
     }
   }

@@ -296,7 +296,8 @@ class SegmentedPlanner {
       last_q_ = start_q_ = *start;
       first_pose_ = *first_pose;
       rest_of_line_ = std::move(frames);
-      chunk.planning_seconds = chunk.geometry_seconds = seconds_since(t0);
+      chunk.planning_seconds = seconds_since(t0);
+      chunk.geometry_seconds = geometry;
       planning_seconds_ += chunk.planning_seconds;
       geometry_seconds_ += chunk.geometry_seconds;
       return chunk;
