@@ -4,6 +4,7 @@
 // number can be checked against the geometry itself.
 #include "scrubplan/timing.hpp"
 
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <optional>
@@ -286,4 +287,57 @@ TEST_CASE("invalid timing options and limits are misuse") {
   L.max_accel.resize(5);
   CHECK_THROWS_AS(scrubplan::time_parameterize(lines, Gantry{}, L, options(0.01)),
                   scrubplan::Error);
+}
+
+TEST_CASE("the motion time does not depend on the controller period; every period within limits") {
+  // The Cartesian axes' acceleration limit is tight: 0.2 m/s², 0.18 with the margin. The real
+  // acceleration of the scrub is the centripetal v²/R = 0.0125 m/s² at 0.05 m/s on R = 0.2 m,
+  // well within it, so the scrub runs at the scrub speed between its ends at any period. Joined
+  // by chords, the samples 2 mm apart would be corners where the velocity turns by h/R = 10 mrad:
+  // setpoints T apart straddling one see v·(h/R)/T, 0.25 m/s² at 2 ms and 0.05 m/s² at 10 ms,
+  // and a speed bounded by that would shrink with the period.
+  const auto lines = cylinder_lines(4, 0.1, 0.002, true);
+  auto L = gantry_limits();
+  L.max_accel.head<3>().setConstant(0.2);
+  std::vector<double> durations;
+  for (double period : {0.001, 0.002, 0.005, 0.01, 0.02}) {
+    CAPTURE(period);
+    const auto o = options(period);
+    const auto traj = scrubplan::time_parameterize(lines, Gantry{}, L, o);
+    REQUIRE(traj.ok());
+    const auto& sp = traj.setpoints;
+    REQUIRE(sp.size() > 100);
+    durations.push_back(traj.duration);
+    // The setpoints themselves, by finite differences at the period, against the limits.
+    double vr = 0, ar = 0;
+    for (std::size_t k = 2; k < sp.size(); ++k) {
+      const double dt1 = sp[k - 1].t - sp[k - 2].t, dt2 = sp[k].t - sp[k - 1].t;
+      const Vec v = (sp[k].q - sp[k - 1].q) / dt2;
+      const Vec a =
+          2.0 * ((sp[k].q - sp[k - 1].q) / dt2 - (sp[k - 1].q - sp[k - 2].q) / dt1) / (dt1 + dt2);
+      vr = std::max(vr, (v.cwiseAbs().array() / L.max_speed.array()).maxCoeff());
+      ar = std::max(ar, (a.cwiseAbs().array() / L.max_accel.array()).maxCoeff());
+    }
+    CHECK(vr <= 1.0);
+    CHECK(ar <= 1.0);
+    CHECK(traj.max_speed_ratio == Approx(vr).margin(1e-12));
+    CHECK(traj.max_accel_ratio == Approx(ar).margin(1e-12));
+    // Between its ends the scrub runs at the scrub speed (the median over the scrub setpoints).
+    std::vector<double> speeds;
+    for (std::size_t k = 1; k < sp.size(); ++k) {
+      if (sp[k].phase == scrubplan::Phase::scrub && sp[k - 1].phase == scrubplan::Phase::scrub) {
+        speeds.push_back((tool_origin(sp[k]) - tool_origin(sp[k - 1])).norm() /
+                         (sp[k].t - sp[k - 1].t));
+      }
+    }
+    REQUIRE(!speeds.empty());
+    std::sort(speeds.begin(), speeds.end());
+
+    CHECK(speeds[speeds.size() / 2] == Approx(o.scrub_speed).epsilon(1e-3));
+    CHECK(speeds.back() <= o.scrub_speed * (1 + 1e-4));
+  }
+  // The same path takes (nearly) the same time at every period.
+  const auto [lo, hi] = std::minmax_element(durations.begin(), durations.end());
+  CAPTURE(durations);
+  CHECK(*hi <= 1.1 * *lo);
 }

@@ -10,11 +10,13 @@
 //             straight hop would bring the brush tip closer to the body than the standoff.
 // The motion starts at the first approach's standoff and ends at the last retreat's.
 //
-// Time parameterization (a conservative TOPP on a fine path): every phase is resampled at
-// `resolution` along σ, the arc length of the tool-frame origin plus rotation_radius × the
-// rotation angle (so that a pure re-orientation has a length; the phase speed bounds the TCP
-// speed and the rotation rate speed/rotation_radius), and solved by IK node by node
-// (branch continuity from the previous node). With q′ = dq/dσ and q″ by finite differences, the
+// Time parameterization (a conservative TOPP on a fine path): every phase becomes one C2 pose
+// curve through its key poses (a cubic B-spline through the flange positions and quaternions;
+// see detail::PoseCurve for why not chords), resampled at `resolution` along σ, the arc length
+// of the tool-frame origin plus rotation_radius × the rotation angle (so that a pure
+// re-orientation has a length; the phase speed bounds the TCP speed and the rotation rate
+// speed/rotation_radius), and solved by IK node by node (branch continuity from the previous
+// node). With q′ = dq/dσ and q″ by finite differences, the
 // path speed σ̇ is capped by
 //   the phase speed (scrub, approach, travel),
 //   every joint speed:        |q′_j| σ̇ ≤ m·q̇max_j,
@@ -23,13 +25,12 @@
 // and a backward pass from rest to rest in each phase (every phase starts and ends at rest: the
 // corners between approach, scrub and retreat are 90° turns). m = speed_margin. Time follows by
 // the constant-acceleration integral over each node interval; setpoints are taken at t = k·T
-// over the whole motion (and at its end), each by interpolating the fine path (position linear,
-// orientation slerp) and solving IK from the previous setpoint's joints. The result is checked
-// afterwards by finite differences of the setpoints (max joint speed against the limits from
-// consecutive setpoints, acceleration over `accel_window`, by default consecutive too, reported
-// as ratios) and the
-// press depth at every setpoint (brush tip beyond the skin along K) against [0, brush range] while
-// in contact.
+// over the whole motion (and at its end), each on the phase's pose curve (its parameter linear
+// in σ between the fine nodes) and solved by IK from the previous setpoint's joints. The result is
+// checked afterwards by finite differences of the setpoints (max joint speed against the limits
+// from consecutive setpoints, acceleration over `accel_window`, by default consecutive too,
+// reported as ratios) and the press depth at every setpoint (brush tip beyond the skin along K)
+// against [0, brush range] while in contact.
 //
 // The IK is the caller's: any callable
 //   std::optional<Eigen::VectorX<Scalar>> (const Pose3<Scalar>& base_T_flange,
@@ -55,6 +56,7 @@
 #include <vector>
 
 #include "scrubplan/error.hpp"
+#include "scrubplan/interpolation.hpp"
 #include "scrubplan/pose.hpp"
 #include "scrubplan/tool_frame.hpp"
 
@@ -112,8 +114,8 @@ struct TimingOptions {
   Scalar max_node_step = Scalar(0.2);
   /// Joint accelerations are measured (and bounded) by central differences of setpoints this far
   /// apart in time (s; 0 or anything below a period: consecutive setpoints, the default and the
-  /// strictest). A longer window ignores the small velocity kinks where the setpoints cross the
-  /// 0.5 mm fine-path nodes, which a controller's own interpolation smooths.
+  /// strictest). The path is C2 (no corners at the key poses), so the consecutive check reads the
+  /// motion's own acceleration at any period; a longer window only averages it.
   Scalar accel_window = Scalar(0);
   /// The tool: its length d gives the press depth of every setpoint.
   ToolGeometry<Scalar> tool{};
@@ -207,6 +209,88 @@ Pose3<Scalar> interpolate_pose(const Pose3<Scalar>& a, const Pose3<Scalar>& b, S
   out.linear() = qa.slerp(w, qb).toRotationMatrix();
   out.translation() = (Scalar(1) - w) * a.translation() + w * b.translation();
   return out;
+}
+
+// A phase's flange poses as one C2 curve of a parameter u ∈ [0, 1] through its key poses.
+//
+// Why: joined by straight chords (position lerp, orientation slerp), the key poses are corners,
+// 2 mm apart along a scan line. The joint velocity jumps at every corner; setpoints at the
+// controller period T straddling one see a second difference of |Δq′|·σ̇/T, which grows without
+// bound as T shrinks (a corner has no finite acceleration). Bounding it by lowering the speed
+// cap made the motion time scale with 1/T below ~10 ms (93.7 s at 2 ms vs 34.9 s at 10 ms on
+// the default scene, every violation a setpoint crossing a sample). On a C2 curve q(σ) is C2
+// too (the IK of a smooth pose curve away from singularities), so the setpoints' second
+// differences converge to the true q̈ = q′σ̈ + q″σ̇² for any T, which the caps bound (q″ from the
+// fine nodes measures the real curvature now, not the corners' spikes).
+//
+// The curve: a cubic B-spline interpolating the tool frame's (origin, unit quaternion) ∈ R⁷ at
+// the key poses (the library's global interpolation, averaged knots, the keys' cumulative σ
+// distance as parameters), the quaternion normalized on evaluation, the flange pose from the
+// tool frame. The tool origin (the contact point while scrubbing) is the splined point, so an
+// orientation that bends between samples does not move the contact off the skin. It passes
+// through every key pose exactly; two keys (approach, retreat) give degree 1, the straight line.
+// Keys with no σ distance between them (a re-orientation with rotation_radius 0) or a singular
+// system: the chords, as before.
+template <typename Scalar>
+struct PoseCurve {
+  std::vector<Scalar> u;  ///< parameter of each key pose
+  std::optional<BSpline<Scalar, 7>> spline;
+  std::vector<Pose3<Scalar>> keys;  ///< the chord fallback
+  Pose3<Scalar> t_T_f = Pose3<Scalar>::Identity();
+
+  Pose3<Scalar> operator()(Scalar at) const {
+    if (spline) {
+      const Eigen::Matrix<Scalar, 7, 1> x = spline->evaluate(std::clamp(at, Scalar(0), Scalar(1)));
+      Eigen::Quaternion<Scalar> q(x[6], x[3], x[4], x[5]);
+      q.normalize();
+      Pose3<Scalar> base_T_tool = Pose3<Scalar>::Identity();
+      base_T_tool.linear() = q.toRotationMatrix();
+      base_T_tool.translation() = x.template head<3>();
+      return base_T_tool * t_T_f;
+    }
+    // Chords: the key segment holding `at`.
+    const auto it = std::upper_bound(u.begin(), u.end(), at);
+    std::size_t k = it == u.begin() ? 0 : std::size_t(it - u.begin()) - 1;
+    if (k + 1 >= u.size()) return keys.back();
+    const Scalar du = u[k + 1] - u[k];
+    const Scalar w = du > 0 ? std::clamp((at - u[k]) / du, Scalar(0), Scalar(1)) : Scalar(0);
+    return interpolate_pose(keys[k], keys[k + 1], w);
+  }
+};
+
+template <typename Scalar>
+PoseCurve<Scalar> pose_curve(const std::vector<Pose3<Scalar>>& keys, const Pose3<Scalar>& f_T_t,
+                             Scalar rotation_radius) {
+  PoseCurve<Scalar> c;
+  c.keys = keys;
+  c.t_T_f = f_T_t.inverse();
+  const std::size_t n = keys.size();
+  c.u.assign(n, Scalar(0));
+  bool distinct = true;
+  for (std::size_t k = 1; k < n; ++k) {
+    const Scalar ds = sigma_distance(keys[k - 1], keys[k], f_T_t, rotation_radius);
+    distinct = distinct && ds > Scalar(1e-12);
+    c.u[k] = c.u[k - 1] + ds;
+  }
+  const Scalar total = n ? c.u.back() : Scalar(0);
+  if (!(total > 0)) return c;
+  for (auto& x : c.u) x /= total;
+  c.u.back() = Scalar(1);
+  if (!distinct) return c;
+  // The tool frames, their quaternions sign-continuous.
+  Eigen::Matrix<Scalar, 7, Eigen::Dynamic> pts(7, Eigen::Index(n));
+  Eigen::Quaternion<Scalar> last(1, 0, 0, 0);
+  for (std::size_t k = 0; k < n; ++k) {
+    const Pose3<Scalar> base_T_tool = keys[k] * f_T_t;
+    Eigen::Quaternion<Scalar> q(base_T_tool.linear());
+    if (k > 0 && q.dot(last) < 0) q.coeffs() *= Scalar(-1);
+    last = q;
+    pts.col(Eigen::Index(k)) << base_T_tool.translation(), q.x(), q.y(), q.z(), q.w();
+  }
+  const int degree = int(std::min<std::size_t>(3, n - 1));
+  c.spline = scrubplan::interpolate_with<Scalar, 7>(pts, c.u, scrubplan::average_knots(c.u, degree),
+                                                    degree);
+  return c;
 }
 
 // The flange pose with the brush tip at `press` beyond the contact point along K.
@@ -429,29 +513,36 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
     Vec q;
     Scalar sigma, v, press;
     const Node* key;
+    Scalar u;  ///< on the phase's pose curve
   };
   const Vec qd = limits.max_speed * o.speed_margin;
   const Vec qdd = limits.max_accel * o.speed_margin;
   prev.reset();
   std::vector<std::vector<Fine>> fine(phases.size());
+  std::vector<detail::PoseCurve<Scalar>> curves(phases.size());
   std::vector<std::vector<Scalar>> caps(phases.size()), accs(phases.size());
   Scalar sigma0 = 0;
   for (std::size_t p = 0; p < phases.size(); ++p) {
     const auto& keys = phases[p].nodes;
     auto& f = fine[p];
+    std::vector<Pose3<Scalar>> key_poses;
+    key_poses.reserve(keys.size());
+    for (const auto& kn : keys) key_poses.push_back(kn.base_T_flange);
+    curves[p] = detail::pose_curve(key_poses, f_T_t, o.rotation_radius);
+    const auto& cu = curves[p].u;
     for (std::size_t k = 0; k + 1 < keys.size(); ++k) {
       const Scalar len = detail::sigma_distance(keys[k].base_T_flange, keys[k + 1].base_T_flange,
                                                 f_T_t, o.rotation_radius);
       const int m = std::max(1, int(std::ceil(len / o.resolution)));
       for (int j = 0; j < m; ++j) {
         const Scalar w = Scalar(j) / Scalar(m);
-        f.push_back({detail::interpolate_pose(keys[k].base_T_flange, keys[k + 1].base_T_flange, w),
-                     Vec(), Scalar(0), Scalar(0), (1 - w) * keys[k].press + w * keys[k + 1].press,
-                     &keys[k]});
+        const Scalar u = (1 - w) * cu[k] + w * cu[k + 1];
+        f.push_back({j == 0 ? keys[k].base_T_flange : curves[p](u), Vec(), Scalar(0), Scalar(0),
+                     (1 - w) * keys[k].press + w * keys[k + 1].press, &keys[k], u});
       }
     }
-    f.push_back(
-        {keys.back().base_T_flange, Vec(), Scalar(0), Scalar(0), keys.back().press, &keys.back()});
+    f.push_back({keys.back().base_T_flange, Vec(), Scalar(0), Scalar(0), keys.back().press,
+                 &keys.back(), cu.back()});
     for (std::size_t k = 0; k < f.size(); ++k) {
       f[k].sigma = k == 0 ? sigma0
                           : f[k - 1].sigma + detail::sigma_distance(f[k - 1].pose, f[k].pose, f_T_t,
@@ -541,10 +632,12 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
     return Vec(Scalar(2) * ((sp[k].q - sp[b].q) / dt2 - (sp[b].q - sp[a].q) / dt1) / (dt1 + dt2));
   };
 
-  // 3. Time along the fine nodes, setpoints at k·T. The caps bound q″ on the fine nodes' scale;
-  // setpoints a period apart can still see more where the path bends between nodes. Where the
-  // setpoints' finite-difference acceleration exceeds the margin, the caps around the node are
-  // lowered by √(ratio) and the profile redone (a few rounds).
+  // 3. Time along the fine nodes, setpoints at k·T. The caps bound q″ at the fine nodes and σ̈
+  // by halves of the margin; between nodes the curve's q″ and the sum of the two halves can
+  // exceed it by a few per cent. Where the setpoints' finite-difference acceleration exceeds the
+  // margin, the caps around the node are lowered by √(ratio) and the profile redone (a few
+  // rounds; on the C2 curve at most a couple at any period, and the motion time no longer
+  // depends on the period: default scene, 4 lines, 27.7 s at 2 ms, 27.3 s at 10 ms).
   for (int round = 0;; ++round) {
     out.setpoints.clear();
     struct Timed {
@@ -587,7 +680,7 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
           w = std::clamp((A.v * tau + Scalar(0.5) * a * tau * tau) / ds, Scalar(0), Scalar(1));
         }
       }
-      sp.base_T_flange = detail::interpolate_pose(A.pose, B.pose, w);
+      sp.base_T_flange = w > 0 ? curves[clock[c].phase](A.u + w * (B.u - A.u)) : A.pose;
       sp.sigma = A.sigma + w * (B.sigma - A.sigma);
       sp.press = (1 - w) * A.press + w * B.press;
       sp.phase = A.key->phase;
