@@ -22,11 +22,12 @@ constexpr double kPress = 0.005, kTool = 0.10;  // δ, d
 
 // Lines y = const over the front of the cylinder, x in [−w, w] (arc step h). `reverse` flips
 // every other line (serpentine); false keeps them all left to right.
-std::vector<scrubplan::PathFrames<double>> cylinder_lines(int n_lines, double w, double h,
-                                                          bool serpentine) {
+std::vector<scrubplan::PathFrames<double>> cylinder_lines(
+    int n_lines, double w, double h, bool serpentine,
+    scrubplan::OrientationMode mode = scrubplan::OrientationMode::smooth) {
   std::vector<scrubplan::PathFrames<double>> out;
   scrubplan::PathFrameOptions<double> fo;
-  fo.mode = scrubplan::OrientationMode::smooth;
+  fo.mode = mode;
   fo.smooth_half_window = 0;
   fo.flange_T_tool = scrubplan::flange_T_tool(scrubplan::ToolGeometry<double>{kTool, kPress});
   const double phi_max = std::asin(w / kR);
@@ -295,10 +296,16 @@ TEST_CASE("the motion time does not depend on the controller period; every perio
   // well within it, so the scrub runs at the scrub speed between its ends at any period. Joined
   // by chords, the samples 2 mm apart would be corners where the velocity turns by h/R = 10 mrad:
   // setpoints T apart straddling one see v·(h/R)/T, 0.25 m/s² at 2 ms and 0.05 m/s² at 10 ms,
-  // and a speed bounded by that would shrink with the period.
-  const auto lines = cylinder_lines(4, 0.1, 0.002, true);
+  // and a speed bounded by that would shrink with the period. With the orientation in steps
+  // (deviation threshold: the frame turns by 5° at one sample in nine) the wrist's rate varies
+  // sharply along the curve; that too must not make the time depend on the period.
+  using Mode = scrubplan::OrientationMode;
+  const Mode mode = GENERATE(Mode::smooth, Mode::deviation_threshold);
+  CAPTURE(static_cast<int>(mode));
+  const auto lines = cylinder_lines(4, 0.1, 0.002, true, mode);
   auto L = gantry_limits();
   L.max_accel.head<3>().setConstant(0.2);
+  L.max_accel.tail<3>().setConstant(1.0);
   std::vector<double> durations;
   for (double period : {0.001, 0.002, 0.005, 0.01, 0.02}) {
     CAPTURE(period);
@@ -322,7 +329,8 @@ TEST_CASE("the motion time does not depend on the controller period; every perio
     CHECK(ar <= 1.0);
     CHECK(traj.max_speed_ratio == Approx(vr).margin(1e-12));
     CHECK(traj.max_accel_ratio == Approx(ar).margin(1e-12));
-    // Between its ends the scrub runs at the scrub speed (the median over the scrub setpoints).
+    // Between its ends the scrub runs at the scrub speed (the median over the scrub setpoints;
+    // the orientation steps slow the wrist down, so only in smooth mode), never faster.
     std::vector<double> speeds;
     for (std::size_t k = 1; k < sp.size(); ++k) {
       if (sp[k].phase == scrubplan::Phase::scrub && sp[k - 1].phase == scrubplan::Phase::scrub) {
@@ -333,7 +341,8 @@ TEST_CASE("the motion time does not depend on the controller period; every perio
     REQUIRE(!speeds.empty());
     std::sort(speeds.begin(), speeds.end());
 
-    CHECK(speeds[speeds.size() / 2] == Approx(o.scrub_speed).epsilon(1e-3));
+    if (mode == Mode::smooth)
+      CHECK(speeds[speeds.size() / 2] == Approx(o.scrub_speed).epsilon(1e-3));
     CHECK(speeds.back() <= o.scrub_speed * (1 + 1e-4));
   }
   // The same path takes (nearly) the same time at every period.

@@ -238,6 +238,19 @@ struct PoseCurve {
   std::vector<Pose3<Scalar>> keys;  ///< the chord fallback
   Pose3<Scalar> t_T_f = Pose3<Scalar>::Identity();
 
+  /// dσ/du at `at`: |p′| + rotation_radius·|ω| (0 without a spline: the chords' σ is linear in u
+  /// within a key segment anyway). |ω| = 2|q̂′| for the unit quaternion q̂ = x/|x|.
+  Scalar sigma_rate(Scalar at, Scalar rotation_radius) const {
+    if (!spline) return Scalar(0);
+    const auto d = spline->template derivatives<1>(std::clamp(at, Scalar(0), Scalar(1)));
+    const Eigen::Matrix<Scalar, 4, 1> x = d[0].template tail<4>(), dx = d[1].template tail<4>();
+    const Scalar n = x.norm();
+    if (!(n > 0)) return Scalar(0);
+    const Eigen::Matrix<Scalar, 4, 1> qh = x / n;
+    const Scalar omega = Scalar(2) * (dx - qh.dot(dx) * qh).norm() / n;
+    return d[1].template head<3>().norm() + rotation_radius * omega;
+  }
+
   Pose3<Scalar> operator()(Scalar at) const {
     if (spline) {
       const Eigen::Matrix<Scalar, 7, 1> x = spline->evaluate(std::clamp(at, Scalar(0), Scalar(1)));
@@ -291,6 +304,29 @@ PoseCurve<Scalar> pose_curve(const std::vector<Pose3<Scalar>>& keys, const Pose3
   c.spline = scrubplan::interpolate_with<Scalar, 7>(pts, c.u, scrubplan::average_knots(c.u, degree),
                                                     degree);
   return c;
+}
+
+// The curve parameter at the fraction w of the σ interval between fine nodes a and b.
+//
+// Why not linear: the curve's σ rate dσ/du varies along it (the spline's own parametrization:
+// a rotation that speeds up and slows down between samples, keys unevenly spaced). Mapped
+// linearly interval by interval, du/dσ would jump at every fine node, and with σ̇ continuous
+// the joint velocity with it: a kink of relative size Δ(du/dσ)/(du/dσ) that setpoints at the
+// period straddle, again an acceleration ∝ 1/T (up to 13× the limit at 2 ms with the
+// orientation in steps, --orientation threshold). A cubic Hermite u(σ) with the curve's own
+// du/dσ at both nodes keeps du/dσ continuous, so the setpoints' σ̇ along the real curve is the
+// profile's. Slopes are clamped to 3× the secant (Fritsch–Carlson: u stays monotone).
+template <typename Fine>
+auto hermite_u(const Fine& a, const Fine& b, decltype(a.u) w) {
+  using Scalar = decltype(a.u);
+  const Scalar du = b.u - a.u, h = b.sigma - a.sigma;
+  if (!(du > 0 && h > 0)) return a.u + w * du;
+  const Scalar sec = du / h;
+  const auto slope = [sec](Scalar m) { return m > 0 ? std::min(m, Scalar(3) * sec) : sec; };
+  const Scalar ma = slope(a.du_dsigma) * h, mb = slope(b.du_dsigma) * h;
+  const Scalar w2 = w * w, w3 = w2 * w;
+  return (Scalar(2) * w3 - Scalar(3) * w2 + Scalar(1)) * a.u + (w3 - Scalar(2) * w2 + w) * ma +
+         (Scalar(3) * w2 - Scalar(2) * w3) * b.u + (w3 - w2) * mb;
 }
 
 // The flange pose with the brush tip at `press` beyond the contact point along K.
@@ -513,7 +549,8 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
     Vec q;
     Scalar sigma, v, press;
     const Node* key;
-    Scalar u;  ///< on the phase's pose curve
+    Scalar u;          ///< on the phase's pose curve
+    Scalar du_dsigma;  ///< its rate along σ (0: unknown, the interval's secant)
   };
   const Vec qd = limits.max_speed * o.speed_margin;
   const Vec qdd = limits.max_accel * o.speed_margin;
@@ -538,11 +575,11 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
         const Scalar w = Scalar(j) / Scalar(m);
         const Scalar u = (1 - w) * cu[k] + w * cu[k + 1];
         f.push_back({j == 0 ? keys[k].base_T_flange : curves[p](u), Vec(), Scalar(0), Scalar(0),
-                     (1 - w) * keys[k].press + w * keys[k + 1].press, &keys[k], u});
+                     (1 - w) * keys[k].press + w * keys[k + 1].press, &keys[k], u, Scalar(0)});
       }
     }
     f.push_back({keys.back().base_T_flange, Vec(), Scalar(0), Scalar(0), keys.back().press,
-                 &keys.back(), cu.back()});
+                 &keys.back(), cu.back(), Scalar(0)});
     for (std::size_t k = 0; k < f.size(); ++k) {
       f[k].sigma = k == 0 ? sigma0
                           : f[k - 1].sigma + detail::sigma_distance(f[k - 1].pose, f[k].pose, f_T_t,
@@ -558,6 +595,8 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
       }
       f[k].q = *q;
       prev = std::move(q);
+      const Scalar rate = curves[p].sigma_rate(f[k].u, o.rotation_radius);
+      f[k].du_dsigma = rate > 0 ? Scalar(1) / rate : Scalar(0);
     }
     sigma0 = f.back().sigma;
     // Caps.
@@ -680,7 +719,7 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
           w = std::clamp((A.v * tau + Scalar(0.5) * a * tau * tau) / ds, Scalar(0), Scalar(1));
         }
       }
-      sp.base_T_flange = w > 0 ? curves[clock[c].phase](A.u + w * (B.u - A.u)) : A.pose;
+      sp.base_T_flange = w > 0 ? curves[clock[c].phase](detail::hermite_u(A, B, w)) : A.pose;
       sp.sigma = A.sigma + w * (B.sigma - A.sigma);
       sp.press = (1 - w) * A.press + w * B.press;
       sp.phase = A.key->phase;
@@ -711,7 +750,10 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
       const Scalar ratio = (a.cwiseAbs().array() / qdd.array()).maxCoeff();
       if (!(ratio > 1)) continue;
       over = true;
-      const Scalar scale = Scalar(0.9) / std::sqrt(ratio);
+      // √ratio with 3 % to spare: the excess left on the C2 curve is a few per cent between
+      // fine nodes, and every extra per cent taken here costs motion time where it is found,
+      // which at short periods (more setpoints between the nodes) is more often (0.9 before).
+      const Scalar scale = Scalar(0.97) / std::sqrt(ratio);
       for (std::size_t j = k - 2 * stride; j <= k; ++j) {
         const Timed& at = clock[origin[j]];
         auto& ns = node_scale[at.phase];
