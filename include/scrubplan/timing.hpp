@@ -11,9 +11,9 @@
 // The motion starts at the first approach's standoff and ends at the last retreat's.
 //
 // Time parameterization (a conservative TOPP on a fine path): every phase becomes one C2 pose
-// curve through its key poses (a cubic B-spline through the flange positions and quaternions;
-// see detail::PoseCurve for why not chords), resampled at `resolution` along σ, the arc length
-// of the tool-frame origin plus rotation_radius × the rotation angle (so that a pure
+// curve through its key poses (a cubic B-spline through the tool-frame origins and
+// quaternions; see detail::PoseCurve for why not chords), resampled at `resolution` along σ, the
+// arc length of the tool-frame origin plus rotation_radius × the rotation angle (so that a pure
 // re-orientation has a length; the phase speed bounds the TCP speed and the rotation rate
 // speed/rotation_radius), and solved by IK node by node (branch continuity from the previous
 // node). With q′ = dq/dσ and q″ by finite differences, the
@@ -25,12 +25,12 @@
 // and a backward pass from rest to rest in each phase (every phase starts and ends at rest: the
 // corners between approach, scrub and retreat are 90° turns). m = speed_margin. Time follows by
 // the constant-acceleration integral over each node interval; setpoints are taken at t = k·T
-// over the whole motion (and at its end), each on the phase's pose curve (its parameter linear
-// in σ between the fine nodes) and solved by IK from the previous setpoint's joints. The result is
-// checked afterwards by finite differences of the setpoints (max joint speed against the limits
-// from consecutive setpoints, acceleration over `accel_window`, by default consecutive too,
-// reported as ratios) and the press depth at every setpoint (brush tip beyond the skin along K)
-// against [0, brush range] while in contact.
+// over the whole motion (and at its end), each on the phase's pose curve (its parameter a cubic
+// Hermite in σ between the fine nodes, detail::hermite_u) and solved by IK from the previous
+// setpoint's joints. The result is checked afterwards by finite differences of the setpoints (max
+// joint speed against the limits from consecutive setpoints, acceleration over `accel_window`, by
+// default consecutive too, reported as ratios) and the press depth at every setpoint (brush tip
+// beyond the skin along K) against [0, brush range] while in contact.
 //
 // The IK is the caller's: any callable
 //   std::optional<Eigen::VectorX<Scalar>> (const Pose3<Scalar>& base_T_flange,
@@ -676,7 +676,7 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
   // exceed it by a few per cent. Where the setpoints' finite-difference acceleration exceeds the
   // margin, the caps around the node are lowered by √(ratio) and the profile redone (a few
   // rounds; on the C2 curve at most a couple at any period, and the motion time no longer
-  // depends on the period: default scene, 4 lines, 27.7 s at 2 ms, 27.3 s at 10 ms).
+  // depends on the period: default scene, 4 lines, 27.3 s at 2, 5, 10 and 20 ms).
   for (int round = 0;; ++round) {
     out.setpoints.clear();
     struct Timed {
