@@ -91,6 +91,22 @@ Eigen::Vector3d brush_tip(const scrubplan::Setpoint<double>& s) {
   return s.base_T_flange.translation() + kTool * s.base_T_flange.linear().col(2);
 }
 
+// The largest joint speed and acceleration of the setpoints by finite differences (the
+// acceleration from three consecutive setpoints), as fractions of the limits.
+std::pair<double, double> limit_ratios(const std::vector<scrubplan::Setpoint<double>>& sp,
+                                       const scrubplan::ArmLimits<double>& L) {
+  double vr = 0, ar = 0;
+  for (std::size_t k = 2; k < sp.size(); ++k) {
+    const double dt1 = sp[k - 1].t - sp[k - 2].t, dt2 = sp[k].t - sp[k - 1].t;
+    const Vec v = (sp[k].q - sp[k - 1].q) / dt2;
+    const Vec a =
+        2.0 * ((sp[k].q - sp[k - 1].q) / dt2 - (sp[k - 1].q - sp[k - 2].q) / dt1) / (dt1 + dt2);
+    vr = std::max(vr, (v.cwiseAbs().array() / L.max_speed.array()).maxCoeff());
+    ar = std::max(ar, (a.cwiseAbs().array() / L.max_accel.array()).maxCoeff());
+  }
+  return {vr, ar};
+}
+
 }  // namespace
 
 TEST_CASE("setpoints at the period follow the skin at the scrub speed, within the limits") {
@@ -142,15 +158,7 @@ TEST_CASE("setpoints at the period follow the skin at the scrub speed, within th
     CHECK(speeds.back() <= o.scrub_speed * (1 + 1e-4));
     // Joint speed and acceleration by finite differences, against the limits.
     const auto L = gantry_limits();
-    double vr = 0, ar = 0;
-    for (std::size_t k = 2; k < sp.size(); ++k) {
-      const double dt1 = sp[k - 1].t - sp[k - 2].t, dt2 = sp[k].t - sp[k - 1].t;
-      const Vec v = (sp[k].q - sp[k - 1].q) / dt2;
-      const Vec a =
-          2.0 * ((sp[k].q - sp[k - 1].q) / dt2 - (sp[k - 1].q - sp[k - 2].q) / dt1) / (dt1 + dt2);
-      vr = std::max(vr, (v.cwiseAbs().array() / L.max_speed.array()).maxCoeff());
-      ar = std::max(ar, (a.cwiseAbs().array() / L.max_accel.array()).maxCoeff());
-    }
+    const auto [vr, ar] = limit_ratios(sp, L);
     CHECK(vr <= 1.0);
     CHECK(ar <= 1.0);
     CHECK(traj.max_speed_ratio == Approx(vr).margin(1e-12));
@@ -316,15 +324,7 @@ TEST_CASE("the motion time does not depend on the controller period; every perio
     REQUIRE(sp.size() > 100);
     durations.push_back(traj.duration);
     // The setpoints themselves, by finite differences at the period, against the limits.
-    double vr = 0, ar = 0;
-    for (std::size_t k = 2; k < sp.size(); ++k) {
-      const double dt1 = sp[k - 1].t - sp[k - 2].t, dt2 = sp[k].t - sp[k - 1].t;
-      const Vec v = (sp[k].q - sp[k - 1].q) / dt2;
-      const Vec a =
-          2.0 * ((sp[k].q - sp[k - 1].q) / dt2 - (sp[k - 1].q - sp[k - 2].q) / dt1) / (dt1 + dt2);
-      vr = std::max(vr, (v.cwiseAbs().array() / L.max_speed.array()).maxCoeff());
-      ar = std::max(ar, (a.cwiseAbs().array() / L.max_accel.array()).maxCoeff());
-    }
+    const auto [vr, ar] = limit_ratios(sp, L);
     CHECK(vr <= 1.0);
     CHECK(ar <= 1.0);
     CHECK(traj.max_speed_ratio == Approx(vr).margin(1e-12));
