@@ -2,8 +2,11 @@
 // lines keep their height exactly, the median filter removes spikes, short lines are reported.
 #include "scrubplan/scan_lines.hpp"
 
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <cstdint>
+#include <vector>
 
 #include "support/analytic_scene.hpp"
 
@@ -109,4 +112,61 @@ TEST_CASE("short lines are dropped with a reason; serpentine reverses every othe
   CHECK_THROWS_AS(scrubplan::extract_scan_lines(
                       scene.cloud, region, scrubplan::ScanLineOptions<double>{5, 0.01, 0.002, 4}),
                   scrubplan::Error);
+}
+
+TEST_CASE("the median filter is the median of its window, short and long") {
+  // Pseudo-random values against a sorted copy of each window (the filter sorts short windows by
+  // insertion and selects in long ones).
+  Eigen::Matrix3Xd raw(3, 40);
+  std::uint32_t x = 12345;
+  for (Eigen::Index j = 0; j < raw.cols(); ++j) {
+    for (int c = 0; c < 3; ++c) {
+      x = x * 1664525U + 1013904223U;
+      raw(c, j) = double(x >> 8) / double(1U << 24);
+    }
+  }
+  for (const int w : {3, 5, 15, 17, 21}) {
+    CAPTURE(w);
+    const auto f = scrubplan::detail::median_filter(raw, w);
+    for (Eigen::Index j = 0; j < raw.cols(); ++j) {
+      const Eigen::Index r = std::min<Eigen::Index>({w / 2, j, raw.cols() - 1 - j});
+      for (int c = 0; c < 3; ++c) {
+        std::vector<double> win;
+        for (Eigen::Index k = j - r; k <= j + r; ++k) win.push_back(raw(c, k));
+        std::sort(win.begin(), win.end());
+        CHECK(f(c, j) == win[win.size() / 2]);
+      }
+    }
+  }
+}
+
+TEST_CASE("ScanLineExtractor gives extract_scan_lines' lines one at a time") {
+  const auto scene = scrubplan::test::ray_cast(camera(), kBack);
+  auto region = scrubplan::region_from_rect(scene.cloud, {60, 40, 260, 200});
+  for (std::size_t u = 63; u < 320; ++u) region.mask[40 * 320 + u] = 0;  // line 0 too short
+  region.update();
+  scrubplan::ScanLineOptions<double> o;
+  o.lines = 5;
+  o.serpentine = true;
+  const auto all = scrubplan::extract_scan_lines(scene.cloud, region, o);
+  scrubplan::ScanLineExtractor<double> x(scene.cloud, region, o);
+  CHECK(x.levels().size() == 5);
+  // The first next() passes the dropped level and returns the first kept line.
+  auto first = x.next();
+  REQUIRE(first);
+  CHECK(x.dropped().size() == 1);
+  CHECK(x.kept() == 1);
+  CHECK_FALSE(x.done());
+  std::vector<scrubplan::ScanLine<double>> lines{*first};
+  while (auto l = x.next()) lines.push_back(*l);
+  CHECK(x.done());
+  CHECK_FALSE(x.next());
+  REQUIRE(lines.size() == all.lines.size());
+  for (std::size_t i = 0; i < lines.size(); ++i) {
+    CHECK(lines[i].index == i);
+    CHECK(lines[i].level == all.lines[i].level);
+    CHECK(lines[i].reversed == all.lines[i].reversed);
+    CHECK(lines[i].data == all.lines[i].data);
+    CHECK(lines[i].samples.samples.size() == all.lines[i].samples.samples.size());
+  }
 }
