@@ -267,17 +267,13 @@ int run(int argc, char** argv) {
       if (!r.ok()) throw BadInput{"--sim-log: " + r.status().describe()};
       log = std::move(r).value();
     }
-    std::vector<Eigen::Vector3d> executed;
-    for (const auto& e : *log) {
-      if (e.mode != "canfd") continue;
-      executed.push_back((arm.forward(e.q) * tool).translation());
-    }
+    const auto executed = scrubplan::robot::streamed_joints(*log);
     exec_rows = executed.size();
     // The planned TCP from the streamed joints, after the run (not on the producer's path).
-    std::vector<Eigen::Vector3d> planned_tcp;
-    planned_tcp.reserve(planned_q.size());
-    for (const auto& q : planned_q) planned_tcp.push_back((arm.forward(q) * tool).translation());
-    if (!executed.empty()) tracking = scrubplan::path_deviation(planned_tcp, executed);
+    const auto forward = [&arm](const auto& q) { return arm.forward(q); };
+    if (!executed.empty()) {
+      tracking = scrubplan::tcp_path_deviation(forward, tool, planned_q, executed);
+    }
   }
 
   // ---- report ----

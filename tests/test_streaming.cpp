@@ -711,7 +711,6 @@ TEST_CASE("end to end: segmented plan → stream → simulator; each setpoint on
   const auto arm = Arm<double>::from_rm65(rm65::rm65_b());
   SegmentedPlanner<double> planner(sc.cloud, sc.plan, arm, sc.timing, SegmentOptions{8, 3});
   std::vector<Joints6> planned;
-  std::vector<Eigen::Vector3d> planned_tcp;
   const Pose3d tool = sc.plan.frames.flange_T_tool;
   for (int gen : {3}) {
     Loopback lb(gen);
@@ -726,7 +725,6 @@ TEST_CASE("end to end: segmented plan → stream → simulator; each setpoint on
       while (auto c = planner.next()) {
         for (const auto& sp : c->setpoints) {
           planned.push_back(Joints6(sp.q));
-          planned_tcp.push_back((arm.forward(sp.q) * tool).translation());
           if (!push(planned.back())) return;
         }
       }
@@ -740,7 +738,6 @@ TEST_CASE("end to end: segmented plan → stream → simulator; each setpoint on
     std::this_thread::sleep_for(100ms);  // the last setpoint reached
     check_prefix(lb.received(), planned, planned.size());
     // The executed motion: on the planned path, within the limits.
-    std::vector<Eigen::Vector3d> executed;
     const auto log = lb.sim.executed();
     const auto lim = arm.limits();
     double worst_speed = 0;
@@ -749,7 +746,6 @@ TEST_CASE("end to end: segmented plan → stream → simulator; each setpoint on
       CHECK((e.q.array() >= lim.lower.array() - 1e-9).all());
       CHECK((e.q.array() <= lim.upper.array() + 1e-9).all());
       if (e.mode == "canfd") {
-        executed.push_back((arm.forward(e.q) * tool).translation());
         if (prev && prev->mode == "canfd" && e.t > prev->t) {
           const Eigen::VectorXd v = (e.q - prev->q) / (e.t - prev->t);
           worst_speed =
@@ -758,8 +754,10 @@ TEST_CASE("end to end: segmented plan → stream → simulator; each setpoint on
       }
       prev = &e;
     }
+    const auto executed = robot::streamed_joints(log);
     REQUIRE(executed.size() > planned.size());
-    const auto dev = path_deviation(planned_tcp, executed);
+    const auto forward = [&arm](const auto& q) { return arm.forward(q); };
+    const auto dev = tcp_path_deviation(forward, tool, planned, executed);
     CHECK(dev.max <= 0.5e-3);
     CHECK(worst_speed <= 1.0);
   }
@@ -775,4 +773,31 @@ TEST_CASE("path_deviation: distances to a planned polyline", "[streaming][tracki
   CHECK(d.max_at == 2);
   CHECK(d.mean == Approx((0.001 + 0.001 + 0.005) / 3).epsilon(1e-12));
   CHECK_THROWS_AS(path_deviation<double>({}, executed), Error);
+}
+
+TEST_CASE("tcp_path_deviation: joints through the forward kinematics and the tool",
+          "[streaming][tracking]") {
+  // A Cartesian gantry (q = flange position and a yaw about z) and a tool 0.1 m along the
+  // flange's x: the planned joints move the tool tip along x from 0.1 to 0.2 m at yaw 0; the
+  // executed ones are 2 mm off in y, then the last one is turned by yaw 0.1 rad at the end: its
+  // tip (0.1 + 0.1 cos 0.1, 0.1 sin 0.1) is beside the planned line by 0.1 sin 0.1 = 9.98 mm, a
+  // tool error the flange alone (on the line) does not show.
+  const auto forward = [](const Eigen::Vector4d& q) {
+    Pose3d T = Pose3d::Identity();
+    T.translation() = q.head<3>();
+    T.linear() = Eigen::AngleAxisd(q(3), Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    return T;
+  };
+  Pose3d tool = Pose3d::Identity();
+  tool.translation() = Eigen::Vector3d(0.1, 0, 0);
+  std::vector<Eigen::Vector4d> planned, executed;
+  for (int k = 0; k <= 10; ++k) planned.emplace_back(0.01 * k, 0, 0, 0);
+  for (int k = 0; k <= 10; ++k) executed.emplace_back(0.01 * k, 0.002, 0, 0);
+  executed.emplace_back(0.1, 0, 0, 0.1);
+  const auto d = tcp_path_deviation(forward, tool, planned, executed);
+  CHECK(d.compared == executed.size());
+  const double off = 0.1 * std::sin(0.1);
+  CHECK(d.max == Approx(off).epsilon(1e-12));
+  CHECK(d.max_at == executed.size() - 1);
+  CHECK(d.mean == Approx((11 * 0.002 + off) / 12).epsilon(1e-12));
 }

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cstddef>
 #include <limits>
@@ -67,6 +68,25 @@ PathDeviation<Scalar> path_deviation(const std::vector<Eigen::Matrix<Scalar, 3, 
   }
   out.mean = out.compared ? Scalar(sum / double(out.compared)) : Scalar(0);
   return out;
+}
+
+/// The TCP path deviation of an executed joint motion from a planned one: every joint vector of
+/// both through `base_T_flange_of(q)` (the arm's forward kinematics) and `flange_T_tool` to the
+/// tool centre point, then path_deviation() (m). E.g. the streamed setpoints against the joints
+/// of a controller's executed log (robot::streamed_joints()).
+/// @throws scrubplan::Error if `planned_q` is empty or a point is not finite.
+template <typename Scalar, typename Forward, typename PlannedQ, typename ExecutedQ>
+PathDeviation<Scalar> tcp_path_deviation(
+    const Forward& base_T_flange_of,
+    const Eigen::Transform<Scalar, 3, Eigen::Isometry>& flange_T_tool, const PlannedQ& planned_q,
+    const ExecutedQ& executed_q, std::size_t window = 64) {
+  const auto tcp = [&](const auto& qs) {
+    std::vector<Eigen::Matrix<Scalar, 3, 1>> out;
+    out.reserve(qs.size());
+    for (const auto& q : qs) out.push_back((base_T_flange_of(q) * flange_T_tool).translation());
+    return out;
+  };
+  return path_deviation(tcp(planned_q), tcp(executed_q), window);
 }
 
 }  // namespace scrubplan

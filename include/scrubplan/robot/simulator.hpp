@@ -103,6 +103,16 @@ Result<std::vector<ExecRecord>> parse_exec_log(std::string_view text, std::strin
 /// Reads and parses the log at `path` (a status if it cannot be read).
 Result<std::vector<ExecRecord>> read_exec_log(const std::string& path);
 
+/// The joints of the log's ticks that followed pass-through setpoints (mode "canfd"), in order:
+/// the executed side of a streaming run's tracking error (tcp_path_deviation in tracking.hpp).
+inline std::vector<Joints> streamed_joints(const std::vector<ExecRecord>& log) {
+  std::vector<Joints> q;
+  for (const auto& e : log) {
+    if (e.mode == "canfd") q.push_back(e.q);
+  }
+  return q;
+}
+
 /// One received motion command: its message number, name, whether it was accepted, and its
 /// joint target (rad; the IK solution for pose commands, zero when none).
 struct CommandRecord {
