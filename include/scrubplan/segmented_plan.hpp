@@ -296,11 +296,7 @@ class SegmentedPlanner {
       last_q_ = start_q_ = *start;
       first_pose_ = *first_pose;
       rest_of_line_ = std::move(frames);
-      chunk.planning_seconds = seconds_since(t0);
-      chunk.geometry_seconds = geometry;
-      planning_seconds_ += chunk.planning_seconds;
-      geometry_seconds_ += chunk.geometry_seconds;
-      return chunk;
+      return timed(std::move(chunk), t0, geometry);
     } else if (first_pose_) {
       // Chunk 1: the approach to line 0 from the start joints (setpoint 0 of its timing is
       // chunk 0's setpoint, the same joints).
@@ -384,11 +380,7 @@ class SegmentedPlanner {
       }
     }
     if (!rest_of_line_) chunk.frames = std::move(frames);
-    chunk.planning_seconds = seconds_since(t0);
-    chunk.geometry_seconds = geometry;
-    planning_seconds_ += chunk.planning_seconds;
-    geometry_seconds_ += geometry;
-    return chunk;
+    return timed(std::move(chunk), t0, geometry);
   }
 
   SegmentedStatus status() const { return status_; }
@@ -413,6 +405,15 @@ class SegmentedPlanner {
  private:
   static double seconds_since(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  }
+  // Stamps a finished chunk with its planning times and adds them to the totals.
+  MotionChunk<Scalar> timed(MotionChunk<Scalar> chunk, std::chrono::steady_clock::time_point t0,
+                            double geometry) {
+    chunk.planning_seconds = seconds_since(t0);
+    chunk.geometry_seconds = geometry;
+    planning_seconds_ += chunk.planning_seconds;
+    geometry_seconds_ += geometry;
+    return chunk;
   }
   bool fail(SegmentedStatus s, std::string why) {
     status_ = s;
