@@ -12,6 +12,8 @@
 //  * BM_IK/rm65_all                    all 8 closed-form branches (inverse());
 //  * BM_IK/rm65_select                 inverse() + select_branch() against the warm seed: the
 //                                      per-sample cost along a path;
+//  * BM_IK/rm65_nearest                inverse_nearest() against the warm seed: the same choice
+//                                      as rm65_select, previous's branch solved first;
 //  * BM_IK/dls_warm                    inverse_dls() on the MDH chain from the warm seed;
 //  * BM_IK/kdl_nr_jl_{warm,random}     KDL ChainIkSolverPos_NR_JL (maxiter 100, eps 1e-6) with
 //                                      the datasheet limits, from the warm / random seed.
@@ -175,6 +177,29 @@ void BM_IK_rm65_select(benchmark::State& state) {
   state.counters["worst_rad"] = worst_r;
 }
 BENCHMARK(BM_IK_rm65_select)->Name("BM_IK/rm65_select");
+
+void BM_IK_rm65_nearest(benchmark::State& state) {
+  const Data& d = data();
+  std::size_t i = 0;
+  for (auto _ : state) {
+    auto c = rm65::inverse_nearest(d.model, d.poses[i], d.warm[i]);
+    benchmark::DoNotOptimize(c);
+    i = (i + 1) % kPoses;
+  }
+  state.SetItemsProcessed(std::int64_t(state.iterations()));
+  int ok = 0, same = 0;
+  for (int k = 0; k < kPoses; ++k) {
+    const auto& w = d.warm[std::size_t(k)];
+    const auto& T = d.poses[std::size_t(k)];
+    const auto c = rm65::inverse_nearest(d.model, T, w);
+    const auto full = rm65::select_branch(d.model, rm65::inverse(d.model, T, w), w);
+    if (c.ok()) ok += solved(d.model, c.q, T) ? 1 : 0;
+    same += (c.index == full.index && c.q == full.q) ? 1 : 0;
+  }
+  state.counters["success"] = double(ok) / kPoses;
+  state.counters["same_as_select"] = double(same) / kPoses;
+}
+BENCHMARK(BM_IK_rm65_nearest)->Name("BM_IK/rm65_nearest");
 
 void BM_IK_dls_warm(benchmark::State& state) {
   const Data& d = data();

@@ -489,6 +489,66 @@ std::vector<Pose3d> scrub_path(double step) {
 
 }  // namespace
 
+// inverse_nearest's shortcut (previous's branch alone) must choose exactly what select_branch
+// chooses among all 8 — the same index, the same joints to the last bit, the same step and
+// joint — whether the step is small (the shortcut), large (a branch switch), near the elbow,
+// wrist or shoulder singularity, or past a limit. Truth: the full 8-branch selection.
+TEMPLATE_TEST_CASE("inverse_nearest chooses what select_branch chooses among all 8 branches",
+                   "[rm65][ik]", float, double) {
+  using T = TestType;
+  const auto m = rm65::rm65_b<T>();
+  std::mt19937_64 rng(31);
+  std::normal_distribution<double> n01(0, 1);
+  int same_branch = 0, switched = 0, failed = 0;
+  const auto check = [&](const rm65::Joints<T>& target, const rm65::Joints<T>& prev) {
+    const Pose3<T> pose = rm65::forward(m, target);
+    const auto full = rm65::select_branch(m, rm65::inverse(m, pose, prev), prev);
+    const auto fast = rm65::inverse_nearest(m, pose, prev);
+    REQUIRE(fast.index == full.index);
+    if (!full.ok()) {
+      ++failed;
+      return;
+    }
+    for (int j = 0; j < 6; ++j) REQUIRE(fast.q[j] == full.q[j]);
+    REQUIRE(fast.max_step == full.max_step);
+    REQUIRE(fast.max_step_joint == full.max_step_joint);
+    (full.max_step < 0.5 ? same_branch : switched) += 1;
+  };
+  for (int trial = 0; trial < 4000; ++trial) {
+    rm65::Joints<T> q = random_q<T>(rng, m, 1.05);
+    // Near a singularity in a quarter of the trials: q3, q5 or the wrist centre's distance
+    // from the J1 axis close to zero.
+    switch (trial % 8) {
+      case 1:
+        q[2] = T(1e-4 * n01(rng));
+        break;
+      case 3:
+        q[4] = T(1e-5 * n01(rng));
+        break;
+      case 5:
+        q[4] = 0;
+        break;
+      case 7: {  // the wrist centre near the J1 axis: u = −a2·sin q2 − d4·sin(q2 + q3) ≈ 0
+        q[1] = T(0.3 * n01(rng));
+        const double r = -double(m.a2()) * std::sin(double(q[1])) / double(m.d4());
+        q[2] = T(std::asin(std::max(-1.0, std::min(1.0, r))) - double(q[1]));
+        break;
+      }
+      default:
+        break;
+    }
+    for (double sigma : {1e-4, 1e-2, 0.2, 1.0, 3.0}) {
+      rm65::Joints<T> prev = q;
+      for (int j = 0; j < 6; ++j) prev[j] += T(sigma * n01(rng));
+      check(q, prev);
+    }
+  }
+  INFO(same_branch << " small steps, " << switched << " large, " << failed << " unsolved");
+  CHECK(same_branch > 6000);
+  CHECK(switched > 6000);
+  CHECK(failed > 0);
+}
+
 TEST_CASE("A scrub path is solved sample to sample with no branch flip", "[rm65][ik][path]") {
   // 0.05 m/s at a 10 ms period: 0.5 mm between samples.
   const std::vector<Pose3d> path = scrub_path(0.0005);

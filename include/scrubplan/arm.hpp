@@ -102,12 +102,14 @@ class Arm {
   /// distance to a limit; chains: inverse_all()'s first). nullopt: unreachable (never NaN).
   std::optional<Vec> inverse(const Pose3<Scalar>& base_T_flange, const Vec* previous) const {
     if (const auto* m = std::get_if<rm65::Model<Scalar>>(&model_)) {
-      const rm65::Joints<Scalar> ref =
-          previous ? rm65::Joints<Scalar>(*previous) : rm65::Joints<Scalar>::Zero();
-      const auto r = rm65::inverse<Scalar>(*m, base_T_flange, ref);
+      if (previous) {
+        const auto c = rm65::inverse_nearest<Scalar>(*m, base_T_flange, *previous);
+        if (!c.ok()) return std::nullopt;
+        return Vec(c.q);
+      }
+      const auto r = rm65::inverse<Scalar>(*m, base_T_flange);
       if (!r.ok()) return std::nullopt;
-      const auto c = previous ? rm65::select_branch<Scalar>(*m, r, ref)
-                              : rm65::select_most_central<Scalar>(*m, r);
+      const auto c = rm65::select_most_central<Scalar>(*m, r);
       if (!c.ok()) return std::nullopt;
       return Vec(c.q);
     }

@@ -299,6 +299,131 @@ bool unwrap_into(Scalar a, Scalar ref, Scalar lo, Scalar hi, Scalar tol, Scalar&
   return false;
 }
 
+// What inverse() computes once per pose: the wrist centre C, its height above J2 and distance
+// from the J1 axis, and shoulder = 1's θ1 with its cosine and sine.
+template <typename Scalar>
+struct IkPose {
+  Eigen::Matrix3<Scalar> R;
+  Eigen::Vector3<Scalar> C;
+  Scalar h = 0, rho = 0, theta1_plus = 0, c1_plus = 0, s1_plus = 0;
+  bool shoulder_singular = false;
+};
+
+template <typename Scalar>
+IkPose<Scalar> ik_pose(const Model<Scalar>& m, const Pose3<Scalar>& base_T_flange,
+                       const JointsIn<Scalar>& reference, Scalar tol) {
+  IkPose<Scalar> p;
+  p.R = base_T_flange.linear();
+  p.C = base_T_flange.translation() - m.d6() * p.R.col(2);
+  p.h = p.C.z() - m.d1();
+  p.rho = std::hypot(p.C.x(), p.C.y());
+  p.shoulder_singular = p.rho <= tol;
+  // θ1 of shoulder = 1 (u = +ρ); shoulder = 0 is θ1 ± π (u = −ρ). Away from the J1 axis the
+  // cosine and sine are C's direction itself (no trigonometry).
+  p.theta1_plus = p.shoulder_singular ? reference[0] : std::atan2(p.C.y(), p.C.x());
+  p.c1_plus = p.shoulder_singular ? std::cos(p.theta1_plus) : p.C.x() / p.rho;
+  p.s1_plus = p.shoulder_singular ? std::sin(p.theta1_plus) : p.C.y() / p.rho;
+  return p;
+}
+
+template <typename Scalar>
+Scalar flip(Scalar a) {
+  return a > Scalar(0) ? a - Scalar(EIGEN_PI) : a + Scalar(EIGEN_PI);
+}
+
+// What one shoulder shares between its two elbows.
+template <typename Scalar>
+struct IkShoulder {
+  int sh = 0;
+  Scalar theta1 = 0, c1 = 0, s1 = 0, u = 0, c3 = 0, s3_abs = 0, q3_abs = 0, to_centre = 0;
+  unsigned flags = 0;
+};
+
+// Shoulder `sh`'s θ1 and |q3|; false when the wrist centre is out of reach.
+template <typename Scalar>
+bool ik_shoulder(const Model<Scalar>& m, const IkPose<Scalar>& p, int sh,
+                 const IkOptions<Scalar>& options, IkShoulder<Scalar>& out) {
+  const Scalar tol = options.singular_tolerance;
+  const Scalar a2 = m.a2(), d4 = m.d4();
+  out.sh = sh;
+  out.theta1 = sh == 1 ? p.theta1_plus : flip(p.theta1_plus);
+  out.c1 = sh == 1 ? p.c1_plus : -p.c1_plus;
+  out.s1 = sh == 1 ? p.s1_plus : -p.s1_plus;
+  out.u = p.C.x() * out.c1 + p.C.y() * out.s1;
+  // cos q3 (the same for both shoulders: u² = ρ², or the projection in the singular case; the
+  // two shoulders' u are exact negatives, so D is bit-identical).
+  const Scalar D = (out.u * out.u + p.h * p.h - a2 * a2 - d4 * d4) / (Scalar(2) * a2 * d4);
+  if (!(std::abs(D) <= Scalar(1) + tol)) return false;
+  out.c3 = std::min(std::max(D, Scalar(-1)), Scalar(1));
+  // |sin q3| = √((1 − c3)(1 + c3)) is √ε-sensitive to D's rounding: the elbow test is on
+  // 1 − |cos q3| instead (the stretched arm's D is 1 − O(ε)).
+  const bool elbow_singular = Scalar(1) - std::abs(out.c3) <= tol;
+  out.s3_abs = elbow_singular
+                   ? Scalar(0)
+                   : std::sqrt(std::max(Scalar(0), (Scalar(1) - out.c3) * (Scalar(1) + out.c3)));
+  out.q3_abs = std::atan2(out.s3_abs, out.c3);
+  out.to_centre = std::atan2(p.h, out.u);
+  out.flags = (p.shoulder_singular ? Singularity::shoulder : 0u) |
+              (elbow_singular ? Singularity::elbow : 0u);
+  return true;
+}
+
+// The two wrist solutions (wrist = 0, 1) of shoulder `sa.sh` and elbow `el`, into
+// out[sh + 2·el] and out[sh + 2·el + 4].
+template <typename Scalar>
+void ik_arm(const Model<Scalar>& m, const IkPose<Scalar>& p, const IkShoulder<Scalar>& sa, int el,
+            const JointsIn<Scalar>& reference, const IkOptions<Scalar>& options,
+            std::array<IkSolution<Scalar>, 8>& out) {
+  const Scalar tol = options.singular_tolerance;
+  const Scalar half_pi = Scalar(EIGEN_PI / 2);
+  const Scalar a2 = m.a2(), d4 = m.d4();
+  const int sh = sa.sh;
+  const Scalar theta1 = sa.theta1, c1 = sa.c1, s1 = sa.s1, c3 = sa.c3, s3_abs = sa.s3_abs;
+  const Scalar q3_abs = sa.q3_abs, to_centre = sa.to_centre;
+  const unsigned flags_elbow = sa.flags;
+  const Scalar s3 = el == 1 ? -s3_abs : s3_abs;
+  const Scalar q3 = el == 1 ? -q3_abs : q3_abs;
+  const Scalar theta2 = to_centre - std::atan2(d4 * s3, a2 + d4 * c3);
+  const Scalar psi = theta2 + q3 + half_pi;  // θ2 + θ3, θ3 = q3 + π/2
+  const Scalar cpsi = std::cos(psi), spsi = std::sin(psi);
+  const Eigen::Matrix3<Scalar> M = wrist_base<Scalar>(c1, s1, cpsi, spsi).transpose() * p.R;
+  const Scalar s5_abs = std::hypot(M(0, 2), M(1, 2));
+  const bool wrist_singular = s5_abs <= tol;
+  const Scalar q5_abs = std::atan2(s5_abs, M(2, 2));
+  // wrist = 0: q5 ≥ 0, (cos q4, sin q4) = (M02, M12)/sin q5; wrist = 1 is (q4 ± π, −q5,
+  // q6 ± π), the same M. At the singularity q4 comes from the reference.
+  Scalar q4, q6, q6_turned = 0;
+  if (wrist_singular) {
+    q4 = reference[3];
+    const Scalar c4 = std::cos(q4), s4 = std::sin(q4);
+    const Scalar c5 = std::cos(q5_abs), s5 = std::sin(q5_abs);
+    const Scalar n10 = -s4 * M(0, 0) + c4 * M(1, 0), a = c4 * M(0, 0) + s4 * M(1, 0);
+    q6 = std::atan2(n10, c5 * a - s5 * M(2, 0));
+    q6_turned = std::atan2(n10, c5 * a + s5 * M(2, 0));  // q5 → −q5, same q4
+  } else {
+    q4 = std::atan2(M(1, 2), M(0, 2));
+    const Scalar c4 = M(0, 2) / s5_abs, s4 = M(1, 2) / s5_abs;
+    // q6 from Ry(q5)ᵀ·Rz(q4)ᵀ·M = Rz(q6): consistent with the q4, q5 actually chosen.
+    q6 = std::atan2(-s4 * M(0, 0) + c4 * M(1, 0),
+                    M(2, 2) * (c4 * M(0, 0) + s4 * M(1, 0)) - s5_abs * M(2, 0));
+  }
+  const unsigned flags = flags_elbow | (wrist_singular ? Singularity::wrist : 0u);
+  for (int wr = 0; wr < 2; ++wr) {
+    IkSolution<Scalar>& s = out[std::size_t(sh + 2 * el + 4 * wr)];
+    const bool turn = wr == 1 && !wrist_singular;
+    const Scalar q6_w = wr == 0 ? q6 : wrist_singular ? q6_turned : flip(q6);
+    const Scalar raw[6] = {
+        theta1, theta2 - half_pi, q3, turn ? flip(q4) : q4, wr == 1 ? -q5_abs : q5_abs, q6_w};
+    s.within_limits = true;
+    for (int j = 0; j < 6; ++j) {
+      s.within_limits &= unwrap_into<Scalar>(raw[j], reference[j], m.lower()[j], m.upper()[j],
+                                             options.limit_tolerance, s.q[j]);
+    }
+    s.branch = std::uint8_t(sh + 2 * el + 4 * wr);
+    s.singular = flags;
+  }
+}
+
 }  // namespace detail
 
 /// All closed-form solutions of base_T_flange (see the file comment for the branch numbering,
@@ -314,85 +439,16 @@ IkResult<Scalar> inverse(const Model<Scalar>& m, const Pose3<Scalar>& base_T_fla
   scrubplan::detail::require(reference.allFinite(), "rm65::inverse: reference must be finite, got ",
                              reference.transpose());
   IkResult<Scalar> out;
-  const Eigen::Matrix3<Scalar>& R = base_T_flange.linear();
-  const Eigen::Vector3<Scalar> C = base_T_flange.translation() - m.d6() * R.col(2);
-  const Scalar tol = options.singular_tolerance;
-  const Scalar pi = Scalar(EIGEN_PI), half_pi = Scalar(EIGEN_PI / 2);
-  const Scalar a2 = m.a2(), d4 = m.d4();
-  const Scalar h = C.z() - m.d1();
-  const Scalar rho = std::hypot(C.x(), C.y());
-  const bool shoulder_singular = rho <= tol;
-  // θ1 of shoulder = 1 (u = +ρ); shoulder = 0 is θ1 ± π (u = −ρ). Away from the J1 axis the
-  // cosine and sine are C's direction itself (no trigonometry).
-  const Scalar theta1_plus = shoulder_singular ? reference[0] : std::atan2(C.y(), C.x());
-  const Scalar c1_plus = shoulder_singular ? std::cos(theta1_plus) : C.x() / rho;
-  const Scalar s1_plus = shoulder_singular ? std::sin(theta1_plus) : C.y() / rho;
-  const auto flip = [pi](Scalar a) { return a > Scalar(0) ? a - pi : a + pi; };
-  const unsigned flags_shoulder = shoulder_singular ? Singularity::shoulder : 0u;
+  const auto p = detail::ik_pose<Scalar>(m, base_T_flange, reference, options.singular_tolerance);
   for (int sh = 0; sh < 2; ++sh) {
-    const Scalar theta1 = sh == 1 ? theta1_plus : flip(theta1_plus);
-    const Scalar c1 = sh == 1 ? c1_plus : -c1_plus, s1 = sh == 1 ? s1_plus : -s1_plus;
-    const Scalar u = C.x() * c1 + C.y() * s1;
-    // cos q3 (the same for both shoulders: u² = ρ², or the projection in the singular case).
-    const Scalar D = (u * u + h * h - a2 * a2 - d4 * d4) / (Scalar(2) * a2 * d4);
-    if (!(std::abs(D) <= Scalar(1) + tol)) {
+    detail::IkShoulder<Scalar> a;
+    if (!detail::ik_shoulder<Scalar>(m, p, sh, options, a)) {
       out.count = 0;
       out.status = IkStatus::unreachable;
       return out;
     }
-    const Scalar c3 = std::min(std::max(D, Scalar(-1)), Scalar(1));
-    // |sin q3| = √((1 − c3)(1 + c3)) is √ε-sensitive to D's rounding: the elbow test is on
-    // 1 − |cos q3| instead (the stretched arm's D is 1 − O(ε)).
-    const bool elbow_singular = Scalar(1) - std::abs(c3) <= tol;
-    const Scalar s3_abs = elbow_singular
-                              ? Scalar(0)
-                              : std::sqrt(std::max(Scalar(0), (Scalar(1) - c3) * (Scalar(1) + c3)));
-    const Scalar q3_abs = std::atan2(s3_abs, c3);
-    const Scalar to_centre = std::atan2(h, u);
-    const unsigned flags_elbow = flags_shoulder | (elbow_singular ? Singularity::elbow : 0u);
     for (int el = 0; el < 2; ++el) {
-      const Scalar s3 = el == 1 ? -s3_abs : s3_abs;
-      const Scalar q3 = el == 1 ? -q3_abs : q3_abs;
-      const Scalar theta2 = to_centre - std::atan2(d4 * s3, a2 + d4 * c3);
-      const Scalar psi = theta2 + q3 + half_pi;  // θ2 + θ3, θ3 = q3 + π/2
-      const Scalar cpsi = std::cos(psi), spsi = std::sin(psi);
-      const Eigen::Matrix3<Scalar> M =
-          detail::wrist_base<Scalar>(c1, s1, cpsi, spsi).transpose() * R;
-      const Scalar s5_abs = std::hypot(M(0, 2), M(1, 2));
-      const bool wrist_singular = s5_abs <= tol;
-      const Scalar q5_abs = std::atan2(s5_abs, M(2, 2));
-      // wrist = 0: q5 ≥ 0, (cos q4, sin q4) = (M02, M12)/sin q5; wrist = 1 is (q4 ± π, −q5,
-      // q6 ± π), the same M. At the singularity q4 comes from the reference.
-      Scalar q4, q6, q6_turned = 0;
-      if (wrist_singular) {
-        q4 = reference[3];
-        const Scalar c4 = std::cos(q4), s4 = std::sin(q4);
-        const Scalar c5 = std::cos(q5_abs), s5 = std::sin(q5_abs);
-        const Scalar n10 = -s4 * M(0, 0) + c4 * M(1, 0), a = c4 * M(0, 0) + s4 * M(1, 0);
-        q6 = std::atan2(n10, c5 * a - s5 * M(2, 0));
-        q6_turned = std::atan2(n10, c5 * a + s5 * M(2, 0));  // q5 → −q5, same q4
-      } else {
-        q4 = std::atan2(M(1, 2), M(0, 2));
-        const Scalar c4 = M(0, 2) / s5_abs, s4 = M(1, 2) / s5_abs;
-        // q6 from Ry(q5)ᵀ·Rz(q4)ᵀ·M = Rz(q6): consistent with the q4, q5 actually chosen.
-        q6 = std::atan2(-s4 * M(0, 0) + c4 * M(1, 0),
-                        M(2, 2) * (c4 * M(0, 0) + s4 * M(1, 0)) - s5_abs * M(2, 0));
-      }
-      const unsigned flags = flags_elbow | (wrist_singular ? Singularity::wrist : 0u);
-      for (int wr = 0; wr < 2; ++wr) {
-        IkSolution<Scalar>& s = out.solutions[std::size_t(sh + 2 * el + 4 * wr)];
-        const bool turn = wr == 1 && !wrist_singular;
-        const Scalar q6_w = wr == 0 ? q6 : wrist_singular ? q6_turned : flip(q6);
-        const Scalar raw[6] = {
-            theta1, theta2 - half_pi, q3, turn ? flip(q4) : q4, wr == 1 ? -q5_abs : q5_abs, q6_w};
-        s.within_limits = true;
-        for (int j = 0; j < 6; ++j) {
-          s.within_limits &= detail::unwrap_into<Scalar>(
-              raw[j], reference[j], m.lower()[j], m.upper()[j], options.limit_tolerance, s.q[j]);
-        }
-        s.branch = std::uint8_t(sh + 2 * el + 4 * wr);
-        s.singular = flags;
-      }
+      detail::ik_arm<Scalar>(m, p, a, el, reference, options, out.solutions);
     }
   }
   out.count = 8;
@@ -457,6 +513,61 @@ BranchChoice<Scalar> select_branch(const Model<Scalar>& m, const IkResult<Scalar
     }
   }
   return best;
+}
+
+/// select_branch(m, inverse(m, base_T_flange, previous, options), previous, options), the same
+/// choice to the last bit, cheaper along a path: it first solves `previous`'s own branch alone
+/// (shoulder from the sign of u, elbow from q3, wrist from q5) and keeps it when no other branch
+/// can be nearer — every other branch differs from it by π in q1 (shoulder) or q4 (wrist), or by
+/// 2|q3| in q3 (elbow), so a step below half of min(π, 2|q3|) wins outright. Otherwise (a large
+/// step, near the elbow, shoulder or wrist singularity, a branch leaving the limits) it solves
+/// all 8 branches. index is the branch number.
+/// @throws Error if base_T_flange is not rigid or previous not finite.
+template <typename Scalar>
+BranchChoice<Scalar> inverse_nearest(const Model<Scalar>& m, const Pose3<Scalar>& base_T_flange,
+                                     const JointsIn<Scalar>& previous,
+                                     const IkOptions<Scalar>& options = IkOptions<Scalar>()) {
+  scrubplan::detail::require(is_rigid<Scalar>(base_T_flange),
+                             "rm65::inverse: base_T_flange is not a rigid pose");
+  scrubplan::detail::require(previous.allFinite(), "rm65::inverse: reference must be finite, got ",
+                             previous.transpose());
+  const auto p = detail::ik_pose<Scalar>(m, base_T_flange, previous, options.singular_tolerance);
+  detail::IkShoulder<Scalar> a;
+  // u = a2·cos θ2 + d4·sin(θ2 + θ3) of `previous` (θ2 = q2 + π/2, θ3 = q3 + π/2).
+  const int sh =
+      -m.a2() * std::sin(previous[1]) - m.d4() * std::sin(previous[1] + previous[2]) > Scalar(0)
+          ? 1
+          : 0;
+  if (!p.shoulder_singular && detail::ik_shoulder<Scalar>(m, p, sh, options, a)) {
+    const int el = previous[2] < Scalar(0) ? 1 : 0, wr = previous[4] < Scalar(0) ? 1 : 0;
+    std::array<IkSolution<Scalar>, 8> sol;
+    detail::ik_arm<Scalar>(m, p, a, el, previous, options, sol);
+    const int b = sh + 2 * el + 4 * wr;
+    const IkSolution<Scalar>& s = sol[std::size_t(b)];
+    if (s.within_limits && !(s.singular & Singularity::wrist)) {
+      BranchChoice<Scalar> c;
+      c.max_step = 0;
+      for (int j = 0; j < 6; ++j) {  // select_branch's worst joint: the first largest
+        const Scalar d = std::abs(s.q[j] - previous[j]);
+        if (d > c.max_step || j == 0) {
+          c.max_step = d;
+          c.max_step_joint = j;
+        }
+      }
+      // Half the smallest distance to another branch, less the limit tolerance's clamping.
+      const Scalar half_gap =
+          std::min(Scalar(EIGEN_PI / 2), std::abs(s.q[2])) *
+              (Scalar(1) - Scalar(64) * std::numeric_limits<Scalar>::epsilon()) -
+          Scalar(2) * options.limit_tolerance;
+      if (c.max_step < half_gap) {
+        c.index = b;
+        c.q = s.q;
+        return c;
+      }
+    }
+  }
+  return select_branch<Scalar>(m, inverse<Scalar>(m, base_T_flange, previous, options), previous,
+                               options);
 }
 
 /// The solution within the limits farthest from them: the largest min_j distance of q_j to
@@ -535,14 +646,13 @@ PathSolution<Scalar> solve_path(const Model<Scalar>& m,
   out.branch.reserve(base_T_flange.size());
   Joints<Scalar> prev = q_start;
   for (std::size_t i = 0; i < base_T_flange.size(); ++i) {
-    const IkResult<Scalar> r = inverse<Scalar>(m, base_T_flange[i], prev, options);
-    if (!r.ok()) {
-      out.status = r.status;
+    const BranchChoice<Scalar> c = inverse_nearest<Scalar>(m, base_T_flange[i], prev, options);
+    if (!c.ok()) {
+      out.status = inverse<Scalar>(m, base_T_flange[i], prev, options).status;
       out.failed_index = i;
       return out;
     }
-    const BranchChoice<Scalar> c = select_branch<Scalar>(m, r, prev, options);
-    const std::uint8_t b = r.solutions[std::size_t(c.index)].branch;
+    const auto b = std::uint8_t(c.index);
     if (!out.branch.empty() && out.branch.back() != b) ++out.branch_changes;
     if (c.max_step > out.max_step) {
       out.max_step = c.max_step;
