@@ -91,9 +91,9 @@ void add_plan_options(CLI::App& app, PlanCli& c) {
       ->check(CLI::Range(1.0, 90.0));
   app.add_option("--inset", c.o.auto_region.inset, "auto region: inset margin (px, default 4)")
       ->check(CLI::NonNegativeNumber);
-  app.add_option("--region-stride", c.o.auto_region.stride,
-                 "auto region: lattice stride (px, default 1 = every pixel; 4: about 5x faster, "
-                 "fuller on noisy depth)")
+  app.add_option("--region-stride", c.region_stride,
+                 "auto region: lattice stride (px; default 1 = every pixel, 4 with --robot: about "
+                 "5x faster, fuller on noisy depth, line ends out of reach are trimmed)")
       ->check(CLI::Range(1, 16));
   app.add_option("--lines", c.lines, "number of scan lines N (default 20)")
       ->check(CLI::PositiveNumber);
@@ -252,6 +252,7 @@ void configure(PlanCli& c, const Frame& frame, bool robot) {
   } else if (robot) {
     c.o.auto_region.max_incidence = 60.0 * kPi / 180.0;
   }
+  c.o.auto_region.stride = c.region_stride > 0 ? c.region_stride : robot ? 4 : 1;
   if (c.median % 2 == 0) throw BadInput{"--median-window must be odd"};
   c.o.scan.lines = c.lines;
   c.o.scan.median_window = c.median;

@@ -92,6 +92,7 @@ struct PlanCli {
   double contour_deg = 5.0;
   double tool_length = 0.10, press_depth = 0.005;
   int median = 5;
+  int region_stride = -1;  // --region-stride; unset: 4 with a robot, else 1
   std::size_t lines = 20;
   std::string normals = "dense", orientation, line_orientation = "rows";
   int smooth_window = -1;
@@ -109,7 +110,8 @@ void add_motion_options(CLI::App& app, PlanCli& c, const std::string& what);
 /// Loads or renders the frame (sets c.intrinsics). @throws BadInput.
 Frame load_frame(PlanCli& c);
 /// Turns the option values into c.o; `robot`: a robot follows the plan (serpentine, symmetric
-/// tool, smooth orientation, 60° region bound, the default placement). @throws BadInput.
+/// tool, smooth orientation, 60° region bound, region stride 4, the default placement).
+/// @throws BadInput.
 void configure(PlanCli& c, const Frame& frame, bool robot);
 /// rm65-b, rm65-6f or a URDF file. @throws BadInput.
 Arm<double> make_arm(const std::string& spec);

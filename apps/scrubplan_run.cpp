@@ -76,13 +76,14 @@ Baseline plan_everything_first(const PlanCli& c, const Frame& frame,
                                const scrubplan::TimingOptions<double>& to) {
   Baseline b;
   const auto t0 = std::chrono::steady_clock::now();
-  const auto plan = scrubplan::plan_frame(frame.cloud, c.o);
+  auto plan = scrubplan::plan_frame(frame.cloud, c.o);
   b.plan_s = seconds_since(t0);
   if (!plan.ok()) {
     b.message = plan.message;
     return b;
   }
   const auto t1 = std::chrono::steady_clock::now();
+  for (auto& f : plan.frames) scrubplan::trim_to_reach(f, arm.ik(), to);
   const auto starts = start_candidates(arm, plan.frames, to);
   const auto j = scrubplan::time_parameterize(plan.frames, arm.ik(), arm.limits(), to, starts);
   b.timing_s = seconds_since(t1);
@@ -280,6 +281,10 @@ int run(int argc, char** argv) {
   const double T = to.period;
   std::printf("  region + line 0     %.3f ms; %zu lines, %zu chunks, %zu setpoints planned\n",
               prepare_s * 1e3, planner.line_count(), chunks, planned);
+  if (planner.trimmed_samples() > 0) {
+    std::printf("  out of reach        %zu samples trimmed off the ends of %zu lines\n",
+                planner.trimmed_samples(), planner.trimmed_lines());
+  }
   std::printf("  time to first command %.3f ms (first chunk planned at %.3f ms)\n",
               rep.time_to_first_command * 1e3, first_chunk_s * 1e3);
   std::printf("  planning            %.3f ms in total on the producer thread (IK calls %zu)\n",

@@ -260,12 +260,12 @@ if(TARGET scrubplan-plan)
   # used to lose the path at line 1, sample 44).
   scrubplan_plan_test(app.plan.robot_urdf 0
     "-DARGS=--robot|${PROJECT_SOURCE_DIR}/data/rm65/RM65-B.urdf|--period-ms|20|--out|${_plan_dir}/joints_urdf.csv"
-    "-DEXPECT_STDOUT=19 kept.*robot +RM65-B \\([^)]*RM65-B.urdf\\) \\(default placement.*setpoints +[0-9]+ at 20 ms.*max speed [0-9.]+%, max acceleration [0-9.]+%.*press 5..5 mm"
+    "-DEXPECT_STDOUT=20 kept.*robot +RM65-B \\([^)]*RM65-B.urdf\\) \\(default placement.*setpoints +[0-9]+ at 20 ms.*max speed [0-9.]+%, max acceleration [0-9.]+%.*press 5..5 mm"
     -DEXPECT_FILE=${_plan_dir}/joints_urdf.csv
     "-DEXPECT_FILE_HEAD=^line,index,s,x,y,z,nx,ny,nz,roll,pitch,yaw,fx,fy,fz,t,phase,press,q1,q2,q3,q4,q5,q6\n0,0,0,[-0-9.e,]*,0,approach,-0.03,")
   scrubplan_plan_test(app.plan.robot_unreachable 3
     "-DARGS=--robot|rm65-b|--lines|6|--base-T-camera|${_plan_dir}/far_pose.json|--out|${_plan_dir}/x_unreach.csv"
-    "-DEXPECT_STDERR=unreachable: RM65-B: unreachable pose at line [0-9]+, sample [0-9]+"
+    "-DEXPECT_STDERR=unreachable: RM65-B: no line within the arm's reach: every sample of 6 lines trimmed"
     -DEXPECT_NO_FILE=${_plan_dir}/x_unreach.csv)
   scrubplan_plan_test(app.plan.robot_bad_urdf 2
     "-DARGS=--robot|${_plan_dir}/truncated.pcd|--out|${_plan_dir}/x_urdf.csv"
@@ -394,10 +394,10 @@ if(TARGET scrubplan-run AND TARGET rm65-sim)
     "-DEXPECT_STDERR=--robot 127.0.0.1:1: connect")
   # Plan both ways on the default scene (no robot): the Table 1 comparison.
   scrubplan_run_test(app.run.dry_run 0 "-DARGS=--dry-run"
-    "-DEXPECT_STDOUT=19 lines, 21 chunks, [0-9]+ setpoints planned.*time to first command.*Table 1.*before motion.*to completion")
+    "-DEXPECT_STDOUT=20 lines, 22 chunks, [0-9]+ setpoints planned.*out of reach +[0-9]+ samples trimmed.*time to first command.*Table 1.*before motion.*to completion")
   scrubplan_run_test(app.run.unreachable 3
     "-DARGS=--dry-run|--lines|6|--base-T-camera|${_plan_dir}/far_pose.json"
-    "-DEXPECT_STDERR=unreachable: line 0: unreachable pose")
+    "-DEXPECT_STDERR=unreachable: no line within the arm's reach: every sample of 6 lines trimmed")
   # A short run (a patch between the shoulder blades, 2 lines): every setpoint acknowledged, no
   # underrun, the tracking error against the simulator's log below 0.5 mm.
   set(_short "--roi|290|220|350|300")

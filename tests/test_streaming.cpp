@@ -479,7 +479,9 @@ TEST_CASE("SegmentedPlanner: failures are statuses", "[streaming][segments][plan
     REQUIRE(p.prepare());
     CHECK_FALSE(p.next());
     CHECK(p.status() == SegmentedStatus::unreachable);
-    CHECK_THAT(p.message(), Catch::Contains("line 0"));
+    CHECK_THAT(p.message(), Catch::Contains("no line within the arm's reach"));
+    CHECK(p.setpoints_emitted() == 0);
+    CHECK(p.trimmed_lines() == p.line_count());
   }
   {
     PointCloud<double> empty(640, 480);

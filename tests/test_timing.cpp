@@ -283,6 +283,62 @@ TEST_CASE("an unreachable sample is named by line and index; a branch flip is re
   CHECK(none.status == scrubplan::TimingStatus::empty);
 }
 
+// trim_to_reach against the reach itself: a gantry that reaches only a slab of x, so the
+// samples it must trim are exactly those whose contact or standoff pose leaves the slab.
+TEST_CASE("trim_to_reach takes the unreachable ends off a line and keeps its reachable middle") {
+  auto lines = cylinder_lines(2, 0.1, 0.002, true);
+  const auto o = options(0.01);
+  const double x_lo = -0.06, x_hi = 0.04;
+  const auto in_slab = [&](const scrubplan::Pose3d& T) {
+    return T.translation().x() >= x_lo && T.translation().x() <= x_hi;
+  };
+  std::size_t calls = 0;
+  const auto slab = [&](const scrubplan::Pose3d& T, const Vec* prev) -> std::optional<Vec> {
+    ++calls;
+    if (!in_slab(T)) return std::nullopt;
+    return Gantry{}(T, prev);
+  };
+  for (std::size_t li = 0; li < lines.size(); ++li) {
+    auto& line = lines[li];
+    // Truth: each sample reachable in contact and at the standoff.
+    std::vector<bool> reach;
+    for (const auto& smp : line.samples) {
+      reach.push_back(in_slab(smp.base_T_flange) &&
+                      in_slab(scrubplan::detail::at_press(smp, -o.standoff, o.tool.tool_length)));
+    }
+    const auto first = std::find(reach.begin(), reach.end(), true) - reach.begin();
+    const auto last = reach.rend() - std::find(reach.rbegin(), reach.rend(), true);  // one past
+    REQUIRE(first > 0);
+    REQUIRE(last < std::ptrdiff_t(reach.size()));
+    const std::size_t posed = line.report.with_pose;
+    calls = 0;
+    const auto t = scrubplan::trim_to_reach(line, slab, o);
+    INFO("line " << li);
+    CHECK(t.front + t.back == reach.size() - std::size_t(last - first));
+    CHECK(line.report.with_pose == posed - t.total());
+    CHECK(line.report.out_of_reach == t.total());
+    for (std::size_t k = 0; k < line.samples.size(); ++k) {
+      CHECK(line.samples[k].has_pose == (std::ptrdiff_t(k) >= first && std::ptrdiff_t(k) < last));
+    }
+    // The serpentine's second line runs right to left: its front is the +x end.
+    CHECK((li == 0 ? t.back : t.front) > (li == 0 ? t.front : t.back));
+    CHECK(calls <= 2 * (t.total() + 2));  // two poses per sample tested, from the ends only
+  }
+  // The trimmed lines time within the slab.
+  const auto j = scrubplan::time_parameterize(lines, slab, gantry_limits(), o);
+  REQUIRE(j.ok());
+  for (const auto& sp : j.setpoints) CHECK(in_slab(sp.base_T_flange));
+  // A line wholly out of reach keeps no pose; one wholly within loses nothing.
+  auto far = cylinder_lines(1, 0.1, 0.002, false);
+  const auto none = [](const scrubplan::Pose3d&, const Vec*) { return std::optional<Vec>(); };
+  const auto all_out = scrubplan::trim_to_reach(far[0], none, o);
+  CHECK(all_out.total() == far[0].samples.size());
+  CHECK(far[0].report.with_pose == 0);
+  auto near = cylinder_lines(1, 0.1, 0.002, false);
+  CHECK(scrubplan::trim_to_reach(near[0], Gantry{}, o).total() == 0);
+  CHECK(near[0].report.with_pose == near[0].samples.size());
+}
+
 TEST_CASE("invalid timing options and limits are misuse") {
   const auto lines = cylinder_lines(1, 0.05, 0.002, false);
   auto o = options(0.0);

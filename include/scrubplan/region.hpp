@@ -197,12 +197,26 @@ AutoRegion auto_region(const PointCloud<Scalar>& cloud, const AutoRegionOptions<
   const Scalar cos_max = std::cos(o.max_incidence), cos2_max = cos_max * cos_max;
   const auto nr = static_cast<std::size_t>(o.normal_radius);
   const auto& pts = cloud.points;
-  const auto in_range = [&](const Point& p) {
-    return PointCloud<Scalar>::is_valid(p) && p.z() >= o.near && p.z() <= o.far;
+  // Valid and within the depth range (z first: a z in range is finite, NaN fails it).
+  const Scalar near = o.near, far = o.far;
+  const auto in_range = [near, far](const Point& p) {
+    return p.z() >= near && p.z() <= far && std::isfinite(p.x()) && std::isfinite(p.y());
   };
-  const auto cheap = [&](const Point& p) {
-    return in_range(p) && (!o.box || o.box->contains(o.box_frame_T_camera * p));
+  // The box test axis by axis in the camera frame (each row of box_frame_T_camera once, and
+  // out at the first axis that fails).
+  const Eigen::Matrix<Scalar, 3, 4> box_T = o.box_frame_T_camera.matrix().template topRows<3>();
+  const Point box_lo = o.box ? o.box->min() : Point::Zero(),
+              box_hi = o.box ? o.box->max() : Point::Zero();
+  const bool has_box = o.box.has_value();
+  const auto in_box = [&box_T, &box_lo, &box_hi](const Point& p) {
+    for (int k = 0; k < 3; ++k) {
+      const Scalar c =
+          box_T(k, 0) * p.x() + box_T(k, 1) * p.y() + box_T(k, 2) * p.z() + box_T(k, 3);
+      if (!(c >= box_lo[k] && c <= box_hi[k])) return false;
+    }
+    return true;
   };
+  const auto cheap = [&](const Point& p) { return in_range(p) && (!has_box || in_box(p)); };
   const auto jump = [&](Scalar z) { return o.max_depth_jump_abs + o.max_depth_jump_rel * z; };
   // Pass 1 over the nodes (u = s·a, v = s·b): the cheap tests and their bounding box of nodes;
   // the rest works on that window only.
@@ -334,33 +348,47 @@ AutoRegion auto_region(const PointCloud<Scalar>& cloud, const AutoRegionOptions<
   for (std::size_t k = 0; k < keep.size(); ++k) keep[k] = label[k] == best_label ? 1 : 0;
   detail::erode(keep, bw, bh, (static_cast<std::size_t>(o.inset) + s - 1) / s);
   RegionMask r{W, H, std::vector<std::uint8_t>(cloud.size(), 0), 0, {W, H, 0, 0}};
-  const auto add = [&r](std::size_t u, std::size_t v, std::size_t j) {
-    r.mask[j] = 1;
-    ++r.count;
-    r.bounds.u0 = std::min(r.bounds.u0, u);
+  // Pixels u_first ≤ u < u_last of row v hold the row's added pixels (the bounds once per row).
+  const auto added = [&r](std::size_t v, std::size_t u_first, std::size_t u_last) {
+    r.bounds.u0 = std::min(r.bounds.u0, u_first);
+    r.bounds.u1 = std::max(r.bounds.u1, u_last);
     r.bounds.v0 = std::min(r.bounds.v0, v);
-    r.bounds.u1 = std::max(r.bounds.u1, u + 1);
     r.bounds.v1 = std::max(r.bounds.v1, v + 1);
   };
-  for (std::size_t b = 0, k = 0; b < bh; ++b) {
-    for (std::size_t a = 0; a < bw; ++a, ++k) {
-      if (!keep[k]) continue;
-      const std::size_t un = (ba0 + a) * s, vn = (bb0 + b) * s;
-      if (s == 1) {  // the node is the pixel, and it passed every test
-        add(un, vn, vn * W + un);
-        continue;
-      }
-      const Scalar zn = depth[k], per_pixel = jump(zn);
-      const auto cu = cell(ba0 + a, A, W), cv = cell(bb0 + b, B, H);
-      for (std::size_t v = cv.first; v < cv.second; ++v) {
-        const std::size_t dv = v > vn ? v - vn : vn - v;
+  // Row by row of pixels (the cloud is read in memory order), each row through the cells of its
+  // row of nodes.
+  for (std::size_t b = 0; b < bh; ++b) {
+    const std::size_t vn = (bb0 + b) * s;
+    const auto cv = cell(bb0 + b, B, H);
+    for (std::size_t v = cv.first; v < cv.second; ++v) {
+      const std::size_t dv = v > vn ? v - vn : vn - v;
+      std::size_t first = W, last = 0;
+      for (std::size_t a = 0, k = b * bw; a < bw; ++a, ++k) {
+        if (!keep[k]) continue;
+        const std::size_t un = (ba0 + a) * s;
+        if (s == 1) {  // the node is the pixel, and it passed every test
+          r.mask[vn * W + un] = 1;
+          ++r.count;
+          first = std::min(first, un);
+          last = un + 1;
+          continue;
+        }
+        const Scalar zn = depth[k], per_pixel = jump(zn);
+        const auto cu = cell(ba0 + a, A, W);
         for (std::size_t u = cu.first; u < cu.second; ++u) {
           const std::size_t du = u > un ? u - un : un - u, j = v * W + u;
           const Point& p = P[j];
-          if (!cheap(p) || std::abs(p.z() - zn) > Scalar(std::max(du, dv)) * per_pixel) continue;
-          add(u, v, j);
+          // Continuity with the node first (NaN fails it), then the cheap tests.
+          if (!(std::abs(p.z() - zn) <= Scalar(std::max(du, dv)) * per_pixel) || !cheap(p)) {
+            continue;
+          }
+          r.mask[j] = 1;
+          ++r.count;
+          first = std::min(first, u);
+          last = u + 1;
         }
       }
+      if (last > 0) added(v, first, last);
     }
   }
   if (r.count == 0) r.bounds = {};

@@ -251,13 +251,30 @@ class SegmentedPlanner {
     const auto t0 = std::chrono::steady_clock::now();
     // After the first command: every other line's data points.
     if (last_q_) have_line(std::numeric_limits<std::size_t>::max());
-    // The next line with a usable geometry (dropping those that cannot be sampled).
+    // The next line with a usable geometry (dropping those that cannot be sampled, and those
+    // the arm reaches nowhere).
+    std::optional<PathFrames<Scalar>> next_frames;
     if (!rest_of_line_) {
-      while (have_line(cursor_) && !sample(cursor_)) ++cursor_;
-      if (!have_line(cursor_)) return std::nullopt;
+      for (; have_line(cursor_); ++cursor_) {
+        if (!sample(cursor_)) continue;
+        next_frames = frames_of(cursor_);
+        if (next_frames->report.with_pose > 0) break;
+        dropped_.push_back(
+            {double(lines_.lines[cursor_].level), std::to_string(next_frames->report.out_of_reach) +
+                                                      " samples, all out of the arm's reach"});
+        next_frames.reset();
+      }
+      if (!next_frames) {
+        if (!last_q_ && trimmed_lines_ > 0) {
+          fail(SegmentedStatus::unreachable,
+               "no line within the arm's reach: every sample of " + std::to_string(trimmed_lines_) +
+                   " lines trimmed (" + std::to_string(trimmed_samples_) + " samples)");
+        }
+        return std::nullopt;
+      }
     }
     const std::size_t i = rest_of_line_ ? cursor_ - 1 : cursor_++;
-    PathFrames<Scalar> frames = rest_of_line_ ? std::move(*rest_of_line_) : frames_of(i);
+    PathFrames<Scalar> frames = rest_of_line_ ? std::move(*rest_of_line_) : std::move(*next_frames);
     rest_of_line_.reset();
     const double geometry = seconds_since(t0);
     MotionChunk<Scalar> chunk;
@@ -401,6 +418,10 @@ class SegmentedPlanner {
   Scalar max_speed_ratio() const { return max_speed_ratio_; }
   Scalar max_accel_ratio() const { return max_accel_ratio_; }
   std::size_t ik_calls() const { return ik_calls_; }
+  /// Posed samples taken off line ends out of the arm's reach (trim_to_reach), and on how many
+  /// lines.
+  std::size_t trimmed_samples() const { return trimmed_samples_; }
+  std::size_t trimmed_lines() const { return trimmed_lines_; }
 
  private:
   static double seconds_since(std::chrono::steady_clock::time_point t0) {
@@ -541,6 +562,15 @@ class SegmentedPlanner {
     PathFrames<Scalar> f = plan_tool_frames(grid[own], tangents, normals.normals[own], plan_.frames,
                                             plan_.base_T_camera);
     if (plan_.symmetric_tool && lines_.lines[i].reversed) turn_symmetric_tool(f);
+    const ReachTrim t = trim_to_reach(
+        f,
+        [this](const Pose3<Scalar>& T, const Vec* previous) {
+          ++ik_calls_;
+          return arm_.inverse(T, previous);
+        },
+        timing_);
+    if (t.total() > 0) ++trimmed_lines_;
+    trimmed_samples_ += t.total();
     return f;
   }
 
@@ -570,7 +600,7 @@ class SegmentedPlanner {
   bool prepared_ = false;
   SegmentedStatus status_ = SegmentedStatus::ok;
   std::string message_;
-  std::size_t cursor_ = 0, emitted_ = 0, ik_calls_ = 0;
+  std::size_t cursor_ = 0, emitted_ = 0, ik_calls_ = 0, trimmed_samples_ = 0, trimmed_lines_ = 0;
   std::optional<Vec> last_q_;
   std::optional<Vec> start_q_;                      // chunks 1, 2 continue line 0 from here
   std::optional<PathSample<Scalar>> first_pose_;    // line 0's first pose, for chunk 1

@@ -363,6 +363,48 @@ Scalar clearance(const Eigen::Vector3<Scalar>& tip,
 
 }  // namespace detail
 
+/// The posed samples trim_to_reach() took off the two ends of a line.
+struct ReachTrim {
+  std::size_t front = 0, back = 0;
+  std::size_t total() const { return front + back; }
+};
+
+/// Trims a planned line to the arm's reach at its ends: from each end inward, a posed sample
+/// whose contact pose (base_T_flange) or standoff pose (where the approach starts and the retreat
+/// ends) has no IK solution within the joint limits — `ik(pose, nullptr)` is nullopt — loses its
+/// pose (has_pose = false; report.with_pose and report.out_of_reach follow), up to the first
+/// sample that has both. The line then scrubs its reachable middle (a line entirely out of reach
+/// keeps no pose). A pose out of reach between reachable ones is left for time_parameterize to
+/// report. Costs 4 IK calls on a line whose ends are within reach.
+template <typename Scalar, typename Ik>
+ReachTrim trim_to_reach(PathFrames<Scalar>& line, Ik&& ik, const TimingOptions<Scalar>& o) {
+  const auto reachable = [&](const PathSample<Scalar>& s) {
+    return ik(s.base_T_flange, nullptr) &&
+           ik(detail::at_press(s, -o.standoff, o.tool.tool_length), nullptr);
+  };
+  auto& smp = line.samples;
+  ReachTrim trim;
+  const auto drop = [&](PathSample<Scalar>& s) {
+    s.has_pose = false;
+    --line.report.with_pose;
+    ++line.report.out_of_reach;
+  };
+  std::size_t a = 0, b = smp.size();
+  for (; a < b; ++a) {
+    if (!smp[a].has_pose) continue;
+    if (reachable(smp[a])) break;
+    drop(smp[a]);
+    ++trim.front;
+  }
+  for (; b > a + 1; --b) {
+    if (!smp[b - 1].has_pose) continue;
+    if (reachable(smp[b - 1])) break;
+    drop(smp[b - 1]);
+    ++trim.back;
+  }
+  return trim;
+}
+
 /// Joint setpoints for the planned lines (see the file comment). `lines[i].samples` in the base
 /// frame, as plan_tool_frames() returns them; lines without a pose are skipped; a sample
 /// without a pose inside a line is skipped. `ik(base_T_flange, previous)` → joints or nullopt.

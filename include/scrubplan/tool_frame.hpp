@@ -341,8 +341,9 @@ template <typename Scalar>
 struct PathSample {
   /// The sample's own frame, from its point, normal and tangent (ok or why not).
   FrameStatus status = FrameStatus::ok;
-  /// A commanded pose exists: the point is finite and some sample of the line has a valid frame.
-  /// When false the fields below are zero/identity.
+  /// A commanded pose exists: the point is finite and some sample of the line has a valid frame
+  /// (and, after trim_to_reach(), the arm reaches it). When false the fields below are
+  /// zero/identity, or the pose the arm could not reach.
   bool has_pose = false;
   /// The commanded orientation was set at this sample (its own frame, or a new average) rather
   /// than held from the previous sample.
@@ -373,6 +374,7 @@ struct PathReport {
   std::size_t updates = 0;            ///< samples where the orientation was set (incl. the first)
   std::size_t held = 0;               ///< samples that kept the previous orientation
   std::size_t degenerate = 0;         ///< samples whose own frame failed (status ≠ ok)
+  std::size_t out_of_reach = 0;       ///< posed samples trimmed off by trim_to_reach()
   Scalar max_axis_error = Scalar(0);  ///< max over samples of axis_error (rad)
   std::size_t max_axis_error_index = 0;  ///< where it occurs
   Scalar max_turning_angle = Scalar(0);  ///< max θ_i (rad)
