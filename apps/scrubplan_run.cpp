@@ -27,6 +27,7 @@
 
 #include "camera_source.hpp"
 #include "plan_cli.hpp"
+#include "scrubplan/realtime_memory.hpp"
 #include "scrubplan/robot/client.hpp"
 #include "scrubplan/robot/simulator.hpp"
 #include "scrubplan/robot/stream_sink.hpp"
@@ -137,6 +138,9 @@ int run(int argc, char** argv) {
     if (e.get_exit_code() == 0) return app.exit(e);
     throw BadInput{e.what()};
   }
+  // Before any thread and the frame: the producer's first frame allocates from touched pages
+  // (scrubplan/realtime_memory.hpp); with --rt-priority the pages are locked too.
+  const auto heap = scrubplan::keep_heap(std::size_t(64) << 20, rt_priority > 0);
   if (robot_text.empty() && !dry_run)
     throw BadInput{"--robot HOST:PORT is required (or --dry-run)"};
   std::optional<scrubplan::robot::Endpoint> endpoint;
@@ -157,6 +161,14 @@ int run(int argc, char** argv) {
   std::printf("scrubplan-run  %s\n", frame.description.c_str());
   std::printf("  arm %s, period %.3g ms, scrub speed %.3g m/s, segments of %zu data points\n",
               arm.name().c_str(), c.period_ms, c.speed, segment_points);
+  std::printf("  memory %s%s\n",
+              heap.tuned ? "one malloc arena, freed memory kept, heap pre-faulted (MB): "
+                         : "allocator not tuned (not glibc, or a sanitizer's allocator)",
+              heap.tuned
+                  ? (std::to_string(heap.reserved >> 20) +
+                     (rt_priority > 0 ? heap.locked ? ", pages locked" : ", mlockall refused" : ""))
+                        .c_str()
+                  : "");
 
   // ---- plan everything first (the Table 1 baseline), on the same frame ----
   Baseline base;
@@ -169,7 +181,7 @@ int run(int argc, char** argv) {
   Progress progress;
   std::vector<Joints> planned_q;  // written by the producer, read after join
   const auto tool = c.o.frames.flange_T_tool;
-  double prepare_s = 0, first_chunk_s = 0;
+  double prepare_s = 0, first_chunk_s = 0, first_next_s = 0;
   std::size_t planned = 0, chunks = 0;
   const auto produce = [&](auto&& push) {
     if (!planner.prepare()) return;
@@ -179,7 +191,10 @@ int run(int argc, char** argv) {
       progress.lines = planner.line_count();
     }
     while (auto chunk = planner.next()) {
-      if (chunks == 0) first_chunk_s = seconds_since(t_start);
+      if (chunks == 0) {
+        first_chunk_s = seconds_since(t_start);
+        first_next_s = chunk->planning_seconds;
+      }
       ++chunks;
       for (const auto& sp : chunk->setpoints) {
         planned_q.emplace_back(sp.q);
@@ -285,8 +300,10 @@ int run(int argc, char** argv) {
     std::printf("  out of reach        %zu samples trimmed off the ends of %zu lines\n",
                 planner.trimmed_samples(), planner.trimmed_lines());
   }
-  std::printf("  time to first command %.3f ms (first chunk planned at %.3f ms)\n",
-              rep.time_to_first_command * 1e3, first_chunk_s * 1e3);
+  std::printf(
+      "  time to first command %.3f ms (first chunk planned at %.3f ms: region + line 0 %.3f "
+      "ms, start joints %.3f ms)\n",
+      rep.time_to_first_command * 1e3, first_chunk_s * 1e3, prepare_s * 1e3, first_next_s * 1e3);
   std::printf("  planning            %.3f ms in total on the producer thread (IK calls %zu)\n",
               rep.producer_busy * 1e3, planner.ik_calls());
   std::printf("  joint limits        max speed %.1f%%, max acceleration %.1f%% of the limits\n",

@@ -4,7 +4,7 @@
 // (start + k·T, so lateness never accumulates), to a Sink (the RM-65 client, a test double, …).
 //
 //   Stream<Sink> stream(sink, options);
-//   StreamReport r = stream.run([&](auto push) {          // runs on the producer thread
+//   StreamReport r = stream.run([&](auto push) {          // runs on the calling thread
 //     while (auto chunk = planner.next()) for (auto& sp : chunk->setpoints) if (!push(sp.q))
 //     return;
 //   });
@@ -198,9 +198,10 @@ class Stream {
   /// Setpoints sent so far (thread-safe).
   std::size_t sent() const { return sent_.load(std::memory_order_acquire); }
 
-  /// Runs `produce(push)` on a producer thread and streams on the calling thread until the
-  /// producer is done and its setpoints are sent, or a failure / cancel. `push` is
-  /// `bool(const Joints&)`.
+  /// Runs `produce(push)` on the calling thread (the producer) and streams on a thread of its
+  /// own, started first, until the producer is done and its setpoints are sent, or a failure /
+  /// cancel. `push` is `bool(const Joints&)`. The sink is called from the streaming thread only
+  /// (and from the calling thread after it has ended, to stop the arm after a producer failure).
   template <typename Produce>
   StreamReport run(Produce&& produce) {
     using clock = std::chrono::steady_clock;
@@ -209,111 +210,113 @@ class Stream {
     std::atomic<bool> producer_done{false};
     std::atomic<std::size_t> produced{0};
     std::exception_ptr producer_error;
-    double busy = 0, wall = 0;
-    std::thread producer([&] {
-      double waiting = 0;
-      const auto push = [&](const Joints& q) {
-        Item item{produced.load(std::memory_order_relaxed), q};
-        if (!item.q.allFinite()) {
-          throw Error("Stream: the producer pushed a non-finite setpoint (index " +
-                      std::to_string(item.index) + ")");
+    // The streaming thread first: its start-up overlaps the producer's first chunk.
+    std::thread streamer([&] {
+      const auto period =
+          std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(o_.period));
+      std::vector<double> late;
+      std::optional<SinkError> err;
+      const auto spin = std::chrono::duration_cast<clock::duration>(
+          std::chrono::duration<double>(std::max(0.0, o_.spin)));
+      RealtimeScope rt(o_.realtime_priority);
+      r.realtime = rt.active;
+      bool started = false;
+      clock::time_point first{}, deadline{};
+      Item item;
+      for (;;) {
+        if (cancel_.load(std::memory_order_acquire)) {
+          r.status = StreamStatus::cancelled;
+          r.message = "cancelled";
+          break;
         }
-        const auto w0 = clock::now();
-        while (!queue_.try_push(item)) {
-          if (stopping_.load(std::memory_order_acquire)) return false;
-          std::this_thread::sleep_for(std::chrono::microseconds(50));
-        }
-        waiting += std::chrono::duration<double>(clock::now() - w0).count();
-        produced.fetch_add(1, std::memory_order_release);
-        return !stopping_.load(std::memory_order_acquire);
-      };
-      try {
-        produce(push);
-      } catch (...) {
-        producer_error = std::current_exception();
-      }
-      wall = std::chrono::duration<double>(clock::now() - t0).count();
-      busy = wall - waiting;
-      producer_done.store(true, std::memory_order_release);
-    });
-
-    const auto period =
-        std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(o_.period));
-    std::vector<double> late;
-    std::optional<SinkError> err;
-    const auto spin = std::chrono::duration_cast<clock::duration>(
-        std::chrono::duration<double>(std::max(0.0, o_.spin)));
-    RealtimeScope rt(o_.realtime_priority);
-    r.realtime = rt.active;
-    bool started = false;
-    clock::time_point first{}, deadline{};
-    Item item;
-    for (;;) {
-      if (cancel_.load(std::memory_order_acquire)) {
-        r.status = StreamStatus::cancelled;
-        r.message = "cancelled";
-        break;
-      }
-      const bool done = producer_done.load(std::memory_order_acquire);
-      if (!started) {
-        if (queue_.size() >= o_.start_after || (done && !queue_.empty())) {
-          started = true;
-          first = deadline = clock::now();
-        } else if (done) {
-          break;  // nothing to send
+        const bool done = producer_done.load(std::memory_order_acquire);
+        if (!started) {
+          if (queue_.size() >= o_.start_after || (done && !queue_.empty())) {
+            started = true;
+            first = deadline = clock::now();
+          } else if (done) {
+            break;  // nothing to send
+          } else {
+            std::this_thread::sleep_for(std::chrono::microseconds(50));
+            continue;
+          }
         } else {
-          std::this_thread::sleep_for(std::chrono::microseconds(50));
-          continue;
+          std::this_thread::sleep_until(deadline - spin);
+          while (clock::now() < deadline) {
+          }
         }
-      } else {
-        std::this_thread::sleep_until(deadline - spin);
-        while (clock::now() < deadline) {
+        const auto now = clock::now();
+        r.max_queue_depth = std::max(r.max_queue_depth, queue_.size());
+        if (queue_.try_pop(item)) {
+          late.push_back(std::chrono::duration<double>(now - deadline).count());
+          if (r.sent == 0)
+            r.time_to_first_command = std::chrono::duration<double>(now - t0).count();
+          err = sink_.send(item.index, item.q);
+          if (err) break;
+          // The first send may block (a sink that moves the arm to the start first): the periods
+          // count from its return.
+          if (r.sent == 0) deadline = clock::now();
+          ++r.sent;
+          // A send that left more than half a period late: re-anchor, so that the next setpoint
+          // still follows it by a period (the motion is stretched, never compressed).
+          if (now - deadline > period / 2) {
+            deadline = clock::now();
+            ++r.slips;
+          }
+          sent_.store(r.sent, std::memory_order_release);
+        } else if (producer_done.load(std::memory_order_acquire) && queue_.empty()) {
+          break;  // everything sent
+        } else {
+          ++r.underruns;
         }
-      }
-      const auto now = clock::now();
-      r.max_queue_depth = std::max(r.max_queue_depth, queue_.size());
-      if (queue_.try_pop(item)) {
-        late.push_back(std::chrono::duration<double>(now - deadline).count());
-        if (r.sent == 0) r.time_to_first_command = std::chrono::duration<double>(now - t0).count();
-        err = sink_.send(item.index, item.q);
+        ++r.periods;
+        err = sink_.poll();
         if (err) break;
-        // The first send may block (a sink that moves the arm to the start first): the periods
-        // count from its return.
-        if (r.sent == 0) deadline = clock::now();
-        ++r.sent;
-        // A send that left more than half a period late: re-anchor, so that the next setpoint
-        // still follows it by a period (the motion is stretched, never compressed).
-        if (now - deadline > period / 2) {
-          deadline = clock::now();
-          ++r.slips;
-        }
-        sent_.store(r.sent, std::memory_order_release);
-      } else if (producer_done.load(std::memory_order_acquire) && queue_.empty()) {
-        break;  // everything sent
-      } else {
-        ++r.underruns;
+        deadline += period;
       }
-      ++r.periods;
-      err = sink_.poll();
-      if (err) break;
-      deadline += period;
+      if (started) r.stream_time = std::chrono::duration<double>(clock::now() - first).count();
+      if (!err && r.status == StreamStatus::ok && r.sent > 0) err = sink_.finish(o_.finish_timeout);
+      if (err) {
+        r.status = StreamStatus::sink_failed;
+        r.message = err->message;
+        r.controller_code = err->code;
+      }
+      const bool failed = r.status != StreamStatus::ok;
+      stopping_.store(true, std::memory_order_release);
+      // Before the stop: a reconnect to stop may reset the sink's acknowledgement counters.
+      r.acknowledged = std::min(sink_.acknowledged(), r.sent);
+      if (failed && r.sent > 0) {
+        r.stop_sent = true;
+        r.stop_confirmed = sink_.stop();
+      }
+      r.lateness = duration_stats(late);
+    });
+    // The producer: this thread.
+    double waiting = 0;
+    const auto push = [&](const Joints& q) {
+      Item item{produced.load(std::memory_order_relaxed), q};
+      if (!item.q.allFinite()) {
+        throw Error("Stream: the producer pushed a non-finite setpoint (index " +
+                    std::to_string(item.index) + ")");
+      }
+      const auto w0 = clock::now();
+      while (!queue_.try_push(item)) {
+        if (stopping_.load(std::memory_order_acquire)) return false;
+        std::this_thread::sleep_for(std::chrono::microseconds(50));
+      }
+      waiting += std::chrono::duration<double>(clock::now() - w0).count();
+      produced.fetch_add(1, std::memory_order_release);
+      return !stopping_.load(std::memory_order_acquire);
+    };
+    try {
+      produce(push);
+    } catch (...) {
+      producer_error = std::current_exception();
     }
-    if (started) r.stream_time = std::chrono::duration<double>(clock::now() - first).count();
-    if (!err && r.status == StreamStatus::ok && r.sent > 0) err = sink_.finish(o_.finish_timeout);
-    if (err) {
-      r.status = StreamStatus::sink_failed;
-      r.message = err->message;
-      r.controller_code = err->code;
-    }
-    const bool failed = r.status != StreamStatus::ok;
-    stopping_.store(true, std::memory_order_release);
-    // Before the stop: a reconnect to stop may reset the sink's acknowledgement counters.
-    r.acknowledged = std::min(sink_.acknowledged(), r.sent);
-    if (failed && r.sent > 0) {
-      r.stop_sent = true;
-      r.stop_confirmed = sink_.stop();
-    }
-    producer.join();
+    const double wall = std::chrono::duration<double>(clock::now() - t0).count();
+    const double busy = wall - waiting;
+    producer_done.store(true, std::memory_order_release);
+    streamer.join();
     r.produced = produced.load(std::memory_order_acquire);
     r.producer_busy = busy;
     r.producer_wall = wall;
@@ -331,7 +334,6 @@ class Stream {
         r.stop_confirmed = sink_.stop();
       }
     }
-    r.lateness = duration_stats(late);
     return r;
   }
 
@@ -340,7 +342,7 @@ class Stream {
     std::size_t index = 0;
     Joints q = Joints::Zero();
   };
-  // SCHED_FIFO for the calling thread while it lives (where permitted).
+  // SCHED_FIFO for the thread that makes it while it lives (where permitted).
   struct RealtimeScope {
     bool active = false;
 #if defined(__unix__) || defined(__APPLE__)
