@@ -4,6 +4,7 @@
 
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <random>
 
 #include "support/analytic_scene.hpp"
 
@@ -70,6 +71,75 @@ TEST_CASE("plan_frame on a cylinder: normals, tool axes and flange offsets are r
     // the dense estimate reads a 17-px neighbourhood).
     CHECK(worst < 1.5 * kDeg);
   }
+}
+
+// Without smoothing, plan_frame's dense normals are computed at the sample pixels only; they
+// must be exactly what the estimator gives over the whole region (dense_dual_triangulation_normals
+// on the region's bounds) read at those pixels, with the same 3 × 3 fallback — on a noisy
+// cloud with holes, so that the fallback and the missing cases occur.
+TEST_CASE("dense normals at the samples equal the whole-region estimate read there") {
+  auto scene = scrubplan::test::ray_cast(camera(), kBack);
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> noise(0.0, 0.0015);
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  for (auto& p : scene.cloud.points) {
+    if (!p.allFinite()) continue;
+    if (u01(rng) < 0.08) {
+      p.setConstant(std::nan(""));
+      continue;
+    }
+    p *= 1.0 + noise(rng) / p.z();
+  }
+  auto o = roi_options();
+  o.normals = scrubplan::GridNormalMethod::dense;
+  o.intrinsics = camera();
+  o.scan.median_window = 1;
+  o.dense.smoothing = 0;  // (the default smooths first: computed over the band, not per pixel)
+  o.dense.radius = 4;
+  const auto plan = scrubplan::plan_frame(scene.cloud, o);
+  REQUIRE(plan.ok());
+  scrubplan::DenseNormalOptions<double> d = o.dense;
+  d.u_begin = plan.region.bounds.u0;
+  d.u_end = plan.region.bounds.u1;
+  d.v_begin = plan.region.bounds.v0;
+  d.v_end = plan.region.bounds.v1;
+  const auto dense = scrubplan::dense_dual_triangulation_normals(scene.cloud, d);
+  const auto K = camera();
+  std::size_t compared = 0, fallback = 0, missing = 0;
+  for (std::size_t i = 0; i < plan.frames.size(); ++i) {
+    const auto& smp = plan.lines.lines[i].samples.samples;
+    for (std::size_t j = 0; j < smp.size(); ++j) {
+      const auto uv = K.project(smp[j].point);
+      REQUIRE(uv);
+      const long u0 = std::lround((*uv)(0)), v0 = std::lround((*uv)(1));
+      Eigen::Vector3d expect = Eigen::Vector3d::Zero();
+      int ring_used = -1;
+      for (int ring = 0; ring <= 1 && ring_used < 0; ++ring) {
+        for (long dv = -ring; dv <= ring && ring_used < 0; ++dv) {
+          for (long du = -ring; du <= ring && ring_used < 0; ++du) {
+            const long u = u0 + du, v = v0 + dv;
+            if (u < 0 || v < 0 || u >= long(K.width) || v >= long(K.height)) continue;
+            const std::size_t at = std::size_t(v) * K.width + std::size_t(u);
+            if (dense.count[at] == 0) continue;
+            expect = dense.normals[at];
+            ring_used = ring;
+          }
+        }
+      }
+      const auto& got = plan.normals.normals[i].col(Eigen::Index(j));
+      if (ring_used < 0) {
+        ++missing;
+        CHECK(got.isZero(0));
+        continue;
+      }
+      fallback += ring_used == 1 ? 1 : 0;
+      ++compared;
+      for (int c = 0; c < 3; ++c) REQUIRE(got[c] == expect[c]);
+    }
+  }
+  INFO(compared << " compared, " << fallback << " from the 3 x 3 ring, " << missing << " missing");
+  CHECK(compared > 1000);
+  CHECK(fallback > 0);
 }
 
 TEST_CASE("plan_frame with base_T_camera equals the camera-frame plan moved by hand") {

@@ -152,12 +152,57 @@ namespace detail {
 
 // Dense dual-triangulation normals over `bounds` (the region's bounding box, or a band of it),
 // read at each sample's pixel (the nearest pixel; its 3 × 3 neighbourhood when that one has none).
+// Without smoothing each normal depends on its pixel's neighbours alone, so it is computed at the
+// pixels read only (the same arithmetic as over the whole bounds, a few pixels per sample instead
+// of every pixel of the bounds).
 template <typename Scalar>
 GridNormals<Scalar> dense_at_samples(
     const PointCloud<Scalar>& cloud, const PixelRect& bounds,
     const std::vector<Eigen::Matrix<Scalar, 3, Eigen::Dynamic>>& grid,
     const PinholeIntrinsics<Scalar>& K, DenseNormalOptions<Scalar> d) {
   d.viewpoint.setZero();
+  if (d.smoothing == 0) {
+    detail::require(d.radius >= 1, "dense normals: radius must be >= 1, got ", d.radius);
+    const std::size_t W = cloud.width, H = cloud.height;
+    const auto r = static_cast<std::size_t>(d.radius);
+    GridNormals<Scalar> out;
+    out.normals.resize(grid.size());
+    out.count.resize(grid.size());
+    for (std::size_t i = 0; i < grid.size(); ++i) {
+      const Eigen::Index n = grid[i].cols();
+      out.normals[i].setZero(3, n);
+      out.count[i].assign(static_cast<std::size_t>(n), 0);
+      for (Eigen::Index j = 0; j < n; ++j) {
+        const auto uv = K.project(grid[i].col(j));
+        bool found = false;
+        if (uv) {
+          const long u0 = std::lround(double((*uv)(0))), v0 = std::lround(double((*uv)(1)));
+          for (int ring = 0; ring <= 1 && !found; ++ring) {
+            for (long dv = -ring; dv <= ring && !found; ++dv) {
+              for (long du = -ring; du <= ring && !found; ++du) {
+                const long u = u0 + du, v = v0 + dv;
+                if (u < long(bounds.u0) || v < long(bounds.v0) || u >= long(bounds.u1) ||
+                    v >= long(bounds.v1) || u >= long(W) || v >= long(H)) {
+                  continue;
+                }
+                const std::size_t at = std::size_t(v) * W + std::size_t(u);
+                if (!PointCloud<Scalar>::is_valid(cloud.points[at])) continue;
+                Eigen::Matrix<Scalar, 3, 1> nrm;
+                const int used =
+                    dual_at_pixel(cloud.points, W, H, std::size_t(u), std::size_t(v), r, d, nrm);
+                if (used == 0) continue;
+                out.normals[i].col(j) = nrm;
+                out.count[i][static_cast<std::size_t>(j)] = static_cast<std::uint8_t>(used);
+                found = true;
+              }
+            }
+          }
+        }
+        if (!found) ++out.missing;
+      }
+    }
+    return out;
+  }
   // Work on a crop: the bounds and the margin its pixels' neighbours and
   // smoothing windows reach (small arrays: no pass over, or page faults on, the whole image).
   const std::size_t margin = static_cast<std::size_t>(d.radius + d.smoothing) + 2;
