@@ -4,6 +4,11 @@
 //  * BM_Plan/default_scene      the README demo: the MakeHuman back from 0.7 m, D435-like noise,
 //                               automatic region, 20 lines, s = 10 mm, l = 2 mm, dual
 //                               triangulation, contour-threshold frames
+//  * BM_Plan/default_scene_stride4  the same with the automatic region on a 4-px lattice
+//  * BM_Plan/default_scene_joints   stride 4, then the RM-65-B's joints at every sample (the
+//                               default placement; each line from its first pose's most
+//                               central branch, then inverse_nearest sample to sample): the
+//                               frame → joint path, before time parameterization
 //  * BM_Plan/default_scene_roi  the same with a fixed pixel ROI (no automatic region)
 //  * BM_Plan/five_people_roi    the real Kinect cloud, the nearest back as a pixel ROI
 //  * BM_Plan/stages/...         the stages alone on the default scene
@@ -11,8 +16,10 @@
 #include <benchmark/benchmark.h>
 
 #include <string>
+#include <vector>
 
 #include "real_data.hpp"
+#include "scrubplan/arm.hpp"
 #include "scrubplan/depth_noise.hpp"
 #include "scrubplan/io/obj.hpp"
 #include "scrubplan/io/pcd.hpp"
@@ -67,6 +74,46 @@ void BM_plan_default(benchmark::State& state) {
   run_plan(state, default_scene(), demo_options());
 }
 
+void BM_plan_default_stride4(benchmark::State& state) {
+  auto o = demo_options();
+  o.auto_region.stride = 4;
+  run_plan(state, default_scene(), o);
+}
+
+void BM_plan_default_joints(benchmark::State& state) {
+  auto o = demo_options();
+  o.auto_region.stride = 4;
+  o.base_T_camera = scrubplan::default_base_T_camera(0.7);
+  const auto arm = scrubplan::Arm<double>::from_rm65(scrubplan::rm65::rm65_b());
+  std::size_t samples = 0, solved = 0;
+  for (auto _ : state) {
+    const auto plan = scrubplan::plan_frame(default_scene(), o);
+    if (!plan.ok()) {
+      state.SkipWithError(plan.message.c_str());
+      return;
+    }
+    samples = solved = 0;
+    std::vector<Eigen::VectorXd> q;
+    q.reserve(plan.samples());
+    for (const auto& f : plan.frames) {
+      const Eigen::VectorXd* prev = nullptr;
+      for (const auto& smp : f.samples) {
+        if (!smp.has_pose) continue;
+        ++samples;
+        auto next = arm.inverse(smp.base_T_flange, prev);
+        if (!next) continue;  // out of reach (the planners trim such line ends)
+        q.push_back(std::move(*next));
+        prev = &q.back();
+        ++solved;
+      }
+    }
+    benchmark::DoNotOptimize(q.data());
+  }
+  state.counters["samples"] = static_cast<double>(samples);
+  state.counters["solved"] = static_cast<double>(solved);
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * samples));
+}
+
 void BM_plan_default_dense(benchmark::State& state) {
   auto o = demo_options();
   o.normals = scrubplan::GridNormalMethod::dense;
@@ -114,6 +161,12 @@ void BM_stage_scan_lines(benchmark::State& state) {
 }
 
 BENCHMARK(BM_plan_default)->Name("BM_Plan/default_scene")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_plan_default_stride4)
+    ->Name("BM_Plan/default_scene_stride4")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_plan_default_joints)
+    ->Name("BM_Plan/default_scene_joints")
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_plan_default_dense)
     ->Name("BM_Plan/default_scene_dense")
     ->Unit(benchmark::kMillisecond);

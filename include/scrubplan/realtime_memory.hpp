@@ -8,8 +8,9 @@
 // PREEMPT_RT guide "memory for real-time applications"): one arena for every thread, freed memory
 // kept in the process (no trimming of the heap top, no mmap for large blocks), and `reserve`
 // bytes of heap touched once now, so that later allocations, on any thread, reuse touched pages.
-// Optionally it also locks the process's pages in RAM (mlockall; needs CAP_IPC_LOCK or a large
-// enough RLIMIT_MEMLOCK, and is reported when refused).
+// Optionally it also locks the pages mapped by then, the kept heap among them, in RAM
+// (mlockall(MCL_CURRENT); needs CAP_IPC_LOCK or a large enough RLIMIT_MEMLOCK, and is reported
+// when refused).
 //
 // Call it once, early, before starting threads. Process-wide. glibc only: elsewhere (or under a
 // sanitizer, whose allocator ignores mallopt) it does nothing and says so.
@@ -39,7 +40,6 @@ inline HeapReport keep_heap(std::size_t reserve, bool lock = false) {
 #if defined(__GLIBC__)
   r.tuned = mallopt(M_ARENA_MAX, 1) == 1 && mallopt(M_MMAP_MAX, 0) == 1 &&
             mallopt(M_TRIM_THRESHOLD, -1) == 1;
-  if (lock) r.locked = mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
   if (r.tuned && reserve > 0) {
     if (auto* p = static_cast<volatile char*>(std::malloc(reserve))) {
       const auto page = static_cast<std::size_t>(sysconf(_SC_PAGESIZE));
@@ -48,6 +48,9 @@ inline HeapReport keep_heap(std::size_t reserve, bool lock = false) {
       r.reserved = reserve;
     }
   }
+  // The pages mapped now, the kept heap among them; not MCL_FUTURE, which would fault in every
+  // later mapping whole at its creation (each thread's 8 MB stack: milliseconds on these VMs).
+  if (lock) r.locked = mlockall(MCL_CURRENT) == 0;
 #else
   (void)reserve;
   (void)lock;
