@@ -5,7 +5,7 @@
 # depth camera from 0.7 m, with depth noise) planned segment by segment on one thread while the
 # other streams the joint setpoints at 10 ms; the report (time to first command, planning,
 # motion, real-time counters, tracking error against the simulator's log, the paper's Table 1
-# both ways); then the simulator is stopped. About 45 s of motion (3 scan lines).
+# both ways); then the simulator is stopped. About 45 s of motion (4 scan lines).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
