@@ -150,11 +150,47 @@ struct Plan {
 
 namespace detail {
 
+// The normal of each sample's pixel (the nearest pixel; its 3 × 3 neighbourhood when that one
+// has none): `at(u, v, n)` gives pixel (u, v)'s normal in n and its triangle count (0: none).
+template <typename Scalar, typename At>
+GridNormals<Scalar> read_at_samples(
+    const std::vector<Eigen::Matrix<Scalar, 3, Eigen::Dynamic>>& grid,
+    const PinholeIntrinsics<Scalar>& K, At&& at) {
+  GridNormals<Scalar> out;
+  out.normals.resize(grid.size());
+  out.count.resize(grid.size());
+  for (std::size_t i = 0; i < grid.size(); ++i) {
+    const Eigen::Index n = grid[i].cols();
+    out.normals[i].setZero(3, n);
+    out.count[i].assign(static_cast<std::size_t>(n), 0);
+    for (Eigen::Index j = 0; j < n; ++j) {
+      const auto uv = K.project(grid[i].col(j));
+      bool found = false;
+      if (uv) {
+        const long u0 = std::lround(double((*uv)(0))), v0 = std::lround(double((*uv)(1)));
+        for (int ring = 0; ring <= 1 && !found; ++ring) {
+          for (long dv = -ring; dv <= ring && !found; ++dv) {
+            for (long du = -ring; du <= ring && !found; ++du) {
+              Eigen::Matrix<Scalar, 3, 1> nrm;
+              const int used = at(u0 + du, v0 + dv, nrm);
+              if (used == 0) continue;
+              out.normals[i].col(j) = nrm;
+              out.count[i][static_cast<std::size_t>(j)] = static_cast<std::uint8_t>(used);
+              found = true;
+            }
+          }
+        }
+      }
+      if (!found) ++out.missing;
+    }
+  }
+  return out;
+}
+
 // Dense dual-triangulation normals over `bounds` (the region's bounding box, or a band of it),
-// read at each sample's pixel (the nearest pixel; its 3 × 3 neighbourhood when that one has none).
-// Without smoothing each normal depends on its pixel's neighbours alone, so it is computed at the
-// pixels read only (the same arithmetic as over the whole bounds, a few pixels per sample instead
-// of every pixel of the bounds).
+// read at each sample's pixel (read_at_samples). Without smoothing each normal depends on its
+// pixel's neighbours alone, so it is computed at the pixels read only (the same arithmetic as
+// over the whole bounds, a few pixels per sample instead of every pixel of the bounds).
 template <typename Scalar>
 GridNormals<Scalar> dense_at_samples(
     const PointCloud<Scalar>& cloud, const PixelRect& bounds,
@@ -165,43 +201,15 @@ GridNormals<Scalar> dense_at_samples(
     detail::require(d.radius >= 1, "dense normals: radius must be >= 1, got ", d.radius);
     const std::size_t W = cloud.width, H = cloud.height;
     const auto r = static_cast<std::size_t>(d.radius);
-    GridNormals<Scalar> out;
-    out.normals.resize(grid.size());
-    out.count.resize(grid.size());
-    for (std::size_t i = 0; i < grid.size(); ++i) {
-      const Eigen::Index n = grid[i].cols();
-      out.normals[i].setZero(3, n);
-      out.count[i].assign(static_cast<std::size_t>(n), 0);
-      for (Eigen::Index j = 0; j < n; ++j) {
-        const auto uv = K.project(grid[i].col(j));
-        bool found = false;
-        if (uv) {
-          const long u0 = std::lround(double((*uv)(0))), v0 = std::lround(double((*uv)(1)));
-          for (int ring = 0; ring <= 1 && !found; ++ring) {
-            for (long dv = -ring; dv <= ring && !found; ++dv) {
-              for (long du = -ring; du <= ring && !found; ++du) {
-                const long u = u0 + du, v = v0 + dv;
-                if (u < long(bounds.u0) || v < long(bounds.v0) || u >= long(bounds.u1) ||
-                    v >= long(bounds.v1) || u >= long(W) || v >= long(H)) {
-                  continue;
-                }
-                const std::size_t at = std::size_t(v) * W + std::size_t(u);
-                if (!PointCloud<Scalar>::is_valid(cloud.points[at])) continue;
-                Eigen::Matrix<Scalar, 3, 1> nrm;
-                const int used =
-                    dual_at_pixel(cloud.points, W, H, std::size_t(u), std::size_t(v), r, d, nrm);
-                if (used == 0) continue;
-                out.normals[i].col(j) = nrm;
-                out.count[i][static_cast<std::size_t>(j)] = static_cast<std::uint8_t>(used);
-                found = true;
-              }
-            }
-          }
-        }
-        if (!found) ++out.missing;
+    return read_at_samples(grid, K, [&](long u, long v, Eigen::Matrix<Scalar, 3, 1>& n) {
+      if (u < long(bounds.u0) || v < long(bounds.v0) || u >= long(bounds.u1) ||
+          v >= long(bounds.v1) || u >= long(W) || v >= long(H)) {
+        return 0;
       }
-    }
-    return out;
+      const std::size_t at = std::size_t(v) * W + std::size_t(u);
+      if (!PointCloud<Scalar>::is_valid(cloud.points[at])) return 0;
+      return dual_at_pixel(cloud.points, W, H, std::size_t(u), std::size_t(v), r, d, n);
+    });
   }
   // Work on a crop: the bounds and the margin its pixels' neighbours and
   // smoothing windows reach (small arrays: no pass over, or page faults on, the whole image).
@@ -221,36 +229,15 @@ GridNormals<Scalar> dense_at_samples(
   d.u_end = bounds.u1 - cu0;
   d.v_end = bounds.v1 - cv0;
   const DenseNormals<Scalar> dense = dense_dual_triangulation_normals(crop, d);
-  GridNormals<Scalar> out;
-  out.normals.resize(grid.size());
-  out.count.resize(grid.size());
-  for (std::size_t i = 0; i < grid.size(); ++i) {
-    const Eigen::Index n = grid[i].cols();
-    out.normals[i].setZero(3, n);
-    out.count[i].assign(static_cast<std::size_t>(n), 0);
-    for (Eigen::Index j = 0; j < n; ++j) {
-      const auto uv = K.project(grid[i].col(j));
-      bool found = false;
-      if (uv) {
-        const long u0 = std::lround(double((*uv)(0))), v0 = std::lround(double((*uv)(1)));
-        for (int ring = 0; ring <= 1 && !found; ++ring) {
-          for (long dv = -ring; dv <= ring && !found; ++dv) {
-            for (long du = -ring; du <= ring && !found; ++du) {
-              const long u = u0 + du - long(cu0), v = v0 + dv - long(cv0);
-              if (u < 0 || v < 0 || u >= long(crop.width) || v >= long(crop.height)) continue;
-              const std::size_t at = std::size_t(v) * crop.width + std::size_t(u);
-              if (dense.count[at] == 0) continue;
-              out.normals[i].col(j) = dense.normals[at];
-              out.count[i][static_cast<std::size_t>(j)] = dense.count[at];
-              found = true;
-            }
-          }
-        }
-      }
-      if (!found) ++out.missing;
-    }
-  }
-  return out;
+  return read_at_samples(grid, K, [&](long u, long v, Eigen::Matrix<Scalar, 3, 1>& n) {
+    u -= long(cu0);
+    v -= long(cv0);
+    if (u < 0 || v < 0 || u >= long(crop.width) || v >= long(crop.height)) return 0;
+    const std::size_t at = std::size_t(v) * crop.width + std::size_t(u);
+    if (dense.count[at] == 0) return 0;
+    n = dense.normals[at];
+    return int(dense.count[at]);
+  });
 }
 
 }  // namespace detail
