@@ -25,6 +25,10 @@
 // setpoint follows the previous chunk's last by one period (both at rest), so the streamed
 // setpoints are uniform in time.
 //
+// Reach. Each line's ends are trimmed to the arm's reach (trim_to_reach: posed samples whose
+// contact or standoff pose has no IK solution, from each end inward; trimmed_samples() counts
+// them), and a line the arm reaches nowhere is dropped; none within reach is `unreachable`.
+//
 // A line that cannot be fitted or sampled is dropped (reported); an unreachable pose ends the
 // planning with its status and message, after the chunks already returned (which end at rest,
 // at the standoff). Units: m, rad, s.
@@ -259,9 +263,10 @@ class SegmentedPlanner {
         if (!sample(cursor_)) continue;
         next_frames = frames_of(cursor_);
         if (next_frames->report.with_pose > 0) break;
-        dropped_.push_back(
-            {double(lines_.lines[cursor_].level), std::to_string(next_frames->report.out_of_reach) +
-                                                      " samples, all out of the arm's reach"});
+        const std::size_t out = next_frames->report.out_of_reach;
+        dropped_.push_back({double(lines_.lines[cursor_].level),
+                            out > 0 ? std::to_string(out) + " samples, all out of the arm's reach"
+                                    : std::string("no sample with a pose")});
         next_frames.reset();
       }
       if (!next_frames) {
@@ -269,6 +274,9 @@ class SegmentedPlanner {
           fail(SegmentedStatus::unreachable,
                "no line within the arm's reach: every sample of " + std::to_string(trimmed_lines_) +
                    " lines trimmed (" + std::to_string(trimmed_samples_) + " samples)");
+        } else if (!last_q_) {
+          fail(SegmentedStatus::no_lines,
+               "no line with a pose (" + std::to_string(dropped_.size()) + " dropped)");
         }
         return std::nullopt;
       }
