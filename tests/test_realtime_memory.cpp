@@ -22,7 +22,7 @@ constexpr std::size_t kBuffer = std::size_t(8) << 20;
 
 #if defined(__linux__)
 // Minor page faults of a fresh thread that allocates and zero-fills kBuffer bytes.
-long faults_of_fresh_thread() {
+[[maybe_unused]] long faults_of_fresh_thread() {
   long faults = -1;
   std::thread t([&faults] {
     rusage before{}, after{};
@@ -39,7 +39,7 @@ long faults_of_fresh_thread() {
 
 // The same in a child process (fork), so that this process's allocator stays untouched by it:
 // glibc hands a thread an arena once and keeps it for later threads.
-long faults_of_fresh_thread_in_child() {
+[[maybe_unused]] long faults_of_fresh_thread_in_child() {
   int fd[2];
   if (pipe(fd) != 0) return -1;
   const pid_t pid = fork();
