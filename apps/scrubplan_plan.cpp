@@ -62,22 +62,16 @@ int run(int argc, char** argv) {
   // ---- joints: setpoints at the controller period ----
   std::optional<scrubplan::JointTrajectory<double>> joints;
   double timing_seconds = 0;
-  std::size_t trimmed_samples = 0, trimmed_lines = 0;
+  scrubplan::ReachTrims trimmed;
   const scrubplan::TimingOptions<double> to = timing_options(c);
   if (arm) {
     const auto t_timing = std::chrono::steady_clock::now();
     // Line ends the arm cannot reach are trimmed off (reported below).
-    for (auto& f : plan.frames) {
-      const auto t = scrubplan::trim_to_reach(f, arm->ik(), to);
-      trimmed_samples += t.total();
-      trimmed_lines += t.total() > 0 ? 1 : 0;
-    }
-    std::size_t posed = 0;
-    for (const auto& f : plan.frames) posed += f.report.with_pose;
-    if (posed == 0) {
+    trimmed = scrubplan::trim_to_reach(plan.frames, arm->ik(), to);
+    if (trimmed.posed == 0) {
       throw Unreachable{arm->name() + ": no line within the arm's reach: every sample of " +
-                        std::to_string(trimmed_lines) + " lines trimmed (" +
-                        std::to_string(trimmed_samples) + " samples)" +
+                        std::to_string(trimmed.lines) + " lines trimmed (" +
+                        std::to_string(trimmed.samples) + " samples)" +
                         (c.default_placement || !c.base_T_camera_path.empty()
                              ? ""
                              : " (no --base-T-camera: the base frame is the camera frame)")};
@@ -243,9 +237,9 @@ int run(int argc, char** argv) {
                     ? " (default placement: base 0.50 m in front of the back, 0.25 m "
                       "below the camera, turned -0.5 rad)"
                     : "");
-    if (trimmed_samples > 0) {
+    if (trimmed.samples > 0) {
       std::printf("  out of reach      %zu samples trimmed off the ends of %zu lines\n",
-                  trimmed_samples, trimmed_lines);
+                  trimmed.samples, trimmed.lines);
     }
     std::printf(
         "  setpoints         %zu at %.3g ms (%zu scrubbing); motion %.2f s, scrubbing %.2f s at "

@@ -84,7 +84,7 @@ Baseline plan_everything_first(const PlanCli& c, const Frame& frame,
     return b;
   }
   const auto t1 = std::chrono::steady_clock::now();
-  for (auto& f : plan.frames) scrubplan::trim_to_reach(f, arm.ik(), to);
+  scrubplan::trim_to_reach(plan.frames, arm.ik(), to);
   const auto starts = start_candidates(arm, plan.frames, to);
   const auto j = scrubplan::time_parameterize(plan.frames, arm.ik(), arm.limits(), to, starts);
   b.timing_s = seconds_since(t1);
@@ -161,14 +161,13 @@ int run(int argc, char** argv) {
   std::printf("scrubplan-run  %s\n", frame.description.c_str());
   std::printf("  arm %s, period %.3g ms, scrub speed %.3g m/s, segments of %zu data points\n",
               arm.name().c_str(), c.period_ms, c.speed, segment_points);
-  std::printf("  memory %s%s\n",
-              heap.tuned ? "one malloc arena, freed memory kept, heap pre-faulted (MB): "
-                         : "allocator not tuned (not glibc, or a sanitizer's allocator)",
-              heap.tuned
-                  ? (std::to_string(heap.reserved >> 20) +
-                     (rt_priority > 0 ? heap.locked ? ", pages locked" : ", mlockall refused" : ""))
-                        .c_str()
-                  : "");
+  std::string memory = "allocator not tuned (not glibc, or a sanitizer's allocator)";
+  if (heap.tuned) {
+    memory = "one malloc arena, freed memory kept, heap pre-faulted (MB): " +
+             std::to_string(heap.reserved >> 20);
+    if (rt_priority > 0) memory += heap.locked ? ", pages locked" : ", mlockall refused";
+  }
+  std::printf("  memory %s\n", memory.c_str());
 
   // ---- plan everything first (the Table 1 baseline), on the same frame ----
   Baseline base;

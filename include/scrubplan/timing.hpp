@@ -405,6 +405,27 @@ ReachTrim trim_to_reach(PathFrames<Scalar>& line, Ik&& ik, const TimingOptions<S
   return trim;
 }
 
+/// What trim_to_reach() did to a whole plan.
+struct ReachTrims {
+  std::size_t samples = 0;  ///< posed samples trimmed off
+  std::size_t lines = 0;    ///< lines that lost some
+  std::size_t posed = 0;    ///< posed samples left (0: no line within the arm's reach)
+};
+
+/// trim_to_reach() on every line of a plan.
+template <typename Scalar, typename Ik>
+ReachTrims trim_to_reach(std::vector<PathFrames<Scalar>>& lines, Ik&& ik,
+                         const TimingOptions<Scalar>& o) {
+  ReachTrims t;
+  for (auto& line : lines) {
+    const ReachTrim one = trim_to_reach(line, ik, o);
+    t.samples += one.total();
+    t.lines += one.total() > 0 ? 1 : 0;
+    t.posed += line.report.with_pose;
+  }
+  return t;
+}
+
 /// Joint setpoints for the planned lines (see the file comment). `lines[i].samples` in the base
 /// frame, as plan_tool_frames() returns them; lines without a pose are skipped; a sample
 /// without a pose inside a line is skipped. `ik(base_T_flange, previous)` → joints or nullopt.
