@@ -50,6 +50,7 @@ using scrubplan_bench::five_people;
 void run_plan(benchmark::State& state, const scrubplan::PointCloud<double>& cloud,
               const scrubplan::PlanOptions<double>& o) {
   std::size_t samples = 0;
+  scrubplan::PlanTimings sum;
   for (auto _ : state) {
     const auto plan = scrubplan::plan_frame(cloud, o);
     if (!plan.ok()) {
@@ -57,9 +58,19 @@ void run_plan(benchmark::State& state, const scrubplan::PointCloud<double>& clou
       return;
     }
     samples = plan.samples();
+    sum.region += plan.timings.region;
+    sum.scan_lines += plan.timings.scan_lines;
+    sum.normals += plan.timings.normals;
+    sum.frames += plan.timings.frames;
     benchmark::DoNotOptimize(plan.frames.data());
   }
   state.counters["samples"] = static_cast<double>(samples);
+  // The stages (plan.timings, wall clock), mean ms per plan.
+  const double per = 1e3 / static_cast<double>(state.iterations());
+  state.counters["region_ms"] = sum.region * per;
+  state.counters["scan_lines_ms"] = sum.scan_lines * per;
+  state.counters["normals_ms"] = sum.normals * per;
+  state.counters["frames_ms"] = sum.frames * per;
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * samples));
 }
 

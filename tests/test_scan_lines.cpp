@@ -114,6 +114,29 @@ TEST_CASE("short lines are dropped with a reason; serpentine reverses every othe
                   scrubplan::Error);
 }
 
+TEST_CASE("the median filter of 3 and 5 points: every ordering, ties included") {
+  // All 5⁵ windows over the values 0..4 (every ordering and every pattern of ties), against the
+  // middle of a sorted copy; the centre column of 5 points gets the window of 5, its neighbours
+  // the window of 3.
+  Eigen::Matrix3Xd raw(3, 5);
+  for (int code = 0; code < 3125; ++code) {
+    for (int k = 0, c = code; k < 5; ++k, c /= 5) raw.col(k).setConstant(double(c % 5));
+    raw.row(1) *= -1.0;  // another order in y
+    const auto f = scrubplan::detail::median_filter(raw, 5);
+    for (int c = 0; c < 3; ++c) {
+      std::vector<double> w5;
+      for (int k = 0; k < 5; ++k) w5.push_back(raw(c, k));
+      std::vector<double> w3(w5.begin(), w5.begin() + 3);
+      std::sort(w5.begin(), w5.end());
+      std::sort(w3.begin(), w3.end());
+      INFO("code " << code << " coordinate " << c);
+      REQUIRE(f(c, 2) == w5[2]);
+      REQUIRE(f(c, 1) == w3[1]);
+      REQUIRE(f(c, 0) == raw(c, 0));
+    }
+  }
+}
+
 TEST_CASE("the median filter is the median of its window, short and long") {
   // Pseudo-random values against a sorted copy of each window (the filter sorts short windows by
   // insertion and selects in long ones).

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <limits>
 #include <random>
+#include <type_traits>
 #include <vector>
 
 #include "support/random_curves.hpp"
@@ -671,4 +672,36 @@ TEMPLATE_TEST_CASE("Deviation threshold: updates every ceil(θ̄/Δ) samples, er
   opt.mode = OrientationMode::contour_threshold;
   CHECK(scrubplan::plan_tool_frames(line.p, line.t, line.n, opt).report.max_axis_error ==
         Approx(omega * 40 * h).margin(test::tol<T>(64)));
+}
+
+TEMPLATE_TEST_CASE("rotation_angle_at_least agrees with the angle of a known relative rotation",
+                   "[tool_frame]", float, double) {
+  using T = TestType;
+  using Mat = Eigen::Matrix3<T>;
+  std::mt19937_64 rng(17);
+  std::uniform_real_distribution<double> angle(0.0, kPi);
+  // b_R = a_R · AngleAxis(θ, axis): the relative rotation's angle is θ by construction. θ̄ on
+  // either side of θ, at least a rounding margin away (float ~1e-6 rad, double ~1e-14 rad: the
+  // tested sin(θ − θ̄) is of the order of θ − θ̄, against rounding of order ε).
+  const double margin = std::is_same_v<T, float> ? 1e-3 : 1e-7;
+  int checked = 0;
+  for (int k = 0; k < 4000; ++k) {
+    const Eigen::Matrix3d a_Rd = random_pose<double>(rng).linear();
+    const double theta = k < 40 ? double(k) * kPi / 39 : angle(rng);
+    const Eigen::Vector3d axis = random_unit<double>(rng);
+    const Eigen::Matrix3d b_Rd = a_Rd * Eigen::AngleAxisd(theta, axis).toRotationMatrix();
+    const Mat a_R = a_Rd.cast<T>(), b_R = b_Rd.cast<T>();
+    for (const double bar : {theta - 10 * margin, theta + 10 * margin, 0.0, kPi, 5 * kDeg}) {
+      if (bar < 0 || bar > kPi || std::abs(bar - theta) < margin) continue;
+      const bool expect = theta >= bar;
+      INFO("theta " << theta << " bar " << bar);
+      CHECK(scrubplan::detail::rotation_angle_at_least<T>(a_R, b_R, T(std::cos(bar)),
+                                                          T(std::sin(bar))) == expect);
+      ++checked;
+    }
+  }
+  CHECK(checked > 12000);
+  // θ̄ = 0 holds for every rotation, the identity included.
+  const Mat I = Mat::Identity();
+  CHECK(scrubplan::detail::rotation_angle_at_least<T>(I, I, T(1), T(0)));
 }

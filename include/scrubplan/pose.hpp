@@ -157,7 +157,9 @@ Scalar wrap_pi(Scalar angle) {
 /// True when R is at the gimbal lock of the ZYX angles, |pitch| = π/2: hypot(R₀₀, R₁₀) ≤ 8ε.
 template <typename Scalar>
 bool is_gimbal_lock(const Eigen::Matrix3<Scalar>& R) {
-  return std::hypot(R(0, 0), R(1, 0)) <= detail::gimbal_lock_threshold<Scalar>();
+  // √(x² + y²) rather than std::hypot (several times slower; the entries are at most 1).
+  return std::sqrt(R(0, 0) * R(0, 0) + R(1, 0) * R(1, 0)) <=
+         detail::gimbal_lock_threshold<Scalar>();
 }
 
 /// (roll, pitch, yaw) with R = Rz(yaw)·Ry(pitch)·Rx(roll): the paper's eq. 17.
@@ -170,7 +172,7 @@ bool is_gimbal_lock(const Eigen::Matrix3<Scalar>& R) {
 template <typename Scalar>
 Eigen::Vector3<Scalar> rotation_to_rpy(const Eigen::Matrix3<Scalar>& R) {
   detail::require_rotation<Scalar>(R, "rotation_to_rpy");
-  const Scalar horizontal = std::hypot(R(0, 0), R(1, 0));  // |cos pitch|
+  const Scalar horizontal = std::sqrt(R(0, 0) * R(0, 0) + R(1, 0) * R(1, 0));  // |cos pitch|
   if (horizontal <= detail::gimbal_lock_threshold<Scalar>()) {
     const Scalar half_pi = Scalar(EIGEN_PI / 2);
     return Eigen::Vector3<Scalar>(Scalar(0), R(2, 0) < Scalar(0) ? half_pi : -half_pi,

@@ -285,7 +285,9 @@ namespace detail {
 template <typename Scalar>
 bool unwrap_into(Scalar a, Scalar ref, Scalar lo, Scalar hi, Scalar tol, Scalar& out) {
   const Scalar two_pi = Scalar(2 * EIGEN_PI);
-  Scalar c = a + two_pi * std::round((ref - a) / two_pi);
+  // Within 3 rad of ref (the usual case along a path) the nearest 2π value is a itself: the
+  // division and rounding below would give k = 0 (3 < π, away from the rounding tie at π).
+  Scalar c = std::abs(ref - a) < Scalar(3) ? a : a + two_pi * std::round((ref - a) / two_pi);
   if (c > hi + tol) {
     c -= two_pi * std::ceil((c - hi - tol) / two_pi);
   } else if (c < lo - tol) {
@@ -316,7 +318,8 @@ IkPose<Scalar> ik_pose(const Model<Scalar>& m, const Pose3<Scalar>& base_T_flang
   p.R = base_T_flange.linear();
   p.C = base_T_flange.translation() - m.d6() * p.R.col(2);
   p.h = p.C.z() - m.d1();
-  p.rho = std::hypot(p.C.x(), p.C.y());
+  // √(x² + y²), not std::hypot (several times slower; no overflow at robot scales).
+  p.rho = std::sqrt(p.C.x() * p.C.x() + p.C.y() * p.C.y());
   p.shoulder_singular = p.rho <= tol;
   // θ1 of shoulder = 1 (u = +ρ); shoulder = 0 is θ1 ± π (u = −ρ). Away from the J1 axis the
   // cosine and sine are C's direction itself (no trigonometry).
@@ -369,11 +372,11 @@ bool ik_shoulder(const Model<Scalar>& m, const IkPose<Scalar>& p, int sh,
 }
 
 // The two wrist solutions (wrist = 0, 1) of shoulder `sa.sh` and elbow `el`, into
-// out[sh + 2·el] and out[sh + 2·el + 4].
+// out[sh + 2·el] and out[sh + 2·el + 4]; `wrists` (bit w: wrist w) says which to fill.
 template <typename Scalar>
 void ik_arm(const Model<Scalar>& m, const IkPose<Scalar>& p, const IkShoulder<Scalar>& sa, int el,
             const JointsIn<Scalar>& reference, const IkOptions<Scalar>& options,
-            std::array<IkSolution<Scalar>, 8>& out) {
+            std::array<IkSolution<Scalar>, 8>& out, unsigned wrists = 3u) {
   const Scalar tol = options.singular_tolerance;
   const Scalar half_pi = Scalar(EIGEN_PI / 2);
   const Scalar a2 = m.a2(), d4 = m.d4();
@@ -387,7 +390,7 @@ void ik_arm(const Model<Scalar>& m, const IkPose<Scalar>& p, const IkShoulder<Sc
   const Scalar psi = theta2 + q3 + half_pi;  // θ2 + θ3, θ3 = q3 + π/2
   const Scalar cpsi = std::cos(psi), spsi = std::sin(psi);
   const Eigen::Matrix3<Scalar> M = wrist_base<Scalar>(c1, s1, cpsi, spsi).transpose() * p.R;
-  const Scalar s5_abs = std::hypot(M(0, 2), M(1, 2));
+  const Scalar s5_abs = std::sqrt(M(0, 2) * M(0, 2) + M(1, 2) * M(1, 2));
   const bool wrist_singular = s5_abs <= tol;
   const Scalar q5_abs = std::atan2(s5_abs, M(2, 2));
   // wrist = 0: q5 ≥ 0, (cos q4, sin q4) = (M02, M12)/sin q5; wrist = 1 is (q4 ± π, −q5,
@@ -409,6 +412,7 @@ void ik_arm(const Model<Scalar>& m, const IkPose<Scalar>& p, const IkShoulder<Sc
   }
   const unsigned flags = flags_elbow | (wrist_singular ? Singularity::wrist : 0u);
   for (int wr = 0; wr < 2; ++wr) {
+    if (!(wrists & (1u << wr))) continue;
     IkSolution<Scalar>& s = out[std::size_t(sh + 2 * el + 4 * wr)];
     const bool turn = wr == 1 && !wrist_singular;
     const Scalar q6_w = wr == 0 ? q6 : wrist_singular ? q6_turned : flip(q6);
@@ -541,7 +545,7 @@ BranchChoice<Scalar> inverse_nearest(const Model<Scalar>& m, const Pose3<Scalar>
   if (!p.shoulder_singular && detail::ik_shoulder<Scalar>(m, p, sh, options, a)) {
     const int el = previous[2] < Scalar(0) ? 1 : 0, wr = previous[4] < Scalar(0) ? 1 : 0;
     std::array<IkSolution<Scalar>, 8> sol;
-    detail::ik_arm<Scalar>(m, p, a, el, previous, options, sol);
+    detail::ik_arm<Scalar>(m, p, a, el, previous, options, sol, 1u << wr);
     const int b = sh + 2 * el + 4 * wr;
     const IkSolution<Scalar>& s = sol[std::size_t(b)];
     if (s.within_limits && !(s.singular & Singularity::wrist)) {

@@ -112,9 +112,28 @@ Eigen::Matrix<Scalar, 3, Eigen::Dynamic> median_filter(
   const Eigen::Index h = window / 2;
   Eigen::Matrix<Scalar, 3, Eigen::Dynamic> out(3, n);
   std::vector<Scalar> buf(static_cast<std::size_t>(window));
+  // The median of 3 and of 5 by min/max (no sorting): med3(a, b, c) = max(min(a, b),
+  // min(max(a, b), c)); med5(a, b, c, d, e) = med3(e, max(min(a, b), min(c, d)),
+  // min(max(a, b), max(c, d))) — the outer pair's larger low and smaller high bracket the
+  // median with e.
+  const auto med3 = [](Scalar a, Scalar b, Scalar c) {
+    return std::max(std::min(a, b), std::min(std::max(a, b), c));
+  };
+  const auto med5 = [&med3](Scalar a, Scalar b, Scalar c, Scalar d, Scalar e) {
+    return med3(e, std::max(std::min(a, b), std::min(c, d)),
+                std::min(std::max(a, b), std::max(c, d)));
+  };
   for (Eigen::Index j = 0; j < n; ++j) {
     // Symmetric window shrinking at the ends, so the end points stay end points.
     const Eigen::Index r = std::min({h, j, n - 1 - j});
+    if (r == 1 || (r == 2 && h == 2)) {
+      for (int c = 0; c < 3; ++c) {
+        out(c, j) =
+            r == 1 ? med3(raw(c, j - 1), raw(c, j), raw(c, j + 1))
+                   : med5(raw(c, j - 2), raw(c, j - 1), raw(c, j), raw(c, j + 1), raw(c, j + 2));
+      }
+      continue;
+    }
     const auto len = static_cast<std::size_t>(2 * r + 1);
     for (int c = 0; c < 3; ++c) {
       for (Eigen::Index k = -r; k <= r; ++k) buf[static_cast<std::size_t>(k + r)] = raw(c, j + k);

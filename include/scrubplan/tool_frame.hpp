@@ -202,6 +202,20 @@ struct ToolGeometry {
 
 namespace detail {
 
+// Whether the rotation angle θ ∈ [0, π] of a_Rᵀ·b_R reaches θ̄ (given as cos θ̄, sin θ̄,
+// θ̄ ∈ [0, π]) — Eigen::AngleAxis(a_Rᵀ·b_R).angle() ≥ θ̄ without trigonometry. With
+// R = a_Rᵀ·b_R, 2 cos θ = tr R − 1 and 2 sin θ = |vee(R − Rᵀ)| (both read off the elementwise
+// products of a_R and b_R, no matrix product); θ ≥ θ̄ ⟺ sin(θ − θ̄) ≥ 0 for θ, θ̄ ∈ [0, π].
+template <typename Scalar>
+bool rotation_angle_at_least(const Eigen::Matrix3<Scalar>& a_R, const Eigen::Matrix3<Scalar>& b_R,
+                             Scalar cos_bar, Scalar sin_bar) {
+  // R(i, j) = a_R.col(i) · b_R.col(j).
+  const auto r = [&](int i, int j) { return a_R.col(i).dot(b_R.col(j)); };
+  const Scalar c2 = r(0, 0) + r(1, 1) + r(2, 2) - Scalar(1);
+  const Eigen::Vector3<Scalar> v(r(2, 1) - r(1, 2), r(0, 2) - r(2, 0), r(1, 0) - r(0, 1));
+  return v.norm() * cos_bar - c2 * sin_bar >= Scalar(0);
+}
+
 template <typename Scalar>
 void require_geometry(const ToolGeometry<Scalar>& g, const char* who) {
   require(std::isfinite(g.tool_length) && g.tool_length > Scalar(0), who,
@@ -512,9 +526,13 @@ PathFrames<typename DP::Scalar> plan_tool_frames(
   // Commanded orientations.
   std::vector<Mat> commanded(n, Mat::Identity());
   std::vector<bool> updated(n, false);
+  // updated[i] and commanded[i] is sample i's own frame, exactly (so its axis error is 0).
+  std::vector<bool> own_frame(n, false);
   if (options.mode == OrientationMode::contour_threshold ||
       options.mode == OrientationMode::deviation_threshold) {
     const bool deviation = options.mode == OrientationMode::deviation_threshold;
+    const Scalar cos_bar = std::cos(options.contour_threshold),
+                 sin_bar = std::sin(options.contour_threshold);
     Mat held = own[static_cast<std::size_t>(first_valid)];
     for (std::size_t i = 0; i < n; ++i) {
       if (!point_ok[i]) {
@@ -523,15 +541,15 @@ PathFrames<typename DP::Scalar> plan_tool_frames(
       const bool valid = out.samples[i].status == FrameStatus::ok;
       const bool first = static_cast<std::ptrdiff_t>(i) == first_valid;
       // Interior samples only (the last has no θ); θ̄ = 0 updates every one (θ_i ≥ 0).
-      // deviation_threshold: the rotation angle from the held orientation to the own frame.
+      // deviation_threshold: the rotation angle θ from the held orientation to the own frame,
+      // θ ≥ θ̄ tested without trigonometry (rotation_angle_at_least).
       const bool turn =
           deviation
-              ? valid && Eigen::AngleAxis<Scalar>(Mat(held.transpose() * own[i])).angle() >=
-                             options.contour_threshold
+              ? valid && detail::rotation_angle_at_least<Scalar>(held, own[i], cos_bar, sin_bar)
               : i > 0 && i + 1 < n && out.samples[i].turning_angle >= options.contour_threshold;
       if (valid && (first || turn)) {
         held = own[i];
-        updated[i] = true;
+        updated[i] = own_frame[i] = true;
       }
       commanded[i] = held;
     }
@@ -552,7 +570,7 @@ PathFrames<typename DP::Scalar> plan_tool_frames(
       if (k == 0) {  // a window of one sample: its exact frame (K = −n bit for bit) or held
         if (out.samples[i].status == FrameStatus::ok) {
           held = own[i];
-          updated[i] = true;
+          updated[i] = own_frame[i] = true;
         }
         commanded[i] = held;
         continue;
@@ -611,7 +629,9 @@ PathFrames<typename DP::Scalar> plan_tool_frames(
     prev_rpy = s.tool_rpy;
     have_prev_rpy = true;
     if (s.normal.cwiseAbs().maxCoeff() > Scalar(0)) {
-      s.axis_error = angle_between<Scalar>(Vec(commanded[i].col(2)), Vec(-s.normal));
+      // Its own frame: K = −n bit for bit, an error of exactly 0.
+      s.axis_error = own_frame[i] ? Scalar(0)
+                                  : angle_between<Scalar>(Vec(commanded[i].col(2)), Vec(-s.normal));
       if (s.axis_error > out.report.max_axis_error) {
         out.report.max_axis_error = s.axis_error;
         out.report.max_axis_error_index = i;
