@@ -241,3 +241,36 @@ TEST_CASE("the lattice region matches the per-pixel region on the rendered back 
     }
   }
 }
+
+TEST_CASE("auto_region: a crop box in another frame equals the same box in the camera frame") {
+  // frame_T_camera with exact entries: x_f = −y_c + 1, y_f = x_c − 2, z_f = z_c + 0.5 (a quarter
+  // turn about z and a translation by dyadic numbers, so that the mapped box is axis-aligned in
+  // the camera frame and both tests compare the same numbers up to the translation's rounding).
+  Eigen::Isometry3d frame_T_camera = Eigen::Isometry3d::Identity();
+  frame_T_camera.linear() << 0, -1, 0, 1, 0, 0, 0, 0, 1;
+  frame_T_camera.translation() << 1.0, -2.0, 0.5;
+  const auto& back = scrubplan::test::back_scene();
+  const Eigen::AlignedBox3d camera_box = back.crop;
+  // The camera box's corners mapped: x_f ∈ [−y_hi + 1, −y_lo + 1], y_f ∈ [x_lo − 2, x_hi − 2].
+  const Eigen::Vector3d lo = camera_box.min(), hi = camera_box.max();
+  const Eigen::AlignedBox3d frame_box(Eigen::Vector3d(-hi.y() + 1, lo.x() - 2, lo.z() + 0.5),
+                                      Eigen::Vector3d(-lo.y() + 1, hi.x() - 2, hi.z() + 0.5));
+  for (const int stride : {1, 4}) {
+    CAPTURE(stride);
+    scrubplan::AutoRegionOptions<double> o;
+    o.stride = stride;
+    o.box = camera_box;
+    const auto in_camera = scrubplan::auto_region(back.render.camera_p, o);
+    o.box = frame_box;
+    o.box_frame_T_camera = frame_T_camera;
+    const auto in_frame = scrubplan::auto_region(back.render.camera_p, o);
+    REQUIRE(in_camera.region);
+    REQUIRE(in_frame.region);
+    // Rounding of the translation can move a point exactly on a face to the other side: allow
+    // a handful of pixels of ~10⁵.
+    const auto [iou, outside] = overlap(*in_frame.region, *in_camera.region);
+    CAPTURE(iou, outside, in_frame.region->count, in_camera.region->count);
+    CHECK(iou > 0.9999);
+    CHECK(in_frame.region->count > 10000);
+  }
+}

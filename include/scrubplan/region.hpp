@@ -44,15 +44,18 @@ struct RegionMask {
   void update() {
     count = 0;
     bounds = {width, height, 0, 0};
+    // Row by row: the first and last set pixel, the count between them.
     for (std::size_t v = 0; v < height; ++v) {
-      for (std::size_t u = 0; u < width; ++u) {
-        if (!mask[v * width + u]) continue;
-        ++count;
-        bounds.u0 = std::min(bounds.u0, u);
-        bounds.v0 = std::min(bounds.v0, v);
-        bounds.u1 = std::max(bounds.u1, u + 1);
-        bounds.v1 = std::max(bounds.v1, v + 1);
-      }
+      const std::uint8_t* row = mask.data() + v * width;
+      const std::uint8_t* first = std::find_if(row, row + width, [](std::uint8_t m) { return m; });
+      if (first == row + width) continue;
+      const std::uint8_t* last = row + width;
+      while (!last[-1]) --last;
+      count += std::size_t(std::count_if(first, last, [](std::uint8_t m) { return m != 0; }));
+      bounds.u0 = std::min(bounds.u0, std::size_t(first - row));
+      bounds.u1 = std::max(bounds.u1, std::size_t(last - row));
+      bounds.v0 = std::min(bounds.v0, v);
+      bounds.v1 = v + 1;
     }
     if (count == 0) bounds = {};
   }
@@ -203,12 +206,17 @@ AutoRegion auto_region(const PointCloud<Scalar>& cloud, const AutoRegionOptions<
     return p.z() >= near && p.z() <= far && std::isfinite(p.x()) && std::isfinite(p.y());
   };
   // The box test axis by axis in the camera frame (each row of box_frame_T_camera once, and
-  // out at the first axis that fails).
+  // out at the first axis that fails); a box in the camera frame itself compares p directly.
   const Eigen::Matrix<Scalar, 3, 4> box_T = o.box_frame_T_camera.matrix().template topRows<3>();
   const Point box_lo = o.box ? o.box->min() : Point::Zero(),
               box_hi = o.box ? o.box->max() : Point::Zero();
   const bool has_box = o.box.has_value();
-  const auto in_box = [&box_T, &box_lo, &box_hi](const Point& p) {
+  const bool box_in_camera = o.box_frame_T_camera.matrix().isIdentity(Scalar(0));
+  const auto in_box = [&box_T, &box_lo, &box_hi, box_in_camera](const Point& p) {
+    if (box_in_camera) {
+      return p.x() >= box_lo.x() && p.x() <= box_hi.x() && p.y() >= box_lo.y() &&
+             p.y() <= box_hi.y() && p.z() >= box_lo.z() && p.z() <= box_hi.z();
+    }
     for (int k = 0; k < 3; ++k) {
       const Scalar c =
           box_T(k, 0) * p.x() + box_T(k, 1) * p.y() + box_T(k, 2) * p.z() + box_T(k, 3);
