@@ -150,19 +150,44 @@ pcl::PointCloud<pcl::PointXYZ>::Ptr pcl_cloud() {
 
 void BM_pcl_normal_estimation(benchmark::State& state) {
   auto cloud = pcl_cloud();
-  // NormalEstimation needs finite points: the valid ones, as an unorganized cloud.
+  // NormalEstimation needs finite points: the valid ones, as an unorganized cloud (built once,
+  // outside the timing). A new frame needs a new kd-tree, so the tree is built in the loop; the
+  // estimator and its output are kept across frames (no fresh 9.8 MB output per call).
   pcl::PointCloud<pcl::PointXYZ>::Ptr valid(new pcl::PointCloud<pcl::PointXYZ>);
   for (const auto& p : cloud->points) {
     if (std::isfinite(p.x)) valid->points.push_back(p);
   }
   valid->width = static_cast<std::uint32_t>(valid->points.size());
   valid->height = 1;
+  pcl::NormalEstimation<pcl::PointXYZ, pcl::Normal> ne;
+  ne.setKSearch(16);
+  pcl::PointCloud<pcl::Normal> out;
   for (auto _ : state) {
-    pcl::NormalEstimation<pcl::PointXYZ, pcl::Normal> ne;
     ne.setInputCloud(valid);
     ne.setSearchMethod(
         pcl::search::KdTree<pcl::PointXYZ>::Ptr(new pcl::search::KdTree<pcl::PointXYZ>));
-    ne.setKSearch(16);
+    ne.compute(out);
+    benchmark::DoNotOptimize(out.points.data());
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * cloud->size()));
+}
+
+using PclIntegral = pcl::IntegralImageNormalEstimation<pcl::PointXYZ, pcl::Normal>;
+
+void configure(PclIntegral& ne, int method) {
+  ne.setNormalEstimationMethod(static_cast<PclIntegral::NormalEstimationMethod>(method));
+  ne.setMaxDepthChangeFactor(0.02f);
+  ne.setNormalSmoothingSize(10.0f);
+}
+
+// A fresh estimator and output per call (as our fresh overload): PCL then allocates and zeroes
+// ~35 MB a call (difference images, integral images, distance map, output), mostly page faults.
+void BM_pcl_integral(benchmark::State& state, int method) {
+  auto cloud = pcl_cloud();
+  for (auto _ : state) {
+    PclIntegral ne;
+    configure(ne, method);
+    ne.setInputCloud(cloud);
     pcl::PointCloud<pcl::Normal> out;
     ne.compute(out);
     benchmark::DoNotOptimize(out.points.data());
@@ -170,18 +195,15 @@ void BM_pcl_normal_estimation(benchmark::State& state) {
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * cloud->size()));
 }
 
-void BM_pcl_integral(benchmark::State& state, int method) {
+// One estimator and output kept across frames (a camera stream, as our workspace overload):
+// setInputCloud per frame, which recomputes the difference and integral images of the frame.
+void BM_pcl_integral_stream(benchmark::State& state, int method) {
   auto cloud = pcl_cloud();
+  PclIntegral ne;
+  configure(ne, method);
+  pcl::PointCloud<pcl::Normal> out;
   for (auto _ : state) {
-    pcl::IntegralImageNormalEstimation<pcl::PointXYZ, pcl::Normal> ne;
-    ne.setNormalEstimationMethod(
-        static_cast<
-            pcl::IntegralImageNormalEstimation<pcl::PointXYZ, pcl::Normal>::NormalEstimationMethod>(
-            method));
-    ne.setMaxDepthChangeFactor(0.02f);
-    ne.setNormalSmoothingSize(10.0f);
     ne.setInputCloud(cloud);
-    pcl::PointCloud<pcl::Normal> out;
     ne.compute(out);
     benchmark::DoNotOptimize(out.points.data());
   }
@@ -191,15 +213,18 @@ void BM_pcl_integral(benchmark::State& state, int method) {
 BENCHMARK(BM_pcl_normal_estimation)
     ->Name("BM_Normals/pcl_normal_estimation_k16")
     ->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(
-    BM_pcl_integral, covariance,
-    int(pcl::IntegralImageNormalEstimation<pcl::PointXYZ, pcl::Normal>::COVARIANCE_MATRIX))
+BENCHMARK_CAPTURE(BM_pcl_integral, covariance, int(PclIntegral::COVARIANCE_MATRIX))
     ->Name("BM_Normals/pcl_integral_covariance")
     ->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(
-    BM_pcl_integral, average_3d_gradient,
-    int(pcl::IntegralImageNormalEstimation<pcl::PointXYZ, pcl::Normal>::AVERAGE_3D_GRADIENT))
+BENCHMARK_CAPTURE(BM_pcl_integral, average_3d_gradient, int(PclIntegral::AVERAGE_3D_GRADIENT))
     ->Name("BM_Normals/pcl_integral_average_3d_gradient")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_pcl_integral_stream, covariance, int(PclIntegral::COVARIANCE_MATRIX))
+    ->Name("BM_Normals/pcl_integral_covariance_stream")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_pcl_integral_stream, average_3d_gradient,
+                  int(PclIntegral::AVERAGE_3D_GRADIENT))
+    ->Name("BM_Normals/pcl_integral_average_3d_gradient_stream")
     ->Unit(benchmark::kMillisecond);
 #endif
 
