@@ -33,7 +33,12 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <vector>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "scrubplan/cloud.hpp"
 #include "scrubplan/error.hpp"
@@ -441,76 +446,496 @@ int dual_at_pixel(const std::vector<Eigen::Matrix<Scalar, 3, 1>>& pts, std::size
 
 }  // namespace detail
 
-/// Reusable buffers of the dense estimators (the smoothed cloud, the summed-area tables): keep
-/// one per camera stream so that repeated frames allocate nothing (fresh multi-megabyte buffers
-/// cost a page fault per 4 KiB page, more than the arithmetic; docs/PERFORMANCE.md).
-template <typename Scalar>
-struct DenseNormalWorkspace {
-  detail::IntegralImages tables;
-  std::vector<Eigen::Matrix<Scalar, 3, 1>> smoothed;
+namespace detail {
+
+// Rows of a cloud as a structure of arrays in `Work` precision: x, y, z and a validity mask m
+// (1 = valid; an invalid entry has m = 0 and coordinates 0). `rows` rows of `stride` entries.
+template <typename Work>
+struct SoaRows {
+  std::size_t rows = 0, stride = 0;
+  std::vector<Work> x, y, z, m;
+  void resize(std::size_t n_rows, std::size_t n_stride) {
+    rows = n_rows;
+    stride = n_stride;
+    const std::size_t n = n_rows * n_stride;
+    for (auto* v : {&x, &y, &z, &m}) {
+      if (v->size() < n) v->resize(n);
+    }
+  }
+  void clear_row(std::size_t k) {
+    for (auto* v : {&x, &y, &z, &m}) {
+      std::fill(v->begin() + static_cast<std::ptrdiff_t>(k * stride),
+                v->begin() + static_cast<std::ptrdiff_t>((k + 1) * stride), Work(0));
+    }
+  }
 };
 
+// The buffers of the smoothed dense path: a ring of 2·smoothing + 1 input rows, one row of
+// column sums (padded by `smoothing` zeros each side), a ring of 2·radius + 1 smoothed rows
+// (padded by `radius` invalid entries each side) plus one all-invalid row for the rows outside
+// the image, and one row of results.
+template <typename Work>
+struct DenseSmoothBuffers {
+  SoaRows<Work> stage, column, smoothed, result;
+  std::vector<std::uint8_t> count;
+};
+
+}  // namespace detail
+
+/// Reusable buffers of the dense estimators: keep one per camera stream so that repeated frames
+/// allocate nothing (fresh multi-megabyte buffers cost a page fault per 4 KiB page, more than the
+/// arithmetic; docs/PERFORMANCE.md). The smoothed dual triangulation needs only a few rows of
+/// buffers (a few hundred KiB at 640 px); reusing the output `DenseNormals` as well matters more.
+template <typename Scalar>
+struct DenseNormalWorkspace {
+  detail::IntegralImages tables;  ///< summed-area tables (no longer used by the dual estimator)
+  std::vector<Eigen::Matrix<Scalar, 3, 1>> smoothed;  ///< no longer filled (kept for the API)
+  detail::DenseSmoothBuffers<float> rows;             ///< the smoothed path's row buffers
+};
+
+namespace detail {
+
+// Sizes `out` for a W × H cloud, reusing its storage (no value is kept: every pixel is written).
+template <typename Scalar>
+void prepare_dense_output(DenseNormals<Scalar>& out, std::size_t W, std::size_t H) {
+  out.width = W;
+  out.height = H;
+  out.missing = 0;
+  out.normals.resize(W * H);
+  out.count.resize(W * H);
+}
+
+template <typename Scalar>
+void zero_dense_range(DenseNormals<Scalar>& out, std::size_t begin, std::size_t end) {
+  if (end <= begin) return;
+  std::fill(out.normals.begin() + static_cast<std::ptrdiff_t>(begin),
+            out.normals.begin() + static_cast<std::ptrdiff_t>(end),
+            Eigen::Matrix<Scalar, 3, 1>::Zero());
+  std::fill(out.count.begin() + static_cast<std::ptrdiff_t>(begin),
+            out.count.begin() + static_cast<std::ptrdiff_t>(end), std::uint8_t(0));
+}
+
+// The unsmoothed dense dual triangulation: one pass over the image, every pixel of `out`
+// written, results bit-identical to dual_at_pixel (the same expressions; the interior pixels
+// skip the image-border tests).
+template <typename Scalar>
+void dense_dual_unsmoothed(const PointCloud<Scalar>& cloud,
+                           const DenseNormalOptions<Scalar>& options, DenseNormals<Scalar>& out) {
+  using Point = Eigen::Matrix<Scalar, 3, 1>;
+  const std::size_t W = cloud.width, H = cloud.height;
+  const std::size_t ub = std::min(options.u_begin, W), ue = std::min(options.u_end, W);
+  const std::size_t vb = std::min(options.v_begin, H), ve = std::min(options.v_end, H);
+  const auto r = static_cast<std::size_t>(options.radius);
+  const Point* pts = cloud.points.data();
+  Point* normals = out.normals.data();
+  std::uint8_t* count = out.count.data();
+  std::size_t missing = 0;
+  if (ub >= ue || vb >= ve) {
+    zero_dense_range(out, 0, W * H);
+    return;
+  }
+  zero_dense_range(out, 0, vb * W);
+  for (std::size_t v = vb; v < ve; ++v) {
+    const std::size_t row = v * W;
+    zero_dense_range(out, row, row + ub);
+    zero_dense_range(out, row + ue, row + W);
+    const bool rows_inside = v >= r && v + r < H;
+    for (std::size_t u = ub; u < ue; ++u) {
+      const std::size_t idx = row + u;
+      const Point& P = pts[idx];
+      normals[idx].setZero();
+      count[idx] = 0;
+      if (!PointCloud<Scalar>::is_valid(P)) continue;
+      Point sum;
+      int used = 0;
+      if (rows_inside && u >= r && u + r < W) {
+        // The same test as depth_continuous, its bound computed once.
+        const Scalar bound = options.max_depth_jump_abs + options.max_depth_jump_rel * P.z();
+        const auto ok = [&](const Point& q) {
+          return PointCloud<Scalar>::is_valid(q) && std::abs(P.z() - q.z()) <= bound;
+        };
+        const Point &R = pts[idx + r], &U = pts[idx - r * W], &L = pts[idx - r],
+                    &D = pts[idx + r * W];
+        const bool have[4] = {ok(R), ok(U), ok(L), ok(D)};
+        if (have[0] && have[1] && have[2] && have[3]) {
+          sum = (R - L).cross(U - D);  // four_triangles' all-four case
+          used = 4;
+        } else {
+          const Point nb[4] = {R, U, L, D};
+          used = four_triangles(P, nb, have, sum);
+        }
+      } else {
+        used = dual_sum_at_pixel(cloud.points, W, H, u, v, r, options, sum);
+      }
+      if (used > 0 && orient_and_normalize(sum, P, options.viewpoint)) {
+        normals[idx] = sum;
+        count[idx] = static_cast<std::uint8_t>(used);
+      } else {
+        ++missing;
+      }
+    }
+  }
+  zero_dense_range(out, ve * W, H * W);
+  out.missing = missing;
+}
+
+// dst[j] += src[j], j < n (SSE2 when available: compilers do not vectorize these loops at -O2).
+inline void add_to(float* __restrict dst, const float* __restrict src, std::size_t n) {
+  std::size_t j = 0;
+#if defined(__SSE2__)
+  for (; j + 4 <= n; j += 4) {
+    _mm_storeu_ps(dst + j, _mm_add_ps(_mm_loadu_ps(dst + j), _mm_loadu_ps(src + j)));
+  }
+#endif
+  for (; j < n; ++j) dst[j] += src[j];
+}
+
+// The box means from the sums (x, y, z, count) in place, at the entries whose centre mask is
+// set; the others become invalid (0, m = 0).
+inline void box_means(float* __restrict x, float* __restrict y, float* __restrict z,
+                      float* __restrict m, const float* __restrict centre, std::size_t n) {
+  std::size_t j = 0;
+#if defined(__SSE2__)
+  const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
+  for (; j + 4 <= n; j += 4) {
+    const __m128 ok = _mm_cmpgt_ps(_mm_loadu_ps(centre + j), zero);
+    const __m128 k = _mm_or_ps(_mm_and_ps(ok, _mm_loadu_ps(m + j)), _mm_andnot_ps(ok, one));
+    const __m128 inv = _mm_and_ps(ok, _mm_div_ps(one, k));
+    _mm_storeu_ps(x + j, _mm_mul_ps(_mm_loadu_ps(x + j), inv));
+    _mm_storeu_ps(y + j, _mm_mul_ps(_mm_loadu_ps(y + j), inv));
+    _mm_storeu_ps(z + j, _mm_mul_ps(_mm_loadu_ps(z + j), inv));
+    _mm_storeu_ps(m + j, _mm_and_ps(ok, one));
+  }
+#endif
+  for (; j < n; ++j) {
+    const bool ok = centre[j] > 0.0f;
+    const float inv = ok ? 1.0f / m[j] : 0.0f;
+    x[j] *= inv;
+    y[j] *= inv;
+    z[j] *= inv;
+    m[j] = ok ? 1.0f : 0.0f;
+  }
+}
+
+// One row of the smoothed four-triangle normals. p*, u*, d*: the smoothed centre row and the
+// rows `r` up and down, each entry j the window's pixel j (a padded row: p[j ± r] exist); m = 1
+// where valid. Writes the unit normal toward (vx, vy, vz) or 0, and the triangle count or 0.
+struct DualRow {
+  const float *px, *py, *pz, *pm, *ux, *uy, *uz, *um, *dx, *dy, *dz, *dm;
+  std::size_t r, n;
+  float jump_abs, jump_rel, vx, vy, vz;
+  float *nx, *ny, *nz, *nc;
+
+  // Entry j by the scalar path (the vector path's tail and its reference).
+  void scalar(std::size_t j) const {
+    const float Px = px[j], Py = py[j], Pz = pz[j];
+    const float bound = jump_abs + jump_rel * Pz;
+    float o[4][3];
+    float h[4];
+    const float* qx[4] = {px + r, ux, px - r, dx};  // R, U, L, D
+    const float* qy[4] = {py + r, uy, py - r, dy};
+    const float* qz[4] = {pz + r, uz, pz - r, dz};
+    const float* qm[4] = {pm + r, um, pm - r, dm};
+    for (int k = 0; k < 4; ++k) {
+      const bool use = qm[k][j] > 0.0f && std::abs(Pz - qz[k][j]) <= bound;
+      h[k] = use ? 1.0f : 0.0f;
+      o[k][0] = use ? qx[k][j] - Px : 0.0f;
+      o[k][1] = use ? qy[k][j] - Py : 0.0f;
+      o[k][2] = use ? qz[k][j] - Pz : 0.0f;
+    }
+    float sx = 0, sy = 0, sz = 0, used = 0;
+    for (int k = 0; k < 4; ++k) {
+      const float* a = o[k];
+      const float* b = o[(k + 1) & 3];
+      sx += a[1] * b[2] - a[2] * b[1];
+      sy += a[2] * b[0] - a[0] * b[2];
+      sz += a[0] * b[1] - a[1] * b[0];
+      used += h[k] * h[(k + 1) & 3];
+    }
+    const float len2 = sx * sx + sy * sy + sz * sz;
+    const bool ok =
+        pm[j] > 0.0f && used > 0.0f && len2 > 0.0f && len2 <= std::numeric_limits<float>::max();
+    const float inv = ok ? 1.0f / std::sqrt(len2) : 0.0f;
+    const float toward = sx * (vx - Px) + sy * (vy - Py) + sz * (vz - Pz);
+    const float k = toward < 0.0f ? -inv : inv;
+    nx[j] = sx * k;
+    ny[j] = sy * k;
+    nz[j] = sz * k;
+    nc[j] = ok ? used : 0.0f;
+  }
+
+  void run() const {
+    std::size_t j = 0;
+#if defined(__SSE2__)
+    const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
+    const __m128 abs_mask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+    const __m128 sign_mask = _mm_castsi128_ps(_mm_set1_epi32(std::int32_t(0x80000000U)));
+    const __m128 big = _mm_set1_ps(std::numeric_limits<float>::max());
+    const __m128 ja = _mm_set1_ps(jump_abs), jr = _mm_set1_ps(jump_rel);
+    const __m128 Vx = _mm_set1_ps(vx), Vy = _mm_set1_ps(vy), Vz = _mm_set1_ps(vz);
+    for (; j + 4 <= n; j += 4) {
+      const __m128 Px = _mm_loadu_ps(px + j), Py = _mm_loadu_ps(py + j), Pz = _mm_loadu_ps(pz + j);
+      const __m128 bound = _mm_add_ps(ja, _mm_mul_ps(jr, Pz));
+      // Neighbour offsets from P, zero where the neighbour is invalid or across a depth jump.
+      const auto take = [&](const float* qx, const float* qy, const float* qz, const float* qm,
+                            __m128& ox, __m128& oy, __m128& oz) {
+        const __m128 Qz = _mm_loadu_ps(qz + j);
+        const __m128 h = _mm_and_ps(_mm_cmpgt_ps(_mm_loadu_ps(qm + j), zero),
+                                    _mm_cmple_ps(_mm_and_ps(_mm_sub_ps(Pz, Qz), abs_mask), bound));
+        ox = _mm_and_ps(h, _mm_sub_ps(_mm_loadu_ps(qx + j), Px));
+        oy = _mm_and_ps(h, _mm_sub_ps(_mm_loadu_ps(qy + j), Py));
+        oz = _mm_and_ps(h, _mm_sub_ps(Qz, Pz));
+        return _mm_and_ps(h, one);
+      };
+      __m128 ax, ay, az, bx, by, bz, cx, cy, cz, ex, ey, ez;
+      const __m128 h0 = take(px + r, py + r, pz + r, pm + r, ax, ay, az);
+      const __m128 h1 = take(ux, uy, uz, um, bx, by, bz);
+      const __m128 h2 = take(px - r, py - r, pz - r, pm - r, cx, cy, cz);
+      const __m128 h3 = take(dx, dy, dz, dm, ex, ey, ez);
+      const auto mul = [](__m128 a, __m128 b) { return _mm_mul_ps(a, b); };
+      const auto crs = [&](__m128 a1, __m128 a2, __m128 b1, __m128 b2) {
+        return _mm_sub_ps(mul(a1, b2), mul(a2, b1));
+      };
+      // Σ d_k × d_{k+1} over R, U, L, D (cyclic), component by component.
+      const __m128 sx = _mm_add_ps(_mm_add_ps(crs(ay, az, by, bz), crs(by, bz, cy, cz)),
+                                   _mm_add_ps(crs(cy, cz, ey, ez), crs(ey, ez, ay, az)));
+      const __m128 sy = _mm_add_ps(_mm_add_ps(crs(az, ax, bz, bx), crs(bz, bx, cz, cx)),
+                                   _mm_add_ps(crs(cz, cx, ez, ex), crs(ez, ex, az, ax)));
+      const __m128 sz = _mm_add_ps(_mm_add_ps(crs(ax, ay, bx, by), crs(bx, by, cx, cy)),
+                                   _mm_add_ps(crs(cx, cy, ex, ey), crs(ex, ey, ax, ay)));
+      const __m128 used =
+          _mm_add_ps(_mm_add_ps(mul(h0, h1), mul(h1, h2)), _mm_add_ps(mul(h2, h3), mul(h3, h0)));
+      const __m128 len2 = _mm_add_ps(_mm_add_ps(mul(sx, sx), mul(sy, sy)), mul(sz, sz));
+      const __m128 ok =
+          _mm_and_ps(_mm_and_ps(_mm_cmpgt_ps(_mm_loadu_ps(pm + j), zero), _mm_cmpgt_ps(used, zero)),
+                     _mm_and_ps(_mm_cmpgt_ps(len2, zero), _mm_cmple_ps(len2, big)));
+      const __m128 safe = _mm_or_ps(_mm_and_ps(ok, len2), _mm_andnot_ps(ok, one));
+      const __m128 inv = _mm_and_ps(ok, _mm_div_ps(one, _mm_sqrt_ps(safe)));
+      const __m128 toward =
+          _mm_add_ps(_mm_add_ps(mul(sx, _mm_sub_ps(Vx, Px)), mul(sy, _mm_sub_ps(Vy, Py))),
+                     mul(sz, _mm_sub_ps(Vz, Pz)));
+      const __m128 k = _mm_xor_ps(inv, _mm_and_ps(_mm_cmplt_ps(toward, zero), sign_mask));
+      _mm_storeu_ps(nx + j, mul(sx, k));
+      _mm_storeu_ps(ny + j, mul(sy, k));
+      _mm_storeu_ps(nz + j, mul(sz, k));
+      _mm_storeu_ps(nc + j, _mm_and_ps(ok, used));
+    }
+#endif
+    for (; j < n; ++j) scalar(j);
+  }
+};
+
+// The smoothed dense dual triangulation in single precision, streamed over rows: each input row
+// is converted once into a ring of 2s + 1 rows, the (2s + 1)² box mean of the valid points is a
+// vertical then a horizontal sum of those rows, and the four-triangle normal of row w is
+// computed as soon as the smoothed row w + radius exists — a working set of a few hundred KiB
+// instead of whole-image tables. The per-pixel loops have no branches (the neighbours are
+// selected by masks, the triangles summed as Σ d_k × d_{k+1} over the neighbour offsets
+// d_k = n_k − P, zero when neighbour k is not used, which equals Σ (n_k − P) × (n_{k+1} − n_k)
+// over the used consecutive pairs), so that compilers vectorize them.
+template <typename Scalar>
+void dense_dual_smoothed(const PointCloud<Scalar>& cloud, const DenseNormalOptions<Scalar>& options,
+                         DenseSmoothBuffers<float>& buf, DenseNormals<Scalar>& out) {
+  using F = float;
+  using Point = Eigen::Matrix<Scalar, 3, 1>;
+  const std::size_t W = cloud.width, H = cloud.height;
+  const std::size_t ub = std::min(options.u_begin, W), ue = std::min(options.u_end, W);
+  const std::size_t vb = std::min(options.v_begin, H), ve = std::min(options.v_end, H);
+  if (ub >= ue || vb >= ve) {
+    zero_dense_range(out, 0, W * H);
+    return;
+  }
+  const auto r = static_cast<std::size_t>(options.radius);
+  const auto s = static_cast<std::size_t>(options.smoothing);
+  // Smoothed points are needed in the window and `r` around it; input `s` around that.
+  const std::size_t su0 = ub > r ? ub - r : 0, su1 = std::min(W, ue + r);
+  const std::size_t sv0 = vb > r ? vb - r : 0, sv1 = std::min(H, ve + r);
+  const std::size_t iu0 = su0 > s ? su0 - s : 0, iu1 = std::min(W, su1 + s);
+  const std::size_t K1 = 2 * s + 1, K2 = 2 * r + 1;
+  const std::size_t in_w = iu1 - iu0;            // stage row: columns iu0..iu1
+  const std::size_t col_w = in_w + 2 * s;        // column sums, padded by s zeros each side
+  const std::size_t sm_w = (su1 - su0) + 2 * r;  // smoothed row, padded by r invalid each side
+  buf.stage.resize(K1, in_w);
+  buf.column.resize(1, col_w);
+  buf.column.clear_row(0);
+  buf.smoothed.resize(K2 + 1, sm_w);  // the last row: all invalid
+  for (std::size_t k = 0; k <= K2; ++k) buf.smoothed.clear_row(k);
+  buf.result.resize(1, ue - ub);
+  if (buf.count.size() < ue - ub) buf.count.resize(ue - ub);
+
+  const Point* pts = cloud.points.data();
+  const auto stage_row = [&](std::size_t q) {  // input row q → stage slot q mod K1
+    const std::size_t o = (q % K1) * in_w;
+    F* __restrict x = buf.stage.x.data() + o;
+    F* __restrict y = buf.stage.y.data() + o;
+    F* __restrict z = buf.stage.z.data() + o;
+    F* __restrict m = buf.stage.m.data() + o;
+    const Point* p = pts + q * W + iu0;
+    for (std::size_t j = 0; j < in_w; ++j) {
+      const Scalar X = p[j].x(), Y = p[j].y(), Z = p[j].z();
+      // is_valid without branches: a NaN or an infinity makes the sum NaN.
+      const bool ok = (X - X) + (Y - Y) + (Z - Z) == Scalar(0);
+      x[j] = ok ? static_cast<F>(X) : F(0);
+      y[j] = ok ? static_cast<F>(Y) : F(0);
+      z[j] = ok ? static_cast<F>(Z) : F(0);
+      m[j] = ok ? F(1) : F(0);
+    }
+  };
+  const auto smooth_row = [&](std::size_t t) {  // smoothed row t → smoothed slot t mod K2
+    const std::size_t q0 = t >= s ? t - s : 0, q1 = std::min(H, t + s + 1);
+    // Vertical sums of the stage rows q0..q1 into the padded column row.
+    F* cx = buf.column.x.data() + s;
+    F* cy = buf.column.y.data() + s;
+    F* cz = buf.column.z.data() + s;
+    F* cm = buf.column.m.data() + s;
+    for (std::size_t q = q0; q < q1; ++q) {
+      const std::size_t o = (q % K1) * in_w;
+      const F* __restrict x = buf.stage.x.data() + o;
+      const F* __restrict y = buf.stage.y.data() + o;
+      const F* __restrict z = buf.stage.z.data() + o;
+      const F* __restrict m = buf.stage.m.data() + o;
+      if (q == q0) {
+        std::copy(x, x + in_w, cx);
+        std::copy(y, y + in_w, cy);
+        std::copy(z, z + in_w, cz);
+        std::copy(m, m + in_w, cm);
+        continue;
+      }
+      add_to(cx, x, in_w);
+      add_to(cy, y, in_w);
+      add_to(cz, z, in_w);
+      add_to(cm, m, in_w);
+    }
+    // Horizontal sums over 2s + 1 columns: smoothed column u (su0 ≤ u < su1) is the window
+    // centred on column sum index u − iu0 + s (padded); its first tap is u − iu0.
+    const std::size_t n = su1 - su0, first = su0 - iu0;
+    const std::size_t o = (t % K2) * sm_w + r;
+    F* __restrict sx = buf.smoothed.x.data() + o;
+    F* __restrict sy = buf.smoothed.y.data() + o;
+    F* __restrict sz = buf.smoothed.z.data() + o;
+    F* __restrict sm = buf.smoothed.m.data() + o;
+    const F* bx = buf.column.x.data() + first;
+    const F* by = buf.column.y.data() + first;
+    const F* bz = buf.column.z.data() + first;
+    const F* bm = buf.column.m.data() + first;
+    std::copy(bx, bx + n, sx);
+    std::copy(by, by + n, sy);
+    std::copy(bz, bz + n, sz);
+    std::copy(bm, bm + n, sm);
+    for (std::size_t d = 1; d < K1; ++d) {
+      add_to(sx, bx + d, n);
+      add_to(sy, by + d, n);
+      add_to(sz, bz + d, n);
+      add_to(sm, bm + d, n);
+    }
+    // The mean at the valid pixels only (the centre's own mask, from its stage row).
+    box_means(sx, sy, sz, sm, buf.stage.m.data() + (t % K1) * in_w + (su0 - iu0), n);
+  };
+  const F jump_abs = static_cast<F>(options.max_depth_jump_abs);
+  const F jump_rel = static_cast<F>(options.max_depth_jump_rel);
+  const F vx = static_cast<F>(options.viewpoint.x()), vy = static_cast<F>(options.viewpoint.y()),
+          vz = static_cast<F>(options.viewpoint.z());
+  std::size_t missing = 0;
+  const auto slot = [&](std::ptrdiff_t w) -> std::size_t {  // smoothed slot of row w
+    return (w < 0 || w >= std::ptrdiff_t(H)) ? K2 : std::size_t(w) % K2;
+  };
+  const auto dual_row = [&](std::size_t w) {
+    const std::ptrdiff_t iw = std::ptrdiff_t(w), ir = std::ptrdiff_t(r);
+    // Pixel u of the window is entry u − su0 + r of a padded smoothed row.
+    const std::size_t oc = slot(iw) * sm_w + r + (ub - su0);
+    const std::size_t ou = slot(iw - ir) * sm_w + r + (ub - su0);
+    const std::size_t od = slot(iw + ir) * sm_w + r + (ub - su0);
+    const F* __restrict px = buf.smoothed.x.data() + oc;
+    const F* __restrict py = buf.smoothed.y.data() + oc;
+    const F* __restrict pz = buf.smoothed.z.data() + oc;
+    const F* __restrict pm = buf.smoothed.m.data() + oc;
+    const F* __restrict ux = buf.smoothed.x.data() + ou;
+    const F* __restrict uy = buf.smoothed.y.data() + ou;
+    const F* __restrict uz = buf.smoothed.z.data() + ou;
+    const F* __restrict um = buf.smoothed.m.data() + ou;
+    const F* __restrict dx = buf.smoothed.x.data() + od;
+    const F* __restrict dy = buf.smoothed.y.data() + od;
+    const F* __restrict dz = buf.smoothed.z.data() + od;
+    const F* __restrict dm = buf.smoothed.m.data() + od;
+    const std::size_t n = ue - ub;
+    const DualRow kernel{px,
+                         py,
+                         pz,
+                         pm,
+                         ux,
+                         uy,
+                         uz,
+                         um,
+                         dx,
+                         dy,
+                         dz,
+                         dm,
+                         r,
+                         n,
+                         jump_abs,
+                         jump_rel,
+                         vx,
+                         vy,
+                         vz,
+                         buf.result.x.data(),
+                         buf.result.y.data(),
+                         buf.result.z.data(),
+                         buf.result.m.data()};
+    kernel.run();
+    const F* nx = buf.result.x.data();
+    const F* ny = buf.result.y.data();
+    const F* nz = buf.result.z.data();
+    const F* nc = buf.result.m.data();
+    const std::size_t row = w * W;
+    Point* normals = out.normals.data() + row + ub;
+    std::uint8_t* count = out.count.data() + row + ub;
+    for (std::size_t j = 0; j < n; ++j) {
+      normals[j] = Point(Scalar(nx[j]), Scalar(ny[j]), Scalar(nz[j]));
+      count[j] = static_cast<std::uint8_t>(nc[j]);
+      missing += (pm[j] > F(0) && !(nc[j] > F(0))) ? 1U : 0U;
+    }
+    zero_dense_range(out, row, row + ub);
+    zero_dense_range(out, row + ue, row + W);
+  };
+
+  zero_dense_range(out, 0, vb * W);
+  // Stage rows up to q_next − 1 are converted; smoothed row t needs rows up to t + s.
+  std::size_t q_next = sv0 > s ? sv0 - s : 0;
+  for (std::size_t t = sv0; t < sv1; ++t) {
+    for (; q_next < std::min(H, t + s + 1); ++q_next) stage_row(q_next);
+    smooth_row(t);
+    if (t >= vb + r && t - r < ve) dual_row(t - r);
+  }
+  // The last window rows, whose lower neighbour row is outside the image.
+  for (std::size_t w = std::max(vb, sv1 > r ? sv1 - r : 0); w < ve; ++w) dual_row(w);
+  zero_dense_range(out, ve * W, H * W);
+  out.missing = missing;
+}
+
+}  // namespace detail
+
 /// Dual-triangulation normals at every valid pixel of an organized cloud (see the file comment),
-/// into `out`, reusing `ws` and out's storage.
+/// into `out`, reusing `ws` and out's storage (nothing is allocated once both have been used
+/// on a cloud of the same size). Without smoothing the results are those of the per-pixel
+/// estimator (bit-identical, double precision when Scalar is double). With smoothing the box mean
+/// and the four triangles are computed in single precision (a vectorized row stream; within
+/// about 1e-5 rad of a double-precision evaluation, tests/test_normals.cpp).
 /// @throws scrubplan::Error if the cloud is not organized or radius < 1, smoothing < 0.
 template <typename Scalar>
 void dense_dual_triangulation_normals(const PointCloud<Scalar>& cloud,
                                       const DenseNormalOptions<Scalar>& options,
                                       DenseNormalWorkspace<Scalar>& ws, DenseNormals<Scalar>& out) {
-  using Point = Eigen::Matrix<Scalar, 3, 1>;
   cloud.check();
   detail::require(cloud.organized(),
                   "dense_dual_triangulation_normals: the cloud is not organized");
   detail::require(options.radius >= 1 && options.smoothing >= 0,
                   "dense_dual_triangulation_normals: radius must be >= 1 and smoothing >= 0, got ",
                   options.radius, ", ", options.smoothing);
-  const std::size_t W = cloud.width, H = cloud.height;
-  const std::vector<Point>* pts = &cloud.points;
+  detail::prepare_dense_output(out, cloud.width, cloud.height);
   if (options.smoothing > 0) {
-    detail::IntegralImages& ii = ws.tables;
-    ii.build(cloud, false);
-    const auto r = static_cast<std::size_t>(options.smoothing);
-    ws.smoothed.assign(cloud.points.size(), Point::Constant(PointCloud<Scalar>::quiet_nan()));
-    // Smoothed points are needed in the window and `radius` around it.
-    const auto m = static_cast<std::size_t>(options.radius);
-    const std::size_t sv0 = options.v_begin > m ? options.v_begin - m : 0;
-    const std::size_t sv1 = options.v_end >= H ? H : std::min(H, options.v_end + m);
-    const std::size_t su0 = options.u_begin > m ? options.u_begin - m : 0;
-    const std::size_t su1 = options.u_end >= W ? W : std::min(W, options.u_end + m);
-    for (std::size_t v = sv0; v < sv1; ++v) {
-      const std::size_t v0 = v >= r ? v - r : 0, v1 = std::min(H, v + r + 1);
-      for (std::size_t u = su0; u < su1; ++u) {
-        const Point& p = cloud.points[v * W + u];
-        if (!PointCloud<Scalar>::is_valid(p)) continue;
-        const std::size_t u0 = u >= r ? u - r : 0, u1 = std::min(W, u + r + 1);
-        const double k = ii.box(ii.n, u0, v0, u1, v1);
-        ws.smoothed[v * W + u] = Point(Scalar(ii.box(ii.s[0], u0, v0, u1, v1) / k),
-                                       Scalar(ii.box(ii.s[1], u0, v0, u1, v1) / k),
-                                       Scalar(ii.box(ii.s[2], u0, v0, u1, v1) / k));
-      }
-    }
-    pts = &ws.smoothed;
-  }
-  out.width = W;
-  out.height = H;
-  out.missing = 0;
-  out.normals.assign(cloud.points.size(), Point::Zero());
-  out.count.assign(cloud.points.size(), 0);
-  const auto r = static_cast<std::size_t>(options.radius);
-  for (std::size_t v = options.v_begin; v < std::min(H, options.v_end); ++v) {
-    for (std::size_t u = options.u_begin; u < std::min(W, options.u_end); ++u) {
-      const std::size_t idx = v * W + u;
-      const Point& P = (*pts)[idx];
-      if (!PointCloud<Scalar>::is_valid(P)) continue;
-      Point n;
-      const int used = detail::dual_at_pixel(*pts, W, H, u, v, r, options, n);
-      if (used > 0) {
-        out.normals[idx] = n;
-        out.count[idx] = static_cast<std::uint8_t>(used);
-      } else {
-        ++out.missing;
-      }
-    }
+    detail::dense_dual_smoothed(cloud, options, ws.rows, out);
+  } else {
+    detail::dense_dual_unsmoothed(cloud, options, out);
   }
 }
 
