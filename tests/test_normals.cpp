@@ -2,6 +2,7 @@
 // organized clouds, the PCA baseline, and the error statistics — against analytic surfaces.
 #include "scrubplan/normals.hpp"
 
+#include <array>
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <random>
@@ -258,4 +259,191 @@ TEST_CASE("four triangles: the one-cross-product path equals the explicit sum of
     CHECK(scrubplan::detail::four_triangles(P, nb, three, sum) == 2);
     CHECK((sum - two).norm() <= 1e-14 * (1 + two.norm()));
   }
+}
+
+namespace {
+
+// A sphere in front of a tilted wall, with depth noise and 8 % holes: every case of the dense
+// estimators (neighbours missing, across the silhouette, image borders).
+scrubplan::test::Render noisy_scene(std::size_t w, std::size_t h, std::uint64_t seed) {
+  const auto K = scrubplan::test::small_camera(w, h);
+  const scrubplan::test::Sphere sphere{{0.02, -0.01, 0.6}, 0.12};
+  const scrubplan::test::Plane wall{Eigen::Vector3d(0.2, -0.1, -1).normalized(), -0.9};
+  auto scene = scrubplan::test::ray_cast(K, sphere, wall);
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> noise(0.0, 0.001);
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  for (auto& p : scene.cloud.points) {
+    if (!p.allFinite()) continue;
+    if (u01(rng) < 0.08) {
+      p.setConstant(std::nan(""));
+      continue;
+    }
+    p *= 1.0 + noise(rng) / p.z();
+  }
+  return scene;
+}
+
+// The box mean of the valid points of the (2s+1)² window at each valid pixel, in double: the
+// definition of DenseNormalOptions::smoothing, pixel by pixel.
+scrubplan::PointCloud<double> box_mean(const scrubplan::PointCloud<double>& c, int s) {
+  scrubplan::PointCloud<double> out(c.width, c.height);
+  const long W = long(c.width), H = long(c.height);
+  for (long v = 0; v < H; ++v) {
+    for (long u = 0; u < W; ++u) {
+      if (!c.valid(std::size_t(v * W + u))) continue;
+      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+      int n = 0;
+      for (long b = std::max(0L, v - s); b <= std::min(H - 1, v + s); ++b) {
+        for (long a = std::max(0L, u - s); a <= std::min(W - 1, u + s); ++a) {
+          const auto& q = c.points[std::size_t(b * W + a)];
+          if (!c.is_valid(q)) continue;
+          sum += q;
+          ++n;
+        }
+      }
+      out.points[std::size_t(v * W + u)] = sum / n;
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("dense dual triangulation without smoothing equals the per-pixel estimator bit for bit") {
+  const auto scene = noisy_scene(97, 75, 3);
+  const auto& c = scene.cloud;
+  scrubplan::DenseNormalWorkspace<double> ws;
+  scrubplan::DenseNormals<double> out;
+  // A first call on another cloud leaves stale, differently sized contents in `out`.
+  scrubplan::dense_dual_triangulation_normals(noisy_scene(40, 30, 4).cloud, {}, ws, out);
+  for (const auto& [r, u0, u1, v0, v1] : {std::array<std::size_t, 5>{1, 0, 1000, 0, 1000},
+                                          std::array<std::size_t, 5>{4, 0, 1000, 0, 1000},
+                                          std::array<std::size_t, 5>{3, 10, 60, 7, 70}}) {
+    scrubplan::DenseNormalOptions<double> o;
+    o.radius = int(r);
+    o.u_begin = u0;
+    o.u_end = u1;
+    o.v_begin = v0;
+    o.v_end = v1;
+    scrubplan::dense_dual_triangulation_normals(c, o, ws, out);
+    REQUIRE(out.normals.size() == c.size());
+    REQUIRE(out.count.size() == c.size());
+    std::size_t missing = 0, with = 0;
+    for (std::size_t v = 0; v < c.height; ++v) {
+      for (std::size_t u = 0; u < c.width; ++u) {
+        const std::size_t i = v * c.width + u;
+        Eigen::Vector3d n = Eigen::Vector3d::Zero();
+        int used = 0;
+        if (u >= u0 && u < u1 && v >= v0 && v < v1 && c.valid(i)) {
+          used = scrubplan::detail::dual_at_pixel(c.points, c.width, c.height, u, v, r, o, n);
+          missing += used == 0 ? 1U : 0U;
+          with += used > 0 ? 1U : 0U;
+        }
+        if (used == 0) n.setZero();
+        REQUIRE(int(out.count[i]) == used);
+        for (int k = 0; k < 3; ++k) REQUIRE(out.normals[i][k] == n[k]);
+      }
+    }
+    CHECK(out.missing == missing);
+    CHECK(with > 1000);
+    // The fresh overload gives the same.
+    const auto fresh = scrubplan::dense_dual_triangulation_normals(c, o);
+    CHECK(fresh.normals == out.normals);
+    CHECK(fresh.count == out.count);
+  }
+}
+
+TEST_CASE("smoothed dense dual triangulation (single precision) agrees with a double reference") {
+  const auto scene = noisy_scene(131, 101, 9);
+  const auto& c = scene.cloud;
+  scrubplan::DenseNormalWorkspace<double> ws;
+  scrubplan::DenseNormals<double> out;
+  for (const auto& [r, s, u0, u1, v0, v1] : {std::array<std::size_t, 6>{4, 2, 0, 1000, 0, 1000},
+                                             std::array<std::size_t, 6>{2, 1, 0, 1000, 0, 1000},
+                                             std::array<std::size_t, 6>{8, 4, 0, 1000, 0, 1000},
+                                             std::array<std::size_t, 6>{3, 2, 20, 90, 5, 64}}) {
+    scrubplan::DenseNormalOptions<double> o;
+    o.radius = int(r);
+    o.smoothing = int(s);
+    o.u_begin = u0;
+    o.u_end = u1;
+    o.v_begin = v0;
+    o.v_end = v1;
+    scrubplan::dense_dual_triangulation_normals(c, o, ws, out);
+    const auto smooth = box_mean(c, int(s));
+    std::size_t compared = 0, count_differs = 0, missing = 0;
+    double worst = 0;
+    for (std::size_t v = 0; v < c.height; ++v) {
+      for (std::size_t u = 0; u < c.width; ++u) {
+        const std::size_t i = v * c.width + u;
+        Eigen::Vector3d n = Eigen::Vector3d::Zero();
+        int used = 0;
+        const bool inside = u >= u0 && u < u1 && v >= v0 && v < v1 && c.valid(i);
+        if (inside) {
+          used = scrubplan::detail::dual_at_pixel(smooth.points, c.width, c.height, u, v, r, o, n);
+          missing += used == 0 ? 1U : 0U;
+        }
+        if (!inside) {
+          REQUIRE(out.count[i] == 0);
+          REQUIRE(out.normals[i].isZero(0));
+          continue;
+        }
+        if (int(out.count[i]) != used) {
+          ++count_differs;  // a depth-jump test within float rounding of its bound
+          continue;
+        }
+        if (used == 0) {
+          CHECK(out.normals[i].isZero(0));
+          continue;
+        }
+        CHECK(out.normals[i].norm() == Approx(1.0).epsilon(1e-6));
+        worst = std::max(worst, angle(out.normals[i], n));
+        ++compared;
+      }
+    }
+    INFO("r " << r << " s " << s << ": " << compared << " compared, worst " << worst << " rad, "
+              << count_differs << " counts differ");
+    CHECK(compared > 3000);
+    CHECK(count_differs <= compared / 1000);
+    CHECK(worst < 1e-4);
+    CHECK(out.missing + count_differs >= missing);
+    CHECK(out.missing <= missing + count_differs);
+  }
+}
+
+TEST_CASE("smoothed dense normals of a plane and a cylinder against the analytic truth") {
+  const auto K = scrubplan::test::small_camera(160, 120);
+  scrubplan::DenseNormalOptions<double> o;
+  o.radius = 4;
+  o.smoothing = 2;
+  // The box mean of coplanar points stays on the plane: exact up to float rounding (an ulp of
+  // a coordinate at 0.8 m, 6e-8 m, over the 5 mm half-baseline of r = 4 is 1.2e-5 rad; a few
+  // ulps stay below 0.01° = 1.7e-4 rad).
+  const scrubplan::test::Plane tilted{Eigen::Vector3d(0.3, 0.2, -1).normalized(), -0.8};
+  const auto plane = scrubplan::test::ray_cast(K, tilted);
+  const auto p = scrubplan::dense_dual_triangulation_normals(plane.cloud, o);
+  const auto ps = scrubplan::compare_normals(p.normals, plane.truth);
+  CHECK(ps.compared == plane.cloud.size());
+  CHECK(p.missing == 0);
+  CHECK(ps.max_deg < 0.01);
+  // A cylinder of radius 0.1 m at 0.5 m: the window spans ≈ 8 mm of its surface (≈ 5° of arc)
+  // and is symmetric about the pixel, so the normals stay radial away from the silhouette.
+  const scrubplan::test::Cylinder cyl{{0, 0, 0.5}, 0.1, 0.5};
+  const auto cy = scrubplan::test::ray_cast(K, cyl);
+  const auto cn = scrubplan::dense_dual_triangulation_normals(cy.cloud, o);
+  std::vector<Eigen::Vector3d> inner(cn.normals.size(), Eigen::Vector3d::Zero());
+  for (std::size_t i = 0; i < cn.normals.size(); ++i) {
+    const auto& q = cy.cloud.points[i];
+    // Away from the silhouette (|x| < 0.06 m of 0.1 m) and the image border.
+    const std::size_t u = i % K.width, v = i / K.width;
+    if (cy.cloud.valid(i) && std::abs(q.x()) < 0.06 && u >= 6 && v >= 6 && u + 6 < K.width &&
+        v + 6 < K.height) {
+      inner[i] = cn.normals[i];
+    }
+  }
+  const auto cs = scrubplan::compare_normals(inner, cy.truth);
+  INFO("cylinder: mean " << cs.mean_deg << " max " << cs.max_deg);
+  CHECK(cs.compared > 5000);
+  CHECK(cs.max_deg < 0.5);
 }

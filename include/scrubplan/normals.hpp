@@ -477,7 +477,7 @@ struct SoaRows {
 template <typename Work>
 struct DenseSmoothBuffers {
   SoaRows<Work> stage, column, smoothed, result;
-  std::vector<std::uint8_t> count;
+  std::vector<const Work*> row_pointers;  // the stage rows of one vertical sum, per channel
 };
 
 }  // namespace detail
@@ -579,40 +579,60 @@ void dense_dual_unsmoothed(const PointCloud<Scalar>& cloud,
   out.missing = missing;
 }
 
-// dst[j] += src[j], j < n (SSE2 when available: compilers do not vectorize these loops at -O2).
-inline void add_to(float* __restrict dst, const float* __restrict src, std::size_t n) {
+// dst[j] = Σ_q rows[q][j], q < nq (nq ≥ 1), j < n.
+inline void sum_rows(float* __restrict dst, const float* const* rows, std::size_t nq,
+                     std::size_t n) {
   std::size_t j = 0;
 #if defined(__SSE2__)
   for (; j + 4 <= n; j += 4) {
-    _mm_storeu_ps(dst + j, _mm_add_ps(_mm_loadu_ps(dst + j), _mm_loadu_ps(src + j)));
+    __m128 acc = _mm_loadu_ps(rows[0] + j);
+    for (std::size_t q = 1; q < nq; ++q) acc = _mm_add_ps(acc, _mm_loadu_ps(rows[q] + j));
+    _mm_storeu_ps(dst + j, acc);
   }
 #endif
-  for (; j < n; ++j) dst[j] += src[j];
+  for (; j < n; ++j) {
+    float acc = rows[0][j];
+    for (std::size_t q = 1; q < nq; ++q) acc += rows[q][j];
+    dst[j] = acc;
+  }
 }
 
-// The box means from the sums (x, y, z, count) in place, at the entries whose centre mask is
-// set; the others become invalid (0, m = 0).
-inline void box_means(float* __restrict x, float* __restrict y, float* __restrict z,
-                      float* __restrict m, const float* __restrict centre, std::size_t n) {
+// The horizontal box of k taps over the column sums b* (entry j sums b[j .. j + k)) and the
+// mean at the entries whose centre mask is set; the others become invalid (0, m = 0).
+inline void box_row(float* __restrict x, float* __restrict y, float* __restrict z,
+                    float* __restrict m, const float* bx, const float* by, const float* bz,
+                    const float* bm, std::size_t k, const float* __restrict centre, std::size_t n) {
   std::size_t j = 0;
 #if defined(__SSE2__)
   const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
+  const auto taps = [k](const float* b) {
+    __m128 acc = _mm_loadu_ps(b);
+    for (std::size_t d = 1; d < k; ++d) acc = _mm_add_ps(acc, _mm_loadu_ps(b + d));
+    return acc;
+  };
   for (; j + 4 <= n; j += 4) {
     const __m128 ok = _mm_cmpgt_ps(_mm_loadu_ps(centre + j), zero);
-    const __m128 k = _mm_or_ps(_mm_and_ps(ok, _mm_loadu_ps(m + j)), _mm_andnot_ps(ok, one));
-    const __m128 inv = _mm_and_ps(ok, _mm_div_ps(one, k));
-    _mm_storeu_ps(x + j, _mm_mul_ps(_mm_loadu_ps(x + j), inv));
-    _mm_storeu_ps(y + j, _mm_mul_ps(_mm_loadu_ps(y + j), inv));
-    _mm_storeu_ps(z + j, _mm_mul_ps(_mm_loadu_ps(z + j), inv));
+    const __m128 cnt = _mm_or_ps(_mm_and_ps(ok, taps(bm + j)), _mm_andnot_ps(ok, one));
+    const __m128 inv = _mm_and_ps(ok, _mm_div_ps(one, cnt));
+    _mm_storeu_ps(x + j, _mm_mul_ps(taps(bx + j), inv));
+    _mm_storeu_ps(y + j, _mm_mul_ps(taps(by + j), inv));
+    _mm_storeu_ps(z + j, _mm_mul_ps(taps(bz + j), inv));
     _mm_storeu_ps(m + j, _mm_and_ps(ok, one));
   }
 #endif
   for (; j < n; ++j) {
+    float sx = 0, sy = 0, sz = 0, sm = 0;
+    for (std::size_t d = 0; d < k; ++d) {
+      sx += bx[j + d];
+      sy += by[j + d];
+      sz += bz[j + d];
+      sm += bm[j + d];
+    }
     const bool ok = centre[j] > 0.0f;
-    const float inv = ok ? 1.0f / m[j] : 0.0f;
-    x[j] *= inv;
-    y[j] *= inv;
-    z[j] *= inv;
+    const float inv = ok ? 1.0f / sm : 0.0f;
+    x[j] = sx * inv;
+    y[j] = sy * inv;
+    z[j] = sz * inv;
     m[j] = ok ? 1.0f : 0.0f;
   }
 }
@@ -761,7 +781,7 @@ void dense_dual_smoothed(const PointCloud<Scalar>& cloud, const DenseNormalOptio
   buf.smoothed.resize(K2 + 1, sm_w);  // the last row: all invalid
   for (std::size_t k = 0; k <= K2; ++k) buf.smoothed.clear_row(k);
   buf.result.resize(1, ue - ub);
-  if (buf.count.size() < ue - ub) buf.count.resize(ue - ub);
+  if (buf.row_pointers.size() < 4 * K1) buf.row_pointers.resize(4 * K1);
 
   const Point* pts = cloud.points.data();
   const auto stage_row = [&](std::size_t q) {  // input row q → stage slot q mod K1
@@ -784,52 +804,28 @@ void dense_dual_smoothed(const PointCloud<Scalar>& cloud, const DenseNormalOptio
   const auto smooth_row = [&](std::size_t t) {  // smoothed row t → smoothed slot t mod K2
     const std::size_t q0 = t >= s ? t - s : 0, q1 = std::min(H, t + s + 1);
     // Vertical sums of the stage rows q0..q1 into the padded column row.
-    F* cx = buf.column.x.data() + s;
-    F* cy = buf.column.y.data() + s;
-    F* cz = buf.column.z.data() + s;
-    F* cm = buf.column.m.data() + s;
+    const std::size_t nq = q1 - q0;
+    const F** rows = buf.row_pointers.data();  // 4 groups of K1: x, y, z, m
     for (std::size_t q = q0; q < q1; ++q) {
       const std::size_t o = (q % K1) * in_w;
-      const F* __restrict x = buf.stage.x.data() + o;
-      const F* __restrict y = buf.stage.y.data() + o;
-      const F* __restrict z = buf.stage.z.data() + o;
-      const F* __restrict m = buf.stage.m.data() + o;
-      if (q == q0) {
-        std::copy(x, x + in_w, cx);
-        std::copy(y, y + in_w, cy);
-        std::copy(z, z + in_w, cz);
-        std::copy(m, m + in_w, cm);
-        continue;
-      }
-      add_to(cx, x, in_w);
-      add_to(cy, y, in_w);
-      add_to(cz, z, in_w);
-      add_to(cm, m, in_w);
+      rows[q - q0] = buf.stage.x.data() + o;
+      rows[K1 + q - q0] = buf.stage.y.data() + o;
+      rows[2 * K1 + q - q0] = buf.stage.z.data() + o;
+      rows[3 * K1 + q - q0] = buf.stage.m.data() + o;
     }
-    // Horizontal sums over 2s + 1 columns: smoothed column u (su0 ≤ u < su1) is the window
-    // centred on column sum index u − iu0 + s (padded); its first tap is u − iu0.
+    sum_rows(buf.column.x.data() + s, rows, nq, in_w);
+    sum_rows(buf.column.y.data() + s, rows + K1, nq, in_w);
+    sum_rows(buf.column.z.data() + s, rows + 2 * K1, nq, in_w);
+    sum_rows(buf.column.m.data() + s, rows + 3 * K1, nq, in_w);
+    // Horizontal sums over 2s + 1 columns and the means: smoothed column u (su0 ≤ u < su1)
+    // is the window whose first tap is column sum u − iu0 (padded by s), at the valid pixels
+    // only (the centre's own mask, from its stage row).
     const std::size_t n = su1 - su0, first = su0 - iu0;
     const std::size_t o = (t % K2) * sm_w + r;
-    F* __restrict sx = buf.smoothed.x.data() + o;
-    F* __restrict sy = buf.smoothed.y.data() + o;
-    F* __restrict sz = buf.smoothed.z.data() + o;
-    F* __restrict sm = buf.smoothed.m.data() + o;
-    const F* bx = buf.column.x.data() + first;
-    const F* by = buf.column.y.data() + first;
-    const F* bz = buf.column.z.data() + first;
-    const F* bm = buf.column.m.data() + first;
-    std::copy(bx, bx + n, sx);
-    std::copy(by, by + n, sy);
-    std::copy(bz, bz + n, sz);
-    std::copy(bm, bm + n, sm);
-    for (std::size_t d = 1; d < K1; ++d) {
-      add_to(sx, bx + d, n);
-      add_to(sy, by + d, n);
-      add_to(sz, bz + d, n);
-      add_to(sm, bm + d, n);
-    }
-    // The mean at the valid pixels only (the centre's own mask, from its stage row).
-    box_means(sx, sy, sz, sm, buf.stage.m.data() + (t % K1) * in_w + (su0 - iu0), n);
+    box_row(buf.smoothed.x.data() + o, buf.smoothed.y.data() + o, buf.smoothed.z.data() + o,
+            buf.smoothed.m.data() + o, buf.column.x.data() + first, buf.column.y.data() + first,
+            buf.column.z.data() + first, buf.column.m.data() + first, K1,
+            buf.stage.m.data() + (t % K1) * in_w + first, n);
   };
   const F jump_abs = static_cast<F>(options.max_depth_jump_abs);
   const F jump_rel = static_cast<F>(options.max_depth_jump_rel);
