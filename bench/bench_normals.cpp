@@ -3,12 +3,16 @@
 //
 //  * BM_Normals/dense_dual/r4          dual triangulation at every pixel, neighbours 4 px away
 //  * BM_Normals/dense_dual_smooth/r4s2 the same on a box-smoothed cloud (5 × 5 mean)
-//  * BM_Normals/*_ws/...             the same with a DenseNormalWorkspace kept across frames
+//  * BM_Normals/*_ws/...               the same with a DenseNormalWorkspace and output kept
+//                                      across frames; *_ws_float on the cloud in float; r8s4:
+//                                      the accurate variant of docs/ACCURACY.md
 //  * BM_Normals/dense_pca/r4           PCA over 9 × 9 windows by integral images
 //  * BM_Normals/grid_dual, grid_pca    the scan-line grid of the same cloud (30 lines, 2 mm step)
 //  * BM_Normals/pcl_*                  PCL NormalEstimation (k = 16, kd-tree, 1 thread) and
 //                                      IntegralImageNormalEstimation COVARIANCE and
-//                                      AVERAGE_3D_GRADIENT (smoothing 10, depth change 0.02)
+//                                      AVERAGE_3D_GRADIENT (smoothing 10, depth change 0.02),
+//                                      fresh per call and *_stream: one estimator and output
+//                                      kept across frames (setInputCloud per frame)
 // The cloud is data/pcl_kinect/five_people.pcd (the PEERS.md input, 239,075 valid points), read
 // with scrubplan::io::read_pcd. Items are points (pixels or samples) processed.
 #include <benchmark/benchmark.h>
@@ -81,6 +85,22 @@ void BM_dense_dual_ws(benchmark::State& state, int radius, int smoothing) {
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * c.size()));
 }
 
+// The same on the cloud in single precision (PointCloud<float>, the points PCL is given): half
+// the memory traffic of the double cloud (12 B in, 12 B out per pixel).
+void BM_dense_dual_ws_float(benchmark::State& state, int radius, int smoothing) {
+  static const scrubplan::PointCloud<float> c = five_people().cast<float>();
+  scrubplan::DenseNormalOptions<float> o;
+  o.radius = radius;
+  o.smoothing = smoothing;
+  scrubplan::DenseNormalWorkspace<float> ws;
+  scrubplan::DenseNormals<float> n;
+  for (auto _ : state) {
+    scrubplan::dense_dual_triangulation_normals(c, o, ws, n);
+    benchmark::DoNotOptimize(n.normals.data());
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * c.size()));
+}
+
 void BM_dense_pca(benchmark::State& state, int radius) {
   const auto& c = five_people();
   scrubplan::DenseNormalOptions<double> o;
@@ -121,6 +141,18 @@ BENCHMARK_CAPTURE(BM_dense_dual_ws, r4, 4, 0)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_dense_dual_ws, r4s2, 4, 2)
     ->Name("BM_Normals/dense_dual_smooth_ws/r4s2")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_dense_dual_ws, r8s4, 8, 4)
+    ->Name("BM_Normals/dense_dual_smooth_ws/r8s4")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_dense_dual_ws_float, r4, 4, 0)
+    ->Name("BM_Normals/dense_dual_ws_float/r4")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_dense_dual_ws_float, r4s2, 4, 2)
+    ->Name("BM_Normals/dense_dual_smooth_ws_float/r4s2")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_dense_dual_ws_float, r8s4, 8, 4)
+    ->Name("BM_Normals/dense_dual_smooth_ws_float/r8s4")
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_dense_pca, r4, 4)
     ->Name("BM_Normals/dense_pca/r4")
