@@ -19,10 +19,10 @@
 //
 // Dense variant: the same four-triangle estimator at every pixel of an organized cloud, the
 // neighbours being the pixels `radius` away left, right, up and down (skipped when invalid or
-// across a depth discontinuity), optionally on a box-smoothed copy of the cloud (integral
-// images, O(1) per pixel). PCA baseline: the eigenvector of the smallest eigenvalue of the
-// neighbourhood covariance (a (2r+1)² window via integral images — PCL's COVARIANCE mode — or
-// the grid neighbourhood for scan lines).
+// across a depth discontinuity), optionally on a box-smoothed copy of the cloud (separable box
+// sums streamed over rows in single precision, O(smoothing) per pixel). PCA baseline: the
+// eigenvector of the smallest eigenvalue of the neighbourhood covariance (a (2r+1)² window via
+// integral images — PCL's COVARIANCE mode — or the grid neighbourhood for scan lines).
 //
 // Results never hold NaN: a point without a normal has the zero vector and `count` 0.
 #pragma once
