@@ -3,12 +3,16 @@
 //
 //  * BM_Normals/dense_dual/r4          dual triangulation at every pixel, neighbours 4 px away
 //  * BM_Normals/dense_dual_smooth/r4s2 the same on a box-smoothed cloud (5 × 5 mean)
-//  * BM_Normals/*_ws/...             the same with a DenseNormalWorkspace kept across frames
+//  * BM_Normals/*_ws/...               the same with a DenseNormalWorkspace and output kept
+//                                      across frames; *_ws_float on the cloud in float; r8s4:
+//                                      the accurate variant of docs/ACCURACY.md
 //  * BM_Normals/dense_pca/r4           PCA over 9 × 9 windows by integral images
 //  * BM_Normals/grid_dual, grid_pca    the scan-line grid of the same cloud (30 lines, 2 mm step)
 //  * BM_Normals/pcl_*                  PCL NormalEstimation (k = 16, kd-tree, 1 thread) and
 //                                      IntegralImageNormalEstimation COVARIANCE and
-//                                      AVERAGE_3D_GRADIENT (smoothing 10, depth change 0.02)
+//                                      AVERAGE_3D_GRADIENT (smoothing 10, depth change 0.02),
+//                                      fresh per call and *_stream: one estimator and output
+//                                      kept across frames (setInputCloud per frame)
 // The cloud is data/pcl_kinect/five_people.pcd (the PEERS.md input, 239,075 valid points), read
 // with scrubplan::io::read_pcd. Items are points (pixels or samples) processed.
 #include <benchmark/benchmark.h>
@@ -81,6 +85,22 @@ void BM_dense_dual_ws(benchmark::State& state, int radius, int smoothing) {
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * c.size()));
 }
 
+// The same on the cloud in single precision (PointCloud<float>, the points PCL is given): half
+// the memory traffic of the double cloud (12 B in, 12 B out per pixel).
+void BM_dense_dual_ws_float(benchmark::State& state, int radius, int smoothing) {
+  static const scrubplan::PointCloud<float> c = five_people().cast<float>();
+  scrubplan::DenseNormalOptions<float> o;
+  o.radius = radius;
+  o.smoothing = smoothing;
+  scrubplan::DenseNormalWorkspace<float> ws;
+  scrubplan::DenseNormals<float> n;
+  for (auto _ : state) {
+    scrubplan::dense_dual_triangulation_normals(c, o, ws, n);
+    benchmark::DoNotOptimize(n.normals.data());
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * c.size()));
+}
+
 void BM_dense_pca(benchmark::State& state, int radius) {
   const auto& c = five_people();
   scrubplan::DenseNormalOptions<double> o;
@@ -122,6 +142,18 @@ BENCHMARK_CAPTURE(BM_dense_dual_ws, r4, 4, 0)
 BENCHMARK_CAPTURE(BM_dense_dual_ws, r4s2, 4, 2)
     ->Name("BM_Normals/dense_dual_smooth_ws/r4s2")
     ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_dense_dual_ws, r8s4, 8, 4)
+    ->Name("BM_Normals/dense_dual_smooth_ws/r8s4")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_dense_dual_ws_float, r4, 4, 0)
+    ->Name("BM_Normals/dense_dual_ws_float/r4")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_dense_dual_ws_float, r4s2, 4, 2)
+    ->Name("BM_Normals/dense_dual_smooth_ws_float/r4s2")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_dense_dual_ws_float, r8s4, 8, 4)
+    ->Name("BM_Normals/dense_dual_smooth_ws_float/r8s4")
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_dense_pca, r4, 4)
     ->Name("BM_Normals/dense_pca/r4")
     ->Unit(benchmark::kMillisecond);
@@ -150,19 +182,44 @@ pcl::PointCloud<pcl::PointXYZ>::Ptr pcl_cloud() {
 
 void BM_pcl_normal_estimation(benchmark::State& state) {
   auto cloud = pcl_cloud();
-  // NormalEstimation needs finite points: the valid ones, as an unorganized cloud.
+  // NormalEstimation needs finite points: the valid ones, as an unorganized cloud (built once,
+  // outside the timing). A new frame needs a new kd-tree, so the tree is built in the loop; the
+  // estimator and its output are kept across frames (no fresh 9.8 MB output per call).
   pcl::PointCloud<pcl::PointXYZ>::Ptr valid(new pcl::PointCloud<pcl::PointXYZ>);
   for (const auto& p : cloud->points) {
     if (std::isfinite(p.x)) valid->points.push_back(p);
   }
   valid->width = static_cast<std::uint32_t>(valid->points.size());
   valid->height = 1;
+  pcl::NormalEstimation<pcl::PointXYZ, pcl::Normal> ne;
+  ne.setKSearch(16);
+  pcl::PointCloud<pcl::Normal> out;
   for (auto _ : state) {
-    pcl::NormalEstimation<pcl::PointXYZ, pcl::Normal> ne;
     ne.setInputCloud(valid);
     ne.setSearchMethod(
         pcl::search::KdTree<pcl::PointXYZ>::Ptr(new pcl::search::KdTree<pcl::PointXYZ>));
-    ne.setKSearch(16);
+    ne.compute(out);
+    benchmark::DoNotOptimize(out.points.data());
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * cloud->size()));
+}
+
+using PclIntegral = pcl::IntegralImageNormalEstimation<pcl::PointXYZ, pcl::Normal>;
+
+void configure(PclIntegral& ne, int method) {
+  ne.setNormalEstimationMethod(static_cast<PclIntegral::NormalEstimationMethod>(method));
+  ne.setMaxDepthChangeFactor(0.02f);
+  ne.setNormalSmoothingSize(10.0f);
+}
+
+// A fresh estimator and output per call (as our fresh overload): PCL then allocates and zeroes
+// ~35 MB a call (difference images, integral images, distance map, output), mostly page faults.
+void BM_pcl_integral(benchmark::State& state, int method) {
+  auto cloud = pcl_cloud();
+  for (auto _ : state) {
+    PclIntegral ne;
+    configure(ne, method);
+    ne.setInputCloud(cloud);
     pcl::PointCloud<pcl::Normal> out;
     ne.compute(out);
     benchmark::DoNotOptimize(out.points.data());
@@ -170,18 +227,15 @@ void BM_pcl_normal_estimation(benchmark::State& state) {
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * cloud->size()));
 }
 
-void BM_pcl_integral(benchmark::State& state, int method) {
+// One estimator and output kept across frames (a camera stream, as our workspace overload):
+// setInputCloud per frame, which recomputes the difference and integral images of the frame.
+void BM_pcl_integral_stream(benchmark::State& state, int method) {
   auto cloud = pcl_cloud();
+  PclIntegral ne;
+  configure(ne, method);
+  pcl::PointCloud<pcl::Normal> out;
   for (auto _ : state) {
-    pcl::IntegralImageNormalEstimation<pcl::PointXYZ, pcl::Normal> ne;
-    ne.setNormalEstimationMethod(
-        static_cast<
-            pcl::IntegralImageNormalEstimation<pcl::PointXYZ, pcl::Normal>::NormalEstimationMethod>(
-            method));
-    ne.setMaxDepthChangeFactor(0.02f);
-    ne.setNormalSmoothingSize(10.0f);
     ne.setInputCloud(cloud);
-    pcl::PointCloud<pcl::Normal> out;
     ne.compute(out);
     benchmark::DoNotOptimize(out.points.data());
   }
@@ -191,15 +245,18 @@ void BM_pcl_integral(benchmark::State& state, int method) {
 BENCHMARK(BM_pcl_normal_estimation)
     ->Name("BM_Normals/pcl_normal_estimation_k16")
     ->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(
-    BM_pcl_integral, covariance,
-    int(pcl::IntegralImageNormalEstimation<pcl::PointXYZ, pcl::Normal>::COVARIANCE_MATRIX))
+BENCHMARK_CAPTURE(BM_pcl_integral, covariance, int(PclIntegral::COVARIANCE_MATRIX))
     ->Name("BM_Normals/pcl_integral_covariance")
     ->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(
-    BM_pcl_integral, average_3d_gradient,
-    int(pcl::IntegralImageNormalEstimation<pcl::PointXYZ, pcl::Normal>::AVERAGE_3D_GRADIENT))
+BENCHMARK_CAPTURE(BM_pcl_integral, average_3d_gradient, int(PclIntegral::AVERAGE_3D_GRADIENT))
     ->Name("BM_Normals/pcl_integral_average_3d_gradient")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_pcl_integral_stream, covariance, int(PclIntegral::COVARIANCE_MATRIX))
+    ->Name("BM_Normals/pcl_integral_covariance_stream")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_pcl_integral_stream, average_3d_gradient,
+                  int(PclIntegral::AVERAGE_3D_GRADIENT))
+    ->Name("BM_Normals/pcl_integral_average_3d_gradient_stream")
     ->Unit(benchmark::kMillisecond);
 #endif
 
