@@ -270,17 +270,7 @@ scrubplan::test::Render noisy_scene(std::size_t w, std::size_t h, std::uint64_t 
   const scrubplan::test::Sphere sphere{{0.02, -0.01, 0.6}, 0.12};
   const scrubplan::test::Plane wall{Eigen::Vector3d(0.2, -0.1, -1).normalized(), -0.9};
   auto scene = scrubplan::test::ray_cast(K, sphere, wall);
-  std::mt19937_64 rng(seed);
-  std::normal_distribution<double> noise(0.0, 0.001);
-  std::uniform_real_distribution<double> u01(0.0, 1.0);
-  for (auto& p : scene.cloud.points) {
-    if (!p.allFinite()) continue;
-    if (u01(rng) < 0.08) {
-      p.setConstant(std::nan(""));
-      continue;
-    }
-    p *= 1.0 + noise(rng) / p.z();
-  }
+  scrubplan::test::add_noise_and_holes(scene.cloud, 0.001, 0.08, seed);
   return scene;
 }
 

@@ -4,7 +4,6 @@
 
 #include <catch2/catch.hpp>
 #include <cmath>
-#include <random>
 
 #include "support/analytic_scene.hpp"
 
@@ -79,17 +78,7 @@ TEST_CASE("plan_frame on a cylinder: normals, tool axes and flange offsets are r
 // cloud with holes, so that the fallback and the missing cases occur.
 TEST_CASE("dense normals at the samples equal the whole-region estimate read there") {
   auto scene = scrubplan::test::ray_cast(camera(), kBack);
-  std::mt19937_64 rng(5);
-  std::normal_distribution<double> noise(0.0, 0.0015);
-  std::uniform_real_distribution<double> u01(0.0, 1.0);
-  for (auto& p : scene.cloud.points) {
-    if (!p.allFinite()) continue;
-    if (u01(rng) < 0.08) {
-      p.setConstant(std::nan(""));
-      continue;
-    }
-    p *= 1.0 + noise(rng) / p.z();
-  }
+  scrubplan::test::add_noise_and_holes(scene.cloud, 0.0015, 0.08, 5);
   auto o = roi_options();
   o.normals = scrubplan::GridNormalMethod::dense;
   o.intrinsics = camera();

@@ -5,8 +5,10 @@
 
 #include <Eigen/Core>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <optional>
+#include <random>
 #include <vector>
 
 #include "scrubplan/camera.hpp"
@@ -106,6 +108,23 @@ Render ray_cast(const PinholeIntrinsics<double>& K, const S&... surfaces) {
     }
   }
   return r;
+}
+
+// Axial depth noise and holes: each valid point scaled along its ray by 1 + N(0, σ)/z (σ in m
+// along z) or, with probability `holes`, made NaN. Deterministic for a seed.
+inline void add_noise_and_holes(PointCloud<double>& cloud, double sigma, double holes,
+                                std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> noise(0.0, sigma);
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  for (auto& p : cloud.points) {
+    if (!p.allFinite()) continue;
+    if (u01(rng) < holes) {
+      p.setConstant(std::numeric_limits<double>::quiet_NaN());
+      continue;
+    }
+    p *= 1.0 + noise(rng) / p.z();
+  }
 }
 
 }  // namespace scrubplan::test
