@@ -19,7 +19,9 @@
 //   wrist centre C = p − d6·z6; in the plane of J1, u = ±ρ (ρ = hypot(Cx, Cy)), h = Cz − d1:
 //     u = a2·cos θ2 + d4·sin(θ2 + θ3),   h = a2·sin θ2 − d4·cos(θ2 + θ3)
 //   so cos q3 = (u² + h² − a2² − d4²)/(2·a2·d4) and θ2 = atan2(h, u) − atan2(d4 sin q3, a2 + d4 cos
-//   q3); the wrist: M = (R03·RotX(90°))ᵀ·R06 = Rz(q4)·Ry(q5)·Rz(q6) (a ZYZ triple).
+//   q3) (one atan2 of the difference angle, θ2's cosine and sine with it: θ2 + θ3's come from the
+//   angle sum, no further trigonometry); the wrist: M = (R03·RotX(90°))ᵀ·R06 = Rz(q4)·Ry(q5)·Rz(q6)
+//   (a ZYZ triple).
 // Branch number b = shoulder + 2·elbow + 4·wrist with
 //   shoulder = 1 when u = +ρ (θ1 = atan2(Cy, Cx)), 0 when u = −ρ (θ1 = atan2(−Cy, −Cx): the
 //              side the arm leans to for q2 > 0 at q1 = 0, where every FACTS.md test pose lies);
@@ -338,7 +340,7 @@ Scalar flip(Scalar a) {
 template <typename Scalar>
 struct IkShoulder {
   int sh = 0;
-  Scalar theta1 = 0, c1 = 0, s1 = 0, u = 0, c3 = 0, s3_abs = 0, q3_abs = 0, to_centre = 0;
+  Scalar theta1 = 0, c1 = 0, s1 = 0, u = 0, c3 = 0, s3_abs = 0, q3_abs = 0;
   unsigned flags = 0;
 };
 
@@ -365,7 +367,6 @@ bool ik_shoulder(const Model<Scalar>& m, const IkPose<Scalar>& p, int sh,
                    ? Scalar(0)
                    : std::sqrt(std::max(Scalar(0), (Scalar(1) - out.c3) * (Scalar(1) + out.c3)));
   out.q3_abs = std::atan2(out.s3_abs, out.c3);
-  out.to_centre = std::atan2(p.h, out.u);
   out.flags = (p.shoulder_singular ? Singularity::shoulder : 0u) |
               (elbow_singular ? Singularity::elbow : 0u);
   return true;
@@ -382,13 +383,19 @@ void ik_arm(const Model<Scalar>& m, const IkPose<Scalar>& p, const IkShoulder<Sc
   const Scalar a2 = m.a2(), d4 = m.d4();
   const int sh = sa.sh;
   const Scalar theta1 = sa.theta1, c1 = sa.c1, s1 = sa.s1, c3 = sa.c3, s3_abs = sa.s3_abs;
-  const Scalar q3_abs = sa.q3_abs, to_centre = sa.to_centre;
+  const Scalar q3_abs = sa.q3_abs, u = sa.u, h = p.h;
   const unsigned flags_elbow = sa.flags;
   const Scalar s3 = el == 1 ? -s3_abs : s3_abs;
   const Scalar q3 = el == 1 ? -q3_abs : q3_abs;
-  const Scalar theta2 = to_centre - std::atan2(d4 * s3, a2 + d4 * c3);
-  const Scalar psi = theta2 + q3 + half_pi;  // θ2 + θ3, θ3 = q3 + π/2
-  const Scalar cpsi = std::cos(psi), spsi = std::sin(psi);
+  // θ2 = atan2(h, u) − atan2(Y, X), (X, Y) = (a2 + d4 cos q3, d4 sin q3), as one atan2 of the
+  // difference: (x, y) = (u X + h Y, h X − u Y) = |(u, h)|·|(X, Y)|·(cos θ2, sin θ2). ψ = θ2 + θ3
+  // (θ3 = q3 + π/2): cos ψ = −sin(θ2 + q3), sin ψ = cos(θ2 + q3) by the angle sum.
+  const Scalar X = a2 + d4 * c3, Y = d4 * s3;
+  const Scalar x = u * X + h * Y, y = h * X - u * Y;
+  const Scalar theta2 = std::atan2(y, x);
+  const Scalar r = std::sqrt(x * x + y * y);
+  const Scalar c2 = r > Scalar(0) ? x / r : Scalar(1), s2 = r > Scalar(0) ? y / r : Scalar(0);
+  const Scalar cpsi = -(s2 * c3 + c2 * s3), spsi = c2 * c3 - s2 * s3;
   const Eigen::Matrix3<Scalar> M = wrist_base<Scalar>(c1, s1, cpsi, spsi).transpose() * p.R;
   const Scalar s5_abs = std::sqrt(M(0, 2) * M(0, 2) + M(1, 2) * M(1, 2));
   const bool wrist_singular = s5_abs <= tol;
