@@ -701,7 +701,14 @@ TEMPLATE_TEST_CASE("rotation_angle_at_least agrees with the angle of a known rel
     }
   }
   CHECK(checked > 12000);
-  // θ̄ = 0 holds for every rotation, the identity included.
+  // θ̄ = 0 holds for every rotation, the identity included; θ̄ = π (its cosine and sine as the
+  // caller computes them in T: sin(float(π)) < 0) only for a half turn.
   const Mat I = Mat::Identity();
   CHECK(scrubplan::detail::rotation_angle_at_least<T>(I, I, T(1), T(0)));
+  const T pi = T(kPi);
+  CHECK_FALSE(scrubplan::detail::rotation_angle_at_least<T>(I, I, std::cos(pi), std::sin(pi)));
+  const Mat small = Eigen::AngleAxis<T>(T(0.3), Eigen::Vector3<T>::UnitX()).toRotationMatrix();
+  CHECK_FALSE(scrubplan::detail::rotation_angle_at_least<T>(I, small, std::cos(pi), std::sin(pi)));
+  const Mat half = Eigen::Vector3<T>(1, -1, -1).asDiagonal();  // a half turn about x, exactly
+  CHECK(scrubplan::detail::rotation_angle_at_least<T>(I, half, std::cos(pi), std::sin(pi)));
 }

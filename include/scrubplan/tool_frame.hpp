@@ -205,13 +205,16 @@ namespace detail {
 // Whether the rotation angle θ ∈ [0, π] of a_Rᵀ·b_R reaches θ̄ (given as cos θ̄, sin θ̄,
 // θ̄ ∈ [0, π]) — Eigen::AngleAxis(a_Rᵀ·b_R).angle() ≥ θ̄ without trigonometry. With
 // R = a_Rᵀ·b_R, 2 cos θ = tr R − 1 and 2 sin θ = |vee(R − Rᵀ)| (both read off the elementwise
-// products of a_R and b_R, no matrix product); θ ≥ θ̄ ⟺ sin(θ − θ̄) ≥ 0 for θ, θ̄ ∈ [0, π].
+// products of a_R and b_R, no matrix product); θ ≥ θ̄ ⟺ sin(θ − θ̄) ≥ 0 for θ, θ̄ ∈ [0, π],
+// except at the ends, where that sign says nothing: θ̄ = 0 (sin θ̄ = 0, cos θ̄ > 0) holds always;
+// θ̄ = π (sin θ̄ rounds to 0 or below, as sin(float(π)) does) only for cos θ = −1.
 template <typename Scalar>
 bool rotation_angle_at_least(const Eigen::Matrix3<Scalar>& a_R, const Eigen::Matrix3<Scalar>& b_R,
                              Scalar cos_bar, Scalar sin_bar) {
   // R(i, j) = a_R.col(i) · b_R.col(j).
   const auto r = [&](int i, int j) { return a_R.col(i).dot(b_R.col(j)); };
   const Scalar c2 = r(0, 0) + r(1, 1) + r(2, 2) - Scalar(1);
+  if (!(sin_bar > Scalar(0))) return cos_bar > Scalar(0) || c2 <= Scalar(-2);
   const Eigen::Vector3<Scalar> v(r(2, 1) - r(1, 2), r(0, 2) - r(2, 0), r(1, 0) - r(0, 1));
   return v.norm() * cos_bar - c2 * sin_bar >= Scalar(0);
 }
