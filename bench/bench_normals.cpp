@@ -4,7 +4,8 @@
 //  * BM_Normals/dense_dual/r4          dual triangulation at every pixel, neighbours 4 px away
 //  * BM_Normals/dense_dual_smooth/r4s2 the same on a box-smoothed cloud (5 × 5 mean)
 //  * BM_Normals/*_ws/...               the same with a DenseNormalWorkspace and output kept
-//                                      across frames; *_ws_float on the cloud in float; r8s4:
+//                                      across frames; *_ws_out_float: double cloud, float
+//                                      normals out; *_ws_float on the cloud in float; r8s4:
 //                                      the accurate variant of docs/ACCURACY.md
 //  * BM_Normals/dense_pca/r4           PCA over 9 × 9 windows by integral images
 //  * BM_Normals/grid_dual, grid_pca    the scan-line grid of the same cloud (30 lines, 2 mm step)
@@ -85,6 +86,22 @@ void BM_dense_dual_ws(benchmark::State& state, int radius, int smoothing) {
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * c.size()));
 }
 
+// The same from the double cloud into float normals (DenseNormals<float>: 12 B a pixel out, as
+// PCL's pcl::Normal holds float normals; PCL writes 32 B a pixel).
+void BM_dense_dual_ws_out_float(benchmark::State& state, int radius, int smoothing) {
+  const auto& c = five_people();
+  scrubplan::DenseNormalOptions<double> o;
+  o.radius = radius;
+  o.smoothing = smoothing;
+  scrubplan::DenseNormalWorkspace<double> ws;
+  scrubplan::DenseNormals<float> n;
+  for (auto _ : state) {
+    scrubplan::dense_dual_triangulation_normals(c, o, ws, n);
+    benchmark::DoNotOptimize(n.normals.data());
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * c.size()));
+}
+
 // The same on the cloud in single precision (PointCloud<float>, the points PCL is given): half
 // the memory traffic of the double cloud (12 B in, 12 B out per pixel).
 void BM_dense_dual_ws_float(benchmark::State& state, int radius, int smoothing) {
@@ -144,6 +161,15 @@ BENCHMARK_CAPTURE(BM_dense_dual_ws, r4s2, 4, 2)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_dense_dual_ws, r8s4, 8, 4)
     ->Name("BM_Normals/dense_dual_smooth_ws/r8s4")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_dense_dual_ws_out_float, r4, 4, 0)
+    ->Name("BM_Normals/dense_dual_ws_out_float/r4")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_dense_dual_ws_out_float, r4s2, 4, 2)
+    ->Name("BM_Normals/dense_dual_smooth_ws_out_float/r4s2")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_dense_dual_ws_out_float, r8s4, 8, 4)
+    ->Name("BM_Normals/dense_dual_smooth_ws_out_float/r8s4")
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_dense_dual_ws_float, r4, 4, 0)
     ->Name("BM_Normals/dense_dual_ws_float/r4")

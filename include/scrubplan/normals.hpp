@@ -33,7 +33,9 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <limits>
+#include <type_traits>
 #include <vector>
 
 #if defined(__SSE2__)
@@ -518,16 +520,17 @@ void zero_dense_range(DenseNormals<Scalar>& out, std::size_t begin, std::size_t 
 // The unsmoothed dense dual triangulation: one pass over the image, every pixel of `out`
 // written, results bit-identical to dual_at_pixel (the same expressions; the interior pixels
 // skip the image-border tests).
-template <typename Scalar>
+template <typename Scalar, typename Out>
 void dense_dual_unsmoothed(const PointCloud<Scalar>& cloud,
-                           const DenseNormalOptions<Scalar>& options, DenseNormals<Scalar>& out) {
+                           const DenseNormalOptions<Scalar>& options, DenseNormals<Out>& out) {
   using Point = Eigen::Matrix<Scalar, 3, 1>;
+  using OutPoint = Eigen::Matrix<Out, 3, 1>;
   const std::size_t W = cloud.width, H = cloud.height;
   const std::size_t ub = std::min(options.u_begin, W), ue = std::min(options.u_end, W);
   const std::size_t vb = std::min(options.v_begin, H), ve = std::min(options.v_end, H);
   const auto r = static_cast<std::size_t>(options.radius);
   const Point* pts = cloud.points.data();
-  Point* normals = out.normals.data();
+  OutPoint* normals = out.normals.data();
   std::uint8_t* count = out.count.data();
   std::size_t missing = 0;
   if (ub >= ue || vb >= ve) {
@@ -568,7 +571,7 @@ void dense_dual_unsmoothed(const PointCloud<Scalar>& cloud,
         used = dual_sum_at_pixel(cloud.points, W, H, u, v, r, options, sum);
       }
       if (used > 0 && orient_and_normalize(sum, P, options.viewpoint)) {
-        normals[idx] = sum;
+        normals[idx] = sum.template cast<Out>();
         count[idx] = static_cast<std::uint8_t>(used);
       } else {
         ++missing;
@@ -635,6 +638,131 @@ inline void box_row(float* __restrict x, float* __restrict y, float* __restrict 
     z[j] = sz * inv;
     m[j] = ok ? 1.0f : 0.0f;
   }
+}
+
+// Points p[0..n) into SoA float rows: coordinates (0 where invalid) and the mask (1 = valid).
+// Validity is tested after the conversion (a NaN or an infinity makes (x−x)+(y−y)+(z−z) NaN),
+// so a double beyond the float range is invalid too.
+template <typename Scalar>
+void convert_row(const Eigen::Matrix<Scalar, 3, 1>* __restrict p, std::size_t n,
+                 float* __restrict x, float* __restrict y, float* __restrict z,
+                 float* __restrict m) {
+  std::size_t j = 0;
+#if defined(__SSE2__)
+  if constexpr (std::is_same_v<Scalar, double>) {
+    const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
+    for (; j + 4 <= n; j += 4) {
+      const double* d = p[j].data();  // 12 packed doubles: x0 y0 z0 x1 y1 z1 …
+      const __m128d a = _mm_loadu_pd(d), b = _mm_loadu_pd(d + 2), c = _mm_loadu_pd(d + 4);
+      const __m128d e = _mm_loadu_pd(d + 6), f = _mm_loadu_pd(d + 8), g = _mm_loadu_pd(d + 10);
+      const auto pair = [](__m128d lo, __m128d hi) {
+        return _mm_movelh_ps(_mm_cvtpd_ps(lo), _mm_cvtpd_ps(hi));
+      };
+      const __m128 X = pair(_mm_shuffle_pd(a, b, 2), _mm_shuffle_pd(e, f, 2));
+      const __m128 Y = pair(_mm_shuffle_pd(a, c, 1), _mm_shuffle_pd(e, g, 1));
+      const __m128 Z = pair(_mm_shuffle_pd(b, c, 2), _mm_shuffle_pd(f, g, 2));
+      const __m128 t = _mm_add_ps(_mm_add_ps(_mm_sub_ps(X, X), _mm_sub_ps(Y, Y)), _mm_sub_ps(Z, Z));
+      const __m128 ok = _mm_cmpeq_ps(t, zero);
+      _mm_storeu_ps(x + j, _mm_and_ps(ok, X));
+      _mm_storeu_ps(y + j, _mm_and_ps(ok, Y));
+      _mm_storeu_ps(z + j, _mm_and_ps(ok, Z));
+      _mm_storeu_ps(m + j, _mm_and_ps(ok, one));
+    }
+  }
+#endif
+  for (; j < n; ++j) {
+    const float X = static_cast<float>(p[j].x()), Y = static_cast<float>(p[j].y()),
+                Z = static_cast<float>(p[j].z());
+    const bool ok = (X - X) + (Y - Y) + (Z - Z) == 0.0f;
+    x[j] = ok ? X : 0.0f;
+    y[j] = ok ? Y : 0.0f;
+    z[j] = ok ? Z : 0.0f;
+    m[j] = ok ? 1.0f : 0.0f;
+  }
+}
+
+// Whether the smoothed path writes its output rows with non-temporal (streaming) stores: the
+// output (3.7 MB in float, 7.4 MB in double at 640 × 480) is written once and not read back by
+// the estimator, so streaming saves the read-for-ownership of every output line.
+#ifndef SCRUBPLAN_DENSE_STREAM_STORES
+#define SCRUBPLAN_DENSE_STREAM_STORES 1
+#endif
+
+// One result row (SoA floats nx, ny, nz and the count nc) into the output's points and count
+// bytes; returns how many pixels with pm > 0 got no normal.
+template <typename Out>
+std::size_t write_row(const float* __restrict nx, const float* __restrict ny,
+                      const float* __restrict nz, const float* __restrict nc,
+                      const float* __restrict pm, std::size_t n,
+                      Eigen::Matrix<Out, 3, 1>* __restrict normals,
+                      std::uint8_t* __restrict count) {
+  std::size_t j = 0, missing = 0;
+#if defined(__SSE2__)
+  const __m128 zero = _mm_setzero_ps();
+  static constexpr std::uint8_t bits[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
+  // Scalar head up to a 16-byte aligned group of 4 (float) or 2 (double) points.
+  const auto aligned = [&](std::size_t i) {
+    return (reinterpret_cast<std::uintptr_t>(normals[i].data()) & 15U) == 0;
+  };
+  constexpr std::size_t head_max = std::is_same_v<Out, float> ? 4 : 2;
+  for (std::size_t h = 0; h < head_max && j < n && !aligned(j); ++h, ++j) {
+    normals[j] = Eigen::Matrix<Out, 3, 1>(Out(nx[j]), Out(ny[j]), Out(nz[j]));
+    count[j] = static_cast<std::uint8_t>(nc[j]);
+    missing += (pm[j] > 0.0f && !(nc[j] > 0.0f)) ? 1U : 0U;
+  }
+  if (j < n && aligned(j)) {
+    for (; j + 4 <= n; j += 4) {
+      const __m128 x = _mm_loadu_ps(nx + j), y = _mm_loadu_ps(ny + j), z = _mm_loadu_ps(nz + j);
+      const __m128 c = _mm_loadu_ps(nc + j);
+      Out* dst = normals[j].data();
+      if constexpr (std::is_same_v<Out, float>) {
+        // SoA → AoS: x0 y0 z0 x1 | y1 z1 x2 y2 | z2 x3 y3 z3.
+        const __m128 xy01 = _mm_unpacklo_ps(x, y), xy23 = _mm_unpackhi_ps(x, y);
+        const __m128 t = _mm_shuffle_ps(z, xy01, _MM_SHUFFLE(3, 2, 1, 0));  // z0 z1 x1 y1
+        const __m128 o0 = _mm_shuffle_ps(xy01, t, _MM_SHUFFLE(2, 0, 1, 0));
+        const __m128 o1 = _mm_shuffle_ps(t, xy23, _MM_SHUFFLE(1, 0, 1, 3));
+        const __m128 w = _mm_shuffle_ps(z, xy23, _MM_SHUFFLE(3, 2, 3, 2));  // z2 z3 x3 y3
+        const __m128 o2 = _mm_shuffle_ps(w, w, _MM_SHUFFLE(1, 3, 2, 0));
+#if SCRUBPLAN_DENSE_STREAM_STORES
+        _mm_stream_ps(dst, o0);
+        _mm_stream_ps(dst + 4, o1);
+        _mm_stream_ps(dst + 8, o2);
+#else
+        _mm_store_ps(dst, o0);
+        _mm_store_ps(dst + 4, o1);
+        _mm_store_ps(dst + 8, o2);
+#endif
+      } else {
+        const __m128d X0 = _mm_cvtps_pd(x), X1 = _mm_cvtps_pd(_mm_movehl_ps(x, x));
+        const __m128d Y0 = _mm_cvtps_pd(y), Y1 = _mm_cvtps_pd(_mm_movehl_ps(y, y));
+        const __m128d Z0 = _mm_cvtps_pd(z), Z1 = _mm_cvtps_pd(_mm_movehl_ps(z, z));
+        const __m128d o[6] = {_mm_unpacklo_pd(X0, Y0),   _mm_shuffle_pd(Z0, X0, 2),
+                              _mm_unpackhi_pd(Y0, Z0),   _mm_unpacklo_pd(X1, Y1),
+                              _mm_shuffle_pd(Z1, X1, 2), _mm_unpackhi_pd(Y1, Z1)};
+        for (int k = 0; k < 6; ++k) {
+#if SCRUBPLAN_DENSE_STREAM_STORES
+          _mm_stream_pd(dst + 2 * k, o[k]);
+#else
+          _mm_store_pd(dst + 2 * k, o[k]);
+#endif
+        }
+      }
+      const __m128i ci = _mm_cvttps_epi32(c);
+      const __m128i c8 = _mm_packus_epi16(_mm_packs_epi32(ci, ci), _mm_setzero_si128());
+      const auto c32 = static_cast<std::uint32_t>(_mm_cvtsi128_si32(c8));
+      std::memcpy(count + j, &c32, 4);
+      const __m128 lost =
+          _mm_andnot_ps(_mm_cmpgt_ps(c, zero), _mm_cmpgt_ps(_mm_loadu_ps(pm + j), zero));
+      missing += bits[_mm_movemask_ps(lost)];
+    }
+  }
+#endif
+  for (; j < n; ++j) {
+    normals[j] = Eigen::Matrix<Out, 3, 1>(Out(nx[j]), Out(ny[j]), Out(nz[j]));
+    count[j] = static_cast<std::uint8_t>(nc[j]);
+    missing += (pm[j] > 0.0f && !(nc[j] > 0.0f)) ? 1U : 0U;
+  }
+  return missing;
 }
 
 // One row of the smoothed four-triangle normals. p*, u*, d*: the smoothed centre row and the
@@ -753,9 +881,9 @@ struct DualRow {
 // selected by masks, the triangles summed as Σ d_k × d_{k+1} over the neighbour offsets
 // d_k = n_k − P, zero when neighbour k is not used, which equals Σ (n_k − P) × (n_{k+1} − n_k)
 // over the used consecutive pairs), so that compilers vectorize them.
-template <typename Scalar>
+template <typename Scalar, typename Out>
 void dense_dual_smoothed(const PointCloud<Scalar>& cloud, const DenseNormalOptions<Scalar>& options,
-                         DenseSmoothBuffers<float>& buf, DenseNormals<Scalar>& out) {
+                         DenseSmoothBuffers<float>& buf, DenseNormals<Out>& out) {
   using F = float;
   using Point = Eigen::Matrix<Scalar, 3, 1>;
   const std::size_t W = cloud.width, H = cloud.height;
@@ -786,20 +914,8 @@ void dense_dual_smoothed(const PointCloud<Scalar>& cloud, const DenseNormalOptio
   const Point* pts = cloud.points.data();
   const auto stage_row = [&](std::size_t q) {  // input row q → stage slot q mod K1
     const std::size_t o = (q % K1) * in_w;
-    F* __restrict x = buf.stage.x.data() + o;
-    F* __restrict y = buf.stage.y.data() + o;
-    F* __restrict z = buf.stage.z.data() + o;
-    F* __restrict m = buf.stage.m.data() + o;
-    const Point* p = pts + q * W + iu0;
-    for (std::size_t j = 0; j < in_w; ++j) {
-      const Scalar X = p[j].x(), Y = p[j].y(), Z = p[j].z();
-      // is_valid without branches: a NaN or an infinity makes the sum NaN.
-      const bool ok = (X - X) + (Y - Y) + (Z - Z) == Scalar(0);
-      x[j] = ok ? static_cast<F>(X) : F(0);
-      y[j] = ok ? static_cast<F>(Y) : F(0);
-      z[j] = ok ? static_cast<F>(Z) : F(0);
-      m[j] = ok ? F(1) : F(0);
-    }
+    convert_row(pts + q * W + iu0, in_w, buf.stage.x.data() + o, buf.stage.y.data() + o,
+                buf.stage.z.data() + o, buf.stage.m.data() + o);
   };
   const auto smooth_row = [&](std::size_t t) {  // smoothed row t → smoothed slot t mod K2
     const std::size_t q0 = t >= s ? t - s : 0, q1 = std::min(H, t + s + 1);
@@ -878,18 +994,10 @@ void dense_dual_smoothed(const PointCloud<Scalar>& cloud, const DenseNormalOptio
                          buf.result.z.data(),
                          buf.result.m.data()};
     kernel.run();
-    const F* nx = buf.result.x.data();
-    const F* ny = buf.result.y.data();
-    const F* nz = buf.result.z.data();
-    const F* nc = buf.result.m.data();
     const std::size_t row = w * W;
-    Point* normals = out.normals.data() + row + ub;
-    std::uint8_t* count = out.count.data() + row + ub;
-    for (std::size_t j = 0; j < n; ++j) {
-      normals[j] = Point(Scalar(nx[j]), Scalar(ny[j]), Scalar(nz[j]));
-      count[j] = static_cast<std::uint8_t>(nc[j]);
-      missing += (pm[j] > F(0) && !(nc[j] > F(0))) ? 1U : 0U;
-    }
+    missing += write_row(buf.result.x.data(), buf.result.y.data(), buf.result.z.data(),
+                         buf.result.m.data(), pm, n, out.normals.data() + row + ub,
+                         out.count.data() + row + ub);
     zero_dense_range(out, row, row + ub);
     zero_dense_range(out, row + ue, row + W);
   };
@@ -905,7 +1013,30 @@ void dense_dual_smoothed(const PointCloud<Scalar>& cloud, const DenseNormalOptio
   // The last window rows, whose lower neighbour row is outside the image.
   for (std::size_t w = std::max(vb, sv1 > r ? sv1 - r : 0); w < ve; ++w) dual_row(w);
   zero_dense_range(out, ve * W, H * W);
+#if defined(__SSE2__) && SCRUBPLAN_DENSE_STREAM_STORES
+  _mm_sfence();  // the streamed rows are visible before the result is used
+#endif
   out.missing = missing;
+}
+
+}  // namespace detail
+
+namespace detail {
+
+template <typename Scalar, typename Out>
+void dense_dual_into(const PointCloud<Scalar>& cloud, const DenseNormalOptions<Scalar>& options,
+                     DenseNormalWorkspace<Scalar>& ws, DenseNormals<Out>& out) {
+  cloud.check();
+  require(cloud.organized(), "dense_dual_triangulation_normals: the cloud is not organized");
+  require(options.radius >= 1 && options.smoothing >= 0,
+          "dense_dual_triangulation_normals: radius must be >= 1 and smoothing >= 0, got ",
+          options.radius, ", ", options.smoothing);
+  prepare_dense_output(out, cloud.width, cloud.height);
+  if (options.smoothing > 0) {
+    dense_dual_smoothed(cloud, options, ws.rows, out);
+  } else {
+    dense_dual_unsmoothed(cloud, options, out);
+  }
 }
 
 }  // namespace detail
@@ -921,18 +1052,19 @@ template <typename Scalar>
 void dense_dual_triangulation_normals(const PointCloud<Scalar>& cloud,
                                       const DenseNormalOptions<Scalar>& options,
                                       DenseNormalWorkspace<Scalar>& ws, DenseNormals<Scalar>& out) {
-  cloud.check();
-  detail::require(cloud.organized(),
-                  "dense_dual_triangulation_normals: the cloud is not organized");
-  detail::require(options.radius >= 1 && options.smoothing >= 0,
-                  "dense_dual_triangulation_normals: radius must be >= 1 and smoothing >= 0, got ",
-                  options.radius, ", ", options.smoothing);
-  detail::prepare_dense_output(out, cloud.width, cloud.height);
-  if (options.smoothing > 0) {
-    detail::dense_dual_smoothed(cloud, options, ws.rows, out);
-  } else {
-    detail::dense_dual_unsmoothed(cloud, options, out);
-  }
+  detail::dense_dual_into(cloud, options, ws, out);
+}
+
+/// The same from a double cloud into single-precision normals (half the output of the double
+/// overload: 12 B a pixel instead of 24). With smoothing the values are exactly those of the
+/// double overload (computed in single precision either way); without, they are the per-pixel
+/// estimator's double normals rounded to float.
+/// @throws scrubplan::Error if the cloud is not organized or radius < 1, smoothing < 0.
+inline void dense_dual_triangulation_normals(const PointCloud<double>& cloud,
+                                             const DenseNormalOptions<double>& options,
+                                             DenseNormalWorkspace<double>& ws,
+                                             DenseNormals<float>& out) {
+  detail::dense_dual_into(cloud, options, ws, out);
 }
 
 /// Dual-triangulation normals at every valid pixel of an organized cloud (see the file comment).
