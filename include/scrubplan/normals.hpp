@@ -791,15 +791,11 @@ struct DualRow {
       o[k][1] = use ? qy[k][j] - Py : 0.0f;
       o[k][2] = use ? qz[k][j] - Pz : 0.0f;
     }
-    float sx = 0, sy = 0, sz = 0, used = 0;
-    for (int k = 0; k < 4; ++k) {
-      const float* a = o[k];
-      const float* b = o[(k + 1) & 3];
-      sx += a[1] * b[2] - a[2] * b[1];
-      sy += a[2] * b[0] - a[0] * b[2];
-      sz += a[0] * b[1] - a[1] * b[0];
-      used += h[k] * h[(k + 1) & 3];
-    }
+    // Σ o_k × o_{k+1} (cyclic) = (o_R − o_L) × (o_U − o_D), as the vector path.
+    const float hx = o[0][0] - o[2][0], hy = o[0][1] - o[2][1], hz = o[0][2] - o[2][2];
+    const float gx = o[1][0] - o[3][0], gy = o[1][1] - o[3][1], gz = o[1][2] - o[3][2];
+    const float sx = hy * gz - hz * gy, sy = hz * gx - hx * gz, sz = hx * gy - hy * gx;
+    const float used = (h[0] + h[2]) * (h[1] + h[3]);
     const float len2 = sx * sx + sy * sy + sz * sz;
     const bool ok =
         pm[j] > 0.0f && used > 0.0f && len2 > 0.0f && len2 <= std::numeric_limits<float>::max();
@@ -844,15 +840,15 @@ struct DualRow {
       const auto crs = [&](__m128 a1, __m128 a2, __m128 b1, __m128 b2) {
         return _mm_sub_ps(mul(a1, b2), mul(a2, b1));
       };
-      // Σ d_k × d_{k+1} over R, U, L, D (cyclic), component by component.
-      const __m128 sx = _mm_add_ps(_mm_add_ps(crs(ay, az, by, bz), crs(by, bz, cy, cz)),
-                                   _mm_add_ps(crs(cy, cz, ey, ez), crs(ey, ez, ay, az)));
-      const __m128 sy = _mm_add_ps(_mm_add_ps(crs(az, ax, bz, bx), crs(bz, bx, cz, cx)),
-                                   _mm_add_ps(crs(cz, cx, ez, ex), crs(ez, ex, az, ax)));
-      const __m128 sz = _mm_add_ps(_mm_add_ps(crs(ax, ay, bx, by), crs(bx, by, cx, cy)),
-                                   _mm_add_ps(crs(cx, cy, ex, ey), crs(ex, ey, ax, ay)));
-      const __m128 used =
-          _mm_add_ps(_mm_add_ps(mul(h0, h1), mul(h1, h2)), _mm_add_ps(mul(h2, h3), mul(h3, h0)));
+      // Σ d_k × d_{k+1} over R, U, L, D (cyclic) = (d_R − d_L) × (d_U − d_D), an identity of
+      // the cross product that holds whichever offsets are zero.
+      const __m128 hx = _mm_sub_ps(ax, cx), hy = _mm_sub_ps(ay, cy), hz = _mm_sub_ps(az, cz);
+      const __m128 gx = _mm_sub_ps(bx, ex), gy = _mm_sub_ps(by, ey), gz = _mm_sub_ps(bz, ez);
+      const __m128 sx = crs(hy, hz, gy, gz);
+      const __m128 sy = crs(hz, hx, gz, gx);
+      const __m128 sz = crs(hx, hy, gx, gy);
+      // Consecutive used pairs: h0h1 + h1h2 + h2h3 + h3h0 = (h0 + h2)(h1 + h3).
+      const __m128 used = mul(_mm_add_ps(h0, h2), _mm_add_ps(h1, h3));
       const __m128 len2 = _mm_add_ps(_mm_add_ps(mul(sx, sx), mul(sy, sy)), mul(sz, sz));
       const __m128 ok =
           _mm_and_ps(_mm_and_ps(_mm_cmpgt_ps(_mm_loadu_ps(pm + j), zero), _mm_cmpgt_ps(used, zero)),
@@ -880,7 +876,8 @@ struct DualRow {
 // instead of whole-image tables. The per-pixel loops have no branches (the neighbours are
 // selected by masks, the triangles summed as Σ d_k × d_{k+1} over the neighbour offsets
 // d_k = n_k − P, zero when neighbour k is not used, which equals Σ (n_k − P) × (n_{k+1} − n_k)
-// over the used consecutive pairs), so that compilers vectorize them.
+// over the used consecutive pairs and, over the whole cycle, (d_R − d_L) × (d_U − d_D): one cross
+// product per pixel). The output rows are written with streaming stores (SSE2).
 template <typename Scalar, typename Out>
 void dense_dual_smoothed(const PointCloud<Scalar>& cloud, const DenseNormalOptions<Scalar>& options,
                          DenseSmoothBuffers<float>& buf, DenseNormals<Out>& out) {
