@@ -437,3 +437,54 @@ TEST_CASE("smoothed dense normals of a plane and a cylinder against the analytic
   CHECK(cs.compared > 5000);
   CHECK(cs.max_deg < 0.5);
 }
+
+TEST_CASE("float normals from a double cloud: smoothed equal the double output, unsmoothed round") {
+  const auto scene = noisy_scene(131, 101, 11);
+  const auto& c = scene.cloud;
+  scrubplan::DenseNormalWorkspace<double> ws;
+  scrubplan::DenseNormals<double> d;
+  scrubplan::DenseNormals<float> f;
+  // A first call on another cloud leaves stale, differently sized contents in `f`.
+  scrubplan::dense_dual_triangulation_normals(noisy_scene(40, 30, 4).cloud, {}, ws, f);
+  for (const auto& [r, s, u0, u1, v0, v1] : {std::array<std::size_t, 6>{4, 2, 0, 1000, 0, 1000},
+                                             std::array<std::size_t, 6>{8, 4, 0, 1000, 0, 1000},
+                                             std::array<std::size_t, 6>{3, 2, 21, 90, 5, 64},
+                                             std::array<std::size_t, 6>{4, 0, 0, 1000, 0, 1000},
+                                             std::array<std::size_t, 6>{3, 0, 9, 70, 7, 80}}) {
+    scrubplan::DenseNormalOptions<double> o;
+    o.radius = int(r);
+    o.smoothing = int(s);
+    o.u_begin = u0;
+    o.u_end = u1;
+    o.v_begin = v0;
+    o.v_end = v1;
+    scrubplan::dense_dual_triangulation_normals(c, o, ws, d);
+    scrubplan::dense_dual_triangulation_normals(c, o, ws, f);
+    REQUIRE(f.normals.size() == c.size());
+    CHECK(f.width == c.width);
+    CHECK(f.height == c.height);
+    CHECK(f.count == d.count);
+    CHECK(f.missing == d.missing);
+    std::size_t with = 0;
+    for (std::size_t i = 0; i < c.size(); ++i) {
+      // Smoothed: both are the same single-precision values (the double output holds them
+      // exactly). Unsmoothed: the double estimate rounded to nearest float.
+      for (int k = 0; k < 3; ++k) REQUIRE(f.normals[i][k] == static_cast<float>(d.normals[i][k]));
+      with += d.count[i] > 0 ? 1U : 0U;
+    }
+    CHECK(with > 3000);
+  }
+  // Against independent truth: the analytic normals of a tilted plane, as the double output.
+  const auto K = scrubplan::test::small_camera(160, 120);
+  const scrubplan::test::Plane tilted{Eigen::Vector3d(0.3, 0.2, -1).normalized(), -0.8};
+  const auto plane = scrubplan::test::ray_cast(K, tilted);
+  scrubplan::DenseNormalOptions<double> o;
+  o.smoothing = 2;
+  scrubplan::dense_dual_triangulation_normals(plane.cloud, o, ws, f);
+  std::vector<Eigen::Vector3d> as_double(f.normals.size());
+  for (std::size_t i = 0; i < f.normals.size(); ++i) as_double[i] = f.normals[i].cast<double>();
+  const auto ps = scrubplan::compare_normals(as_double, plane.truth);
+  CHECK(ps.compared == plane.cloud.size());
+  CHECK(f.missing == 0);
+  CHECK(ps.max_deg < 0.01);  // float rounding only (see the double test above)
+}
