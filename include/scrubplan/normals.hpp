@@ -681,11 +681,12 @@ void convert_row(const Eigen::Matrix<Scalar, 3, 1>* __restrict p, std::size_t n,
   }
 }
 
-// Whether the smoothed path writes its output rows with non-temporal (streaming) stores: the
-// output (3.7 MB in float, 7.4 MB in double at 640 × 480) is written once and not read back by
-// the estimator, so streaming saves the read-for-ownership of every output line.
+// Whether the smoothed path writes its output rows with non-temporal (streaming) stores, which
+// skip the read-for-ownership of the output lines (3.7 MB in float, 7.4 MB in double at
+// 640 × 480) but leave them out of the cache for the caller. Off: on the bench machine the
+// difference was within the run-to-run noise (docs/PERFORMANCE.md).
 #ifndef SCRUBPLAN_DENSE_STREAM_STORES
-#define SCRUBPLAN_DENSE_STREAM_STORES 1
+#define SCRUBPLAN_DENSE_STREAM_STORES 0
 #endif
 
 // One result row (SoA floats nx, ny, nz and the count nc) into the output's points and count
@@ -877,7 +878,7 @@ struct DualRow {
 // selected by masks, the triangles summed as Σ d_k × d_{k+1} over the neighbour offsets
 // d_k = n_k − P, zero when neighbour k is not used, which equals Σ (n_k − P) × (n_{k+1} − n_k)
 // over the used consecutive pairs and, over the whole cycle, (d_R − d_L) × (d_U − d_D): one cross
-// product per pixel). The output rows are written with streaming stores (SSE2).
+// product per pixel).
 template <typename Scalar, typename Out>
 void dense_dual_smoothed(const PointCloud<Scalar>& cloud, const DenseNormalOptions<Scalar>& options,
                          DenseSmoothBuffers<float>& buf, DenseNormals<Out>& out) {
