@@ -601,13 +601,15 @@ inline void sum_rows(float* __restrict dst, const float* const* rows, std::size_
 }
 
 // The horizontal box of k taps over the column sums b* (entry j sums b[j .. j + k)) and the
-// mean at the entries whose centre mask is set; the others become invalid (0, m = 0).
+// mean at the entries whose centre mask is set; the others become invalid: x = y = 0, m = 0 and
+// z = NaN, so that every depth comparison with them fails (the normal kernel needs no mask).
 inline void box_row(float* __restrict x, float* __restrict y, float* __restrict z,
                     float* __restrict m, const float* bx, const float* by, const float* bz,
                     const float* bm, std::size_t k, const float* __restrict centre, std::size_t n) {
   std::size_t j = 0;
 #if defined(__SSE2__)
   const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
+  const __m128 nan = _mm_set1_ps(std::numeric_limits<float>::quiet_NaN());
   const auto taps = [k](const float* b) {
     __m128 acc = _mm_loadu_ps(b);
     for (std::size_t d = 1; d < k; ++d) acc = _mm_add_ps(acc, _mm_loadu_ps(b + d));
@@ -619,7 +621,8 @@ inline void box_row(float* __restrict x, float* __restrict y, float* __restrict 
     const __m128 inv = _mm_and_ps(ok, _mm_div_ps(one, cnt));
     _mm_storeu_ps(x + j, _mm_mul_ps(taps(bx + j), inv));
     _mm_storeu_ps(y + j, _mm_mul_ps(taps(by + j), inv));
-    _mm_storeu_ps(z + j, _mm_mul_ps(taps(bz + j), inv));
+    _mm_storeu_ps(z + j,
+                  _mm_or_ps(_mm_and_ps(ok, _mm_mul_ps(taps(bz + j), inv)), _mm_andnot_ps(ok, nan)));
     _mm_storeu_ps(m + j, _mm_and_ps(ok, one));
   }
 #endif
@@ -635,7 +638,7 @@ inline void box_row(float* __restrict x, float* __restrict y, float* __restrict 
     const float inv = ok ? 1.0f / sm : 0.0f;
     x[j] = sx * inv;
     y[j] = sy * inv;
-    z[j] = sz * inv;
+    z[j] = ok ? sz * inv : std::numeric_limits<float>::quiet_NaN();
     m[j] = ok ? 1.0f : 0.0f;
   }
 }
@@ -768,7 +771,8 @@ std::size_t write_row(const float* __restrict nx, const float* __restrict ny,
 
 // One row of the smoothed four-triangle normals. p*, u*, d*: the smoothed centre row and the
 // rows `r` up and down, each entry j the window's pixel j (a padded row: p[j ± r] exist); m = 1
-// where valid. Writes the unit normal toward (vx, vy, vz) or 0, and the triangle count or 0.
+// where valid (not read here: invalid entries have z = NaN, see box_row). Writes the unit normal
+// toward (vx, vy, vz) or 0, and the triangle count or 0.
 struct DualRow {
   const float *px, *py, *pz, *pm, *ux, *uy, *uz, *um, *dx, *dy, *dz, *dm;
   std::size_t r, n;
@@ -784,9 +788,8 @@ struct DualRow {
     const float* qx[4] = {px + r, ux, px - r, dx};  // R, U, L, D
     const float* qy[4] = {py + r, uy, py - r, dy};
     const float* qz[4] = {pz + r, uz, pz - r, dz};
-    const float* qm[4] = {pm + r, um, pm - r, dm};
     for (int k = 0; k < 4; ++k) {
-      const bool use = qm[k][j] > 0.0f && std::abs(Pz - qz[k][j]) <= bound;
+      const bool use = std::abs(Pz - qz[k][j]) <= bound;  // false when either z is NaN
       h[k] = use ? 1.0f : 0.0f;
       o[k][0] = use ? qx[k][j] - Px : 0.0f;
       o[k][1] = use ? qy[k][j] - Py : 0.0f;
@@ -798,8 +801,7 @@ struct DualRow {
     const float sx = hy * gz - hz * gy, sy = hz * gx - hx * gz, sz = hx * gy - hy * gx;
     const float used = (h[0] + h[2]) * (h[1] + h[3]);
     const float len2 = sx * sx + sy * sy + sz * sz;
-    const bool ok =
-        pm[j] > 0.0f && used > 0.0f && len2 > 0.0f && len2 <= std::numeric_limits<float>::max();
+    const bool ok = used > 0.0f && len2 > 0.0f && len2 <= std::numeric_limits<float>::max();
     const float inv = ok ? 1.0f / std::sqrt(len2) : 0.0f;
     const float toward = sx * (vx - Px) + sy * (vy - Py) + sz * (vz - Pz);
     const float k = toward < 0.0f ? -inv : inv;
@@ -822,21 +824,21 @@ struct DualRow {
       const __m128 Px = _mm_loadu_ps(px + j), Py = _mm_loadu_ps(py + j), Pz = _mm_loadu_ps(pz + j);
       const __m128 bound = _mm_add_ps(ja, _mm_mul_ps(jr, Pz));
       // Neighbour offsets from P, zero where the neighbour is invalid or across a depth jump.
-      const auto take = [&](const float* qx, const float* qy, const float* qz, const float* qm,
-                            __m128& ox, __m128& oy, __m128& oz) {
+      const auto take = [&](const float* qx, const float* qy, const float* qz, __m128& ox,
+                            __m128& oy, __m128& oz) {
         const __m128 Qz = _mm_loadu_ps(qz + j);
-        const __m128 h = _mm_and_ps(_mm_cmpgt_ps(_mm_loadu_ps(qm + j), zero),
-                                    _mm_cmple_ps(_mm_and_ps(_mm_sub_ps(Pz, Qz), abs_mask), bound));
+        // Invalid entries (and an invalid P) have z = NaN: the comparison fails, no mask needed.
+        const __m128 h = _mm_cmple_ps(_mm_and_ps(_mm_sub_ps(Pz, Qz), abs_mask), bound);
         ox = _mm_and_ps(h, _mm_sub_ps(_mm_loadu_ps(qx + j), Px));
         oy = _mm_and_ps(h, _mm_sub_ps(_mm_loadu_ps(qy + j), Py));
         oz = _mm_and_ps(h, _mm_sub_ps(Qz, Pz));
         return _mm_and_ps(h, one);
       };
       __m128 ax, ay, az, bx, by, bz, cx, cy, cz, ex, ey, ez;
-      const __m128 h0 = take(px + r, py + r, pz + r, pm + r, ax, ay, az);
-      const __m128 h1 = take(ux, uy, uz, um, bx, by, bz);
-      const __m128 h2 = take(px - r, py - r, pz - r, pm - r, cx, cy, cz);
-      const __m128 h3 = take(dx, dy, dz, dm, ex, ey, ez);
+      const __m128 h0 = take(px + r, py + r, pz + r, ax, ay, az);
+      const __m128 h1 = take(ux, uy, uz, bx, by, bz);
+      const __m128 h2 = take(px - r, py - r, pz - r, cx, cy, cz);
+      const __m128 h3 = take(dx, dy, dz, ex, ey, ez);
       const auto mul = [](__m128 a, __m128 b) { return _mm_mul_ps(a, b); };
       const auto crs = [&](__m128 a1, __m128 a2, __m128 b1, __m128 b2) {
         return _mm_sub_ps(mul(a1, b2), mul(a2, b1));
@@ -851,9 +853,8 @@ struct DualRow {
       // Consecutive used pairs: h0h1 + h1h2 + h2h3 + h3h0 = (h0 + h2)(h1 + h3).
       const __m128 used = mul(_mm_add_ps(h0, h2), _mm_add_ps(h1, h3));
       const __m128 len2 = _mm_add_ps(_mm_add_ps(mul(sx, sx), mul(sy, sy)), mul(sz, sz));
-      const __m128 ok =
-          _mm_and_ps(_mm_and_ps(_mm_cmpgt_ps(_mm_loadu_ps(pm + j), zero), _mm_cmpgt_ps(used, zero)),
-                     _mm_and_ps(_mm_cmpgt_ps(len2, zero), _mm_cmple_ps(len2, big)));
+      const __m128 ok = _mm_and_ps(_mm_cmpgt_ps(used, zero),
+                                   _mm_and_ps(_mm_cmpgt_ps(len2, zero), _mm_cmple_ps(len2, big)));
       const __m128 safe = _mm_or_ps(_mm_and_ps(ok, len2), _mm_andnot_ps(ok, one));
       const __m128 inv = _mm_and_ps(ok, _mm_div_ps(one, _mm_sqrt_ps(safe)));
       const __m128 toward =
@@ -906,6 +907,9 @@ void dense_dual_smoothed(const PointCloud<Scalar>& cloud, const DenseNormalOptio
   buf.column.clear_row(0);
   buf.smoothed.resize(K2 + 1, sm_w);  // the last row: all invalid
   for (std::size_t k = 0; k <= K2; ++k) buf.smoothed.clear_row(k);
+  std::fill(buf.smoothed.z.begin(),
+            buf.smoothed.z.begin() + static_cast<std::ptrdiff_t>((K2 + 1) * sm_w),
+            std::numeric_limits<F>::quiet_NaN());  // invalid entries: see box_row
   buf.result.resize(1, ue - ub);
   if (buf.row_pointers.size() < 4 * K1) buf.row_pointers.resize(4 * K1);
 
