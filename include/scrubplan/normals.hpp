@@ -1048,7 +1048,7 @@ void dense_dual_into(const PointCloud<Scalar>& cloud, const DenseNormalOptions<S
 /// on a cloud of the same size). Without smoothing the results are those of the per-pixel
 /// estimator (bit-identical, double precision when Scalar is double). With smoothing the box mean
 /// and the four triangles are computed in single precision (a vectorized row stream; within
-/// about 1e-5 rad of a double-precision evaluation, tests/test_normals.cpp).
+/// 1e-4 rad of a double-precision evaluation, 2.5–6.7e-5 in tests/test_normals.cpp).
 /// @throws scrubplan::Error if the cloud is not organized or radius < 1, smoothing < 0.
 template <typename Scalar>
 void dense_dual_triangulation_normals(const PointCloud<Scalar>& cloud,
