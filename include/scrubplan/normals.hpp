@@ -33,7 +33,9 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <limits>
+#include <type_traits>
 #include <vector>
 
 #if defined(__SSE2__)
@@ -518,16 +520,17 @@ void zero_dense_range(DenseNormals<Scalar>& out, std::size_t begin, std::size_t 
 // The unsmoothed dense dual triangulation: one pass over the image, every pixel of `out`
 // written, results bit-identical to dual_at_pixel (the same expressions; the interior pixels
 // skip the image-border tests).
-template <typename Scalar>
+template <typename Scalar, typename Out>
 void dense_dual_unsmoothed(const PointCloud<Scalar>& cloud,
-                           const DenseNormalOptions<Scalar>& options, DenseNormals<Scalar>& out) {
+                           const DenseNormalOptions<Scalar>& options, DenseNormals<Out>& out) {
   using Point = Eigen::Matrix<Scalar, 3, 1>;
+  using OutPoint = Eigen::Matrix<Out, 3, 1>;
   const std::size_t W = cloud.width, H = cloud.height;
   const std::size_t ub = std::min(options.u_begin, W), ue = std::min(options.u_end, W);
   const std::size_t vb = std::min(options.v_begin, H), ve = std::min(options.v_end, H);
   const auto r = static_cast<std::size_t>(options.radius);
   const Point* pts = cloud.points.data();
-  Point* normals = out.normals.data();
+  OutPoint* normals = out.normals.data();
   std::uint8_t* count = out.count.data();
   std::size_t missing = 0;
   if (ub >= ue || vb >= ve) {
@@ -568,7 +571,7 @@ void dense_dual_unsmoothed(const PointCloud<Scalar>& cloud,
         used = dual_sum_at_pixel(cloud.points, W, H, u, v, r, options, sum);
       }
       if (used > 0 && orient_and_normalize(sum, P, options.viewpoint)) {
-        normals[idx] = sum;
+        normals[idx] = sum.template cast<Out>();
         count[idx] = static_cast<std::uint8_t>(used);
       } else {
         ++missing;
@@ -598,13 +601,15 @@ inline void sum_rows(float* __restrict dst, const float* const* rows, std::size_
 }
 
 // The horizontal box of k taps over the column sums b* (entry j sums b[j .. j + k)) and the
-// mean at the entries whose centre mask is set; the others become invalid (0, m = 0).
+// mean at the entries whose centre mask is set; the others become invalid: x = y = 0, m = 0 and
+// z = NaN, so that every depth comparison with them fails (the normal kernel needs no mask).
 inline void box_row(float* __restrict x, float* __restrict y, float* __restrict z,
                     float* __restrict m, const float* bx, const float* by, const float* bz,
                     const float* bm, std::size_t k, const float* __restrict centre, std::size_t n) {
   std::size_t j = 0;
 #if defined(__SSE2__)
   const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
+  const __m128 nan = _mm_set1_ps(std::numeric_limits<float>::quiet_NaN());
   const auto taps = [k](const float* b) {
     __m128 acc = _mm_loadu_ps(b);
     for (std::size_t d = 1; d < k; ++d) acc = _mm_add_ps(acc, _mm_loadu_ps(b + d));
@@ -616,7 +621,8 @@ inline void box_row(float* __restrict x, float* __restrict y, float* __restrict 
     const __m128 inv = _mm_and_ps(ok, _mm_div_ps(one, cnt));
     _mm_storeu_ps(x + j, _mm_mul_ps(taps(bx + j), inv));
     _mm_storeu_ps(y + j, _mm_mul_ps(taps(by + j), inv));
-    _mm_storeu_ps(z + j, _mm_mul_ps(taps(bz + j), inv));
+    _mm_storeu_ps(z + j,
+                  _mm_or_ps(_mm_and_ps(ok, _mm_mul_ps(taps(bz + j), inv)), _mm_andnot_ps(ok, nan)));
     _mm_storeu_ps(m + j, _mm_and_ps(ok, one));
   }
 #endif
@@ -632,14 +638,141 @@ inline void box_row(float* __restrict x, float* __restrict y, float* __restrict 
     const float inv = ok ? 1.0f / sm : 0.0f;
     x[j] = sx * inv;
     y[j] = sy * inv;
-    z[j] = sz * inv;
+    z[j] = ok ? sz * inv : std::numeric_limits<float>::quiet_NaN();
     m[j] = ok ? 1.0f : 0.0f;
   }
 }
 
+// Points p[0..n) into SoA float rows: coordinates (0 where invalid) and the mask (1 = valid).
+// Validity is tested after the conversion (a NaN or an infinity makes (x−x)+(y−y)+(z−z) NaN),
+// so a double beyond the float range is invalid too.
+template <typename Scalar>
+void convert_row(const Eigen::Matrix<Scalar, 3, 1>* __restrict p, std::size_t n,
+                 float* __restrict x, float* __restrict y, float* __restrict z,
+                 float* __restrict m) {
+  std::size_t j = 0;
+#if defined(__SSE2__)
+  if constexpr (std::is_same_v<Scalar, double>) {
+    const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
+    for (; j + 4 <= n; j += 4) {
+      const double* d = p[j].data();  // 12 packed doubles: x0 y0 z0 x1 y1 z1 …
+      const __m128d a = _mm_loadu_pd(d), b = _mm_loadu_pd(d + 2), c = _mm_loadu_pd(d + 4);
+      const __m128d e = _mm_loadu_pd(d + 6), f = _mm_loadu_pd(d + 8), g = _mm_loadu_pd(d + 10);
+      const auto pair = [](__m128d lo, __m128d hi) {
+        return _mm_movelh_ps(_mm_cvtpd_ps(lo), _mm_cvtpd_ps(hi));
+      };
+      const __m128 X = pair(_mm_shuffle_pd(a, b, 2), _mm_shuffle_pd(e, f, 2));
+      const __m128 Y = pair(_mm_shuffle_pd(a, c, 1), _mm_shuffle_pd(e, g, 1));
+      const __m128 Z = pair(_mm_shuffle_pd(b, c, 2), _mm_shuffle_pd(f, g, 2));
+      const __m128 t = _mm_add_ps(_mm_add_ps(_mm_sub_ps(X, X), _mm_sub_ps(Y, Y)), _mm_sub_ps(Z, Z));
+      const __m128 ok = _mm_cmpeq_ps(t, zero);
+      _mm_storeu_ps(x + j, _mm_and_ps(ok, X));
+      _mm_storeu_ps(y + j, _mm_and_ps(ok, Y));
+      _mm_storeu_ps(z + j, _mm_and_ps(ok, Z));
+      _mm_storeu_ps(m + j, _mm_and_ps(ok, one));
+    }
+  }
+#endif
+  for (; j < n; ++j) {
+    const float X = static_cast<float>(p[j].x()), Y = static_cast<float>(p[j].y()),
+                Z = static_cast<float>(p[j].z());
+    const bool ok = (X - X) + (Y - Y) + (Z - Z) == 0.0f;
+    x[j] = ok ? X : 0.0f;
+    y[j] = ok ? Y : 0.0f;
+    z[j] = ok ? Z : 0.0f;
+    m[j] = ok ? 1.0f : 0.0f;
+  }
+}
+
+// Whether the smoothed path writes its output rows with non-temporal (streaming) stores, which
+// skip the read-for-ownership of the output lines (3.7 MB in float, 7.4 MB in double at
+// 640 × 480) but leave them out of the cache for the caller. Off: on the bench machine the
+// difference was within the run-to-run noise (docs/PERFORMANCE.md).
+#ifndef SCRUBPLAN_DENSE_STREAM_STORES
+#define SCRUBPLAN_DENSE_STREAM_STORES 0
+#endif
+
+// One result row (SoA floats nx, ny, nz and the count nc) into the output's points and count
+// bytes; returns how many pixels with pm > 0 got no normal.
+template <typename Out>
+std::size_t write_row(const float* __restrict nx, const float* __restrict ny,
+                      const float* __restrict nz, const float* __restrict nc,
+                      const float* __restrict pm, std::size_t n,
+                      Eigen::Matrix<Out, 3, 1>* __restrict normals,
+                      std::uint8_t* __restrict count) {
+  std::size_t j = 0, missing = 0;
+#if defined(__SSE2__)
+  const __m128 zero = _mm_setzero_ps();
+  static constexpr std::uint8_t bits[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
+  // Scalar head up to a 16-byte aligned group of 4 (float) or 2 (double) points.
+  const auto aligned = [&](std::size_t i) {
+    return (reinterpret_cast<std::uintptr_t>(normals[i].data()) & 15U) == 0;
+  };
+  constexpr std::size_t head_max = std::is_same_v<Out, float> ? 4 : 2;
+  for (std::size_t h = 0; h < head_max && j < n && !aligned(j); ++h, ++j) {
+    normals[j] = Eigen::Matrix<Out, 3, 1>(Out(nx[j]), Out(ny[j]), Out(nz[j]));
+    count[j] = static_cast<std::uint8_t>(nc[j]);
+    missing += (pm[j] > 0.0f && !(nc[j] > 0.0f)) ? 1U : 0U;
+  }
+  if (j < n && aligned(j)) {
+    for (; j + 4 <= n; j += 4) {
+      const __m128 x = _mm_loadu_ps(nx + j), y = _mm_loadu_ps(ny + j), z = _mm_loadu_ps(nz + j);
+      const __m128 c = _mm_loadu_ps(nc + j);
+      Out* dst = normals[j].data();
+      if constexpr (std::is_same_v<Out, float>) {
+        // SoA → AoS: x0 y0 z0 x1 | y1 z1 x2 y2 | z2 x3 y3 z3.
+        const __m128 xy01 = _mm_unpacklo_ps(x, y), xy23 = _mm_unpackhi_ps(x, y);
+        const __m128 t = _mm_shuffle_ps(z, xy01, _MM_SHUFFLE(3, 2, 1, 0));  // z0 z1 x1 y1
+        const __m128 o0 = _mm_shuffle_ps(xy01, t, _MM_SHUFFLE(2, 0, 1, 0));
+        const __m128 o1 = _mm_shuffle_ps(t, xy23, _MM_SHUFFLE(1, 0, 1, 3));
+        const __m128 w = _mm_shuffle_ps(z, xy23, _MM_SHUFFLE(3, 2, 3, 2));  // z2 z3 x3 y3
+        const __m128 o2 = _mm_shuffle_ps(w, w, _MM_SHUFFLE(1, 3, 2, 0));
+#if SCRUBPLAN_DENSE_STREAM_STORES
+        _mm_stream_ps(dst, o0);
+        _mm_stream_ps(dst + 4, o1);
+        _mm_stream_ps(dst + 8, o2);
+#else
+        _mm_store_ps(dst, o0);
+        _mm_store_ps(dst + 4, o1);
+        _mm_store_ps(dst + 8, o2);
+#endif
+      } else {
+        const __m128d X0 = _mm_cvtps_pd(x), X1 = _mm_cvtps_pd(_mm_movehl_ps(x, x));
+        const __m128d Y0 = _mm_cvtps_pd(y), Y1 = _mm_cvtps_pd(_mm_movehl_ps(y, y));
+        const __m128d Z0 = _mm_cvtps_pd(z), Z1 = _mm_cvtps_pd(_mm_movehl_ps(z, z));
+        const __m128d o[6] = {_mm_unpacklo_pd(X0, Y0),   _mm_shuffle_pd(Z0, X0, 2),
+                              _mm_unpackhi_pd(Y0, Z0),   _mm_unpacklo_pd(X1, Y1),
+                              _mm_shuffle_pd(Z1, X1, 2), _mm_unpackhi_pd(Y1, Z1)};
+        for (int k = 0; k < 6; ++k) {
+#if SCRUBPLAN_DENSE_STREAM_STORES
+          _mm_stream_pd(dst + 2 * k, o[k]);
+#else
+          _mm_store_pd(dst + 2 * k, o[k]);
+#endif
+        }
+      }
+      const __m128i ci = _mm_cvttps_epi32(c);
+      const __m128i c8 = _mm_packus_epi16(_mm_packs_epi32(ci, ci), _mm_setzero_si128());
+      const auto c32 = static_cast<std::uint32_t>(_mm_cvtsi128_si32(c8));
+      std::memcpy(count + j, &c32, 4);
+      const __m128 lost =
+          _mm_andnot_ps(_mm_cmpgt_ps(c, zero), _mm_cmpgt_ps(_mm_loadu_ps(pm + j), zero));
+      missing += bits[_mm_movemask_ps(lost)];
+    }
+  }
+#endif
+  for (; j < n; ++j) {
+    normals[j] = Eigen::Matrix<Out, 3, 1>(Out(nx[j]), Out(ny[j]), Out(nz[j]));
+    count[j] = static_cast<std::uint8_t>(nc[j]);
+    missing += (pm[j] > 0.0f && !(nc[j] > 0.0f)) ? 1U : 0U;
+  }
+  return missing;
+}
+
 // One row of the smoothed four-triangle normals. p*, u*, d*: the smoothed centre row and the
 // rows `r` up and down, each entry j the window's pixel j (a padded row: p[j ± r] exist); m = 1
-// where valid. Writes the unit normal toward (vx, vy, vz) or 0, and the triangle count or 0.
+// where valid (not read here: invalid entries have z = NaN, see box_row). Writes the unit normal
+// toward (vx, vy, vz) or 0, and the triangle count or 0.
 struct DualRow {
   const float *px, *py, *pz, *pm, *ux, *uy, *uz, *um, *dx, *dy, *dz, *dm;
   std::size_t r, n;
@@ -655,26 +788,20 @@ struct DualRow {
     const float* qx[4] = {px + r, ux, px - r, dx};  // R, U, L, D
     const float* qy[4] = {py + r, uy, py - r, dy};
     const float* qz[4] = {pz + r, uz, pz - r, dz};
-    const float* qm[4] = {pm + r, um, pm - r, dm};
     for (int k = 0; k < 4; ++k) {
-      const bool use = qm[k][j] > 0.0f && std::abs(Pz - qz[k][j]) <= bound;
+      const bool use = std::abs(Pz - qz[k][j]) <= bound;  // false when either z is NaN
       h[k] = use ? 1.0f : 0.0f;
       o[k][0] = use ? qx[k][j] - Px : 0.0f;
       o[k][1] = use ? qy[k][j] - Py : 0.0f;
       o[k][2] = use ? qz[k][j] - Pz : 0.0f;
     }
-    float sx = 0, sy = 0, sz = 0, used = 0;
-    for (int k = 0; k < 4; ++k) {
-      const float* a = o[k];
-      const float* b = o[(k + 1) & 3];
-      sx += a[1] * b[2] - a[2] * b[1];
-      sy += a[2] * b[0] - a[0] * b[2];
-      sz += a[0] * b[1] - a[1] * b[0];
-      used += h[k] * h[(k + 1) & 3];
-    }
+    // Σ o_k × o_{k+1} (cyclic) = (o_R − o_L) × (o_U − o_D), as the vector path.
+    const float hx = o[0][0] - o[2][0], hy = o[0][1] - o[2][1], hz = o[0][2] - o[2][2];
+    const float gx = o[1][0] - o[3][0], gy = o[1][1] - o[3][1], gz = o[1][2] - o[3][2];
+    const float sx = hy * gz - hz * gy, sy = hz * gx - hx * gz, sz = hx * gy - hy * gx;
+    const float used = (h[0] + h[2]) * (h[1] + h[3]);
     const float len2 = sx * sx + sy * sy + sz * sz;
-    const bool ok =
-        pm[j] > 0.0f && used > 0.0f && len2 > 0.0f && len2 <= std::numeric_limits<float>::max();
+    const bool ok = used > 0.0f && len2 > 0.0f && len2 <= std::numeric_limits<float>::max();
     const float inv = ok ? 1.0f / std::sqrt(len2) : 0.0f;
     const float toward = sx * (vx - Px) + sy * (vy - Py) + sz * (vz - Pz);
     const float k = toward < 0.0f ? -inv : inv;
@@ -697,38 +824,37 @@ struct DualRow {
       const __m128 Px = _mm_loadu_ps(px + j), Py = _mm_loadu_ps(py + j), Pz = _mm_loadu_ps(pz + j);
       const __m128 bound = _mm_add_ps(ja, _mm_mul_ps(jr, Pz));
       // Neighbour offsets from P, zero where the neighbour is invalid or across a depth jump.
-      const auto take = [&](const float* qx, const float* qy, const float* qz, const float* qm,
-                            __m128& ox, __m128& oy, __m128& oz) {
+      const auto take = [&](const float* qx, const float* qy, const float* qz, __m128& ox,
+                            __m128& oy, __m128& oz) {
         const __m128 Qz = _mm_loadu_ps(qz + j);
-        const __m128 h = _mm_and_ps(_mm_cmpgt_ps(_mm_loadu_ps(qm + j), zero),
-                                    _mm_cmple_ps(_mm_and_ps(_mm_sub_ps(Pz, Qz), abs_mask), bound));
+        // Invalid entries (and an invalid P) have z = NaN: the comparison fails, no mask needed.
+        const __m128 h = _mm_cmple_ps(_mm_and_ps(_mm_sub_ps(Pz, Qz), abs_mask), bound);
         ox = _mm_and_ps(h, _mm_sub_ps(_mm_loadu_ps(qx + j), Px));
         oy = _mm_and_ps(h, _mm_sub_ps(_mm_loadu_ps(qy + j), Py));
         oz = _mm_and_ps(h, _mm_sub_ps(Qz, Pz));
         return _mm_and_ps(h, one);
       };
       __m128 ax, ay, az, bx, by, bz, cx, cy, cz, ex, ey, ez;
-      const __m128 h0 = take(px + r, py + r, pz + r, pm + r, ax, ay, az);
-      const __m128 h1 = take(ux, uy, uz, um, bx, by, bz);
-      const __m128 h2 = take(px - r, py - r, pz - r, pm - r, cx, cy, cz);
-      const __m128 h3 = take(dx, dy, dz, dm, ex, ey, ez);
+      const __m128 h0 = take(px + r, py + r, pz + r, ax, ay, az);
+      const __m128 h1 = take(ux, uy, uz, bx, by, bz);
+      const __m128 h2 = take(px - r, py - r, pz - r, cx, cy, cz);
+      const __m128 h3 = take(dx, dy, dz, ex, ey, ez);
       const auto mul = [](__m128 a, __m128 b) { return _mm_mul_ps(a, b); };
       const auto crs = [&](__m128 a1, __m128 a2, __m128 b1, __m128 b2) {
         return _mm_sub_ps(mul(a1, b2), mul(a2, b1));
       };
-      // Σ d_k × d_{k+1} over R, U, L, D (cyclic), component by component.
-      const __m128 sx = _mm_add_ps(_mm_add_ps(crs(ay, az, by, bz), crs(by, bz, cy, cz)),
-                                   _mm_add_ps(crs(cy, cz, ey, ez), crs(ey, ez, ay, az)));
-      const __m128 sy = _mm_add_ps(_mm_add_ps(crs(az, ax, bz, bx), crs(bz, bx, cz, cx)),
-                                   _mm_add_ps(crs(cz, cx, ez, ex), crs(ez, ex, az, ax)));
-      const __m128 sz = _mm_add_ps(_mm_add_ps(crs(ax, ay, bx, by), crs(bx, by, cx, cy)),
-                                   _mm_add_ps(crs(cx, cy, ex, ey), crs(ex, ey, ax, ay)));
-      const __m128 used =
-          _mm_add_ps(_mm_add_ps(mul(h0, h1), mul(h1, h2)), _mm_add_ps(mul(h2, h3), mul(h3, h0)));
+      // Σ d_k × d_{k+1} over R, U, L, D (cyclic) = (d_R − d_L) × (d_U − d_D), an identity of
+      // the cross product that holds whichever offsets are zero.
+      const __m128 hx = _mm_sub_ps(ax, cx), hy = _mm_sub_ps(ay, cy), hz = _mm_sub_ps(az, cz);
+      const __m128 gx = _mm_sub_ps(bx, ex), gy = _mm_sub_ps(by, ey), gz = _mm_sub_ps(bz, ez);
+      const __m128 sx = crs(hy, hz, gy, gz);
+      const __m128 sy = crs(hz, hx, gz, gx);
+      const __m128 sz = crs(hx, hy, gx, gy);
+      // Consecutive used pairs: h0h1 + h1h2 + h2h3 + h3h0 = (h0 + h2)(h1 + h3).
+      const __m128 used = mul(_mm_add_ps(h0, h2), _mm_add_ps(h1, h3));
       const __m128 len2 = _mm_add_ps(_mm_add_ps(mul(sx, sx), mul(sy, sy)), mul(sz, sz));
-      const __m128 ok =
-          _mm_and_ps(_mm_and_ps(_mm_cmpgt_ps(_mm_loadu_ps(pm + j), zero), _mm_cmpgt_ps(used, zero)),
-                     _mm_and_ps(_mm_cmpgt_ps(len2, zero), _mm_cmple_ps(len2, big)));
+      const __m128 ok = _mm_and_ps(_mm_cmpgt_ps(used, zero),
+                                   _mm_and_ps(_mm_cmpgt_ps(len2, zero), _mm_cmple_ps(len2, big)));
       const __m128 safe = _mm_or_ps(_mm_and_ps(ok, len2), _mm_andnot_ps(ok, one));
       const __m128 inv = _mm_and_ps(ok, _mm_div_ps(one, _mm_sqrt_ps(safe)));
       const __m128 toward =
@@ -752,10 +878,11 @@ struct DualRow {
 // instead of whole-image tables. The per-pixel loops have no branches (the neighbours are
 // selected by masks, the triangles summed as Σ d_k × d_{k+1} over the neighbour offsets
 // d_k = n_k − P, zero when neighbour k is not used, which equals Σ (n_k − P) × (n_{k+1} − n_k)
-// over the used consecutive pairs), so that compilers vectorize them.
-template <typename Scalar>
+// over the used consecutive pairs and, over the whole cycle, (d_R − d_L) × (d_U − d_D): one cross
+// product per pixel).
+template <typename Scalar, typename Out>
 void dense_dual_smoothed(const PointCloud<Scalar>& cloud, const DenseNormalOptions<Scalar>& options,
-                         DenseSmoothBuffers<float>& buf, DenseNormals<Scalar>& out) {
+                         DenseSmoothBuffers<float>& buf, DenseNormals<Out>& out) {
   using F = float;
   using Point = Eigen::Matrix<Scalar, 3, 1>;
   const std::size_t W = cloud.width, H = cloud.height;
@@ -780,26 +907,17 @@ void dense_dual_smoothed(const PointCloud<Scalar>& cloud, const DenseNormalOptio
   buf.column.clear_row(0);
   buf.smoothed.resize(K2 + 1, sm_w);  // the last row: all invalid
   for (std::size_t k = 0; k <= K2; ++k) buf.smoothed.clear_row(k);
+  std::fill(buf.smoothed.z.begin(),
+            buf.smoothed.z.begin() + static_cast<std::ptrdiff_t>((K2 + 1) * sm_w),
+            std::numeric_limits<F>::quiet_NaN());  // invalid entries: see box_row
   buf.result.resize(1, ue - ub);
   if (buf.row_pointers.size() < 4 * K1) buf.row_pointers.resize(4 * K1);
 
   const Point* pts = cloud.points.data();
   const auto stage_row = [&](std::size_t q) {  // input row q → stage slot q mod K1
     const std::size_t o = (q % K1) * in_w;
-    F* __restrict x = buf.stage.x.data() + o;
-    F* __restrict y = buf.stage.y.data() + o;
-    F* __restrict z = buf.stage.z.data() + o;
-    F* __restrict m = buf.stage.m.data() + o;
-    const Point* p = pts + q * W + iu0;
-    for (std::size_t j = 0; j < in_w; ++j) {
-      const Scalar X = p[j].x(), Y = p[j].y(), Z = p[j].z();
-      // is_valid without branches: a NaN or an infinity makes the sum NaN.
-      const bool ok = (X - X) + (Y - Y) + (Z - Z) == Scalar(0);
-      x[j] = ok ? static_cast<F>(X) : F(0);
-      y[j] = ok ? static_cast<F>(Y) : F(0);
-      z[j] = ok ? static_cast<F>(Z) : F(0);
-      m[j] = ok ? F(1) : F(0);
-    }
+    convert_row(pts + q * W + iu0, in_w, buf.stage.x.data() + o, buf.stage.y.data() + o,
+                buf.stage.z.data() + o, buf.stage.m.data() + o);
   };
   const auto smooth_row = [&](std::size_t t) {  // smoothed row t → smoothed slot t mod K2
     const std::size_t q0 = t >= s ? t - s : 0, q1 = std::min(H, t + s + 1);
@@ -878,18 +996,10 @@ void dense_dual_smoothed(const PointCloud<Scalar>& cloud, const DenseNormalOptio
                          buf.result.z.data(),
                          buf.result.m.data()};
     kernel.run();
-    const F* nx = buf.result.x.data();
-    const F* ny = buf.result.y.data();
-    const F* nz = buf.result.z.data();
-    const F* nc = buf.result.m.data();
     const std::size_t row = w * W;
-    Point* normals = out.normals.data() + row + ub;
-    std::uint8_t* count = out.count.data() + row + ub;
-    for (std::size_t j = 0; j < n; ++j) {
-      normals[j] = Point(Scalar(nx[j]), Scalar(ny[j]), Scalar(nz[j]));
-      count[j] = static_cast<std::uint8_t>(nc[j]);
-      missing += (pm[j] > F(0) && !(nc[j] > F(0))) ? 1U : 0U;
-    }
+    missing += write_row(buf.result.x.data(), buf.result.y.data(), buf.result.z.data(),
+                         buf.result.m.data(), pm, n, out.normals.data() + row + ub,
+                         out.count.data() + row + ub);
     zero_dense_range(out, row, row + ub);
     zero_dense_range(out, row + ue, row + W);
   };
@@ -905,7 +1015,30 @@ void dense_dual_smoothed(const PointCloud<Scalar>& cloud, const DenseNormalOptio
   // The last window rows, whose lower neighbour row is outside the image.
   for (std::size_t w = std::max(vb, sv1 > r ? sv1 - r : 0); w < ve; ++w) dual_row(w);
   zero_dense_range(out, ve * W, H * W);
+#if defined(__SSE2__) && SCRUBPLAN_DENSE_STREAM_STORES
+  _mm_sfence();  // the streamed rows are visible before the result is used
+#endif
   out.missing = missing;
+}
+
+}  // namespace detail
+
+namespace detail {
+
+template <typename Scalar, typename Out>
+void dense_dual_into(const PointCloud<Scalar>& cloud, const DenseNormalOptions<Scalar>& options,
+                     DenseNormalWorkspace<Scalar>& ws, DenseNormals<Out>& out) {
+  cloud.check();
+  require(cloud.organized(), "dense_dual_triangulation_normals: the cloud is not organized");
+  require(options.radius >= 1 && options.smoothing >= 0,
+          "dense_dual_triangulation_normals: radius must be >= 1 and smoothing >= 0, got ",
+          options.radius, ", ", options.smoothing);
+  prepare_dense_output(out, cloud.width, cloud.height);
+  if (options.smoothing > 0) {
+    dense_dual_smoothed(cloud, options, ws.rows, out);
+  } else {
+    dense_dual_unsmoothed(cloud, options, out);
+  }
 }
 
 }  // namespace detail
@@ -915,24 +1048,25 @@ void dense_dual_smoothed(const PointCloud<Scalar>& cloud, const DenseNormalOptio
 /// on a cloud of the same size). Without smoothing the results are those of the per-pixel
 /// estimator (bit-identical, double precision when Scalar is double). With smoothing the box mean
 /// and the four triangles are computed in single precision (a vectorized row stream; within
-/// about 1e-5 rad of a double-precision evaluation, tests/test_normals.cpp).
+/// 1e-4 rad of a double-precision evaluation, 2.5–6.7e-5 in tests/test_normals.cpp).
 /// @throws scrubplan::Error if the cloud is not organized or radius < 1, smoothing < 0.
 template <typename Scalar>
 void dense_dual_triangulation_normals(const PointCloud<Scalar>& cloud,
                                       const DenseNormalOptions<Scalar>& options,
                                       DenseNormalWorkspace<Scalar>& ws, DenseNormals<Scalar>& out) {
-  cloud.check();
-  detail::require(cloud.organized(),
-                  "dense_dual_triangulation_normals: the cloud is not organized");
-  detail::require(options.radius >= 1 && options.smoothing >= 0,
-                  "dense_dual_triangulation_normals: radius must be >= 1 and smoothing >= 0, got ",
-                  options.radius, ", ", options.smoothing);
-  detail::prepare_dense_output(out, cloud.width, cloud.height);
-  if (options.smoothing > 0) {
-    detail::dense_dual_smoothed(cloud, options, ws.rows, out);
-  } else {
-    detail::dense_dual_unsmoothed(cloud, options, out);
-  }
+  detail::dense_dual_into(cloud, options, ws, out);
+}
+
+/// The same from a double cloud into single-precision normals (half the output of the double
+/// overload: 12 B a pixel instead of 24). With smoothing the values are exactly those of the
+/// double overload (computed in single precision either way); without, they are the per-pixel
+/// estimator's double normals rounded to float.
+/// @throws scrubplan::Error if the cloud is not organized or radius < 1, smoothing < 0.
+inline void dense_dual_triangulation_normals(const PointCloud<double>& cloud,
+                                             const DenseNormalOptions<double>& options,
+                                             DenseNormalWorkspace<double>& ws,
+                                             DenseNormals<float>& out) {
+  detail::dense_dual_into(cloud, options, ws, out);
 }
 
 /// Dual-triangulation normals at every valid pixel of an organized cloud (see the file comment).
