@@ -344,6 +344,24 @@ TEST_CASE("dense dual triangulation without smoothing equals the per-pixel estim
   }
 }
 
+namespace {
+
+// Dense options of radius r, smoothing s over the window u0 ≤ u < u1, v0 ≤ v < v1.
+scrubplan::DenseNormalOptions<double> window_options(std::size_t r, std::size_t s, std::size_t u0,
+                                                     std::size_t u1, std::size_t v0,
+                                                     std::size_t v1) {
+  scrubplan::DenseNormalOptions<double> o;
+  o.radius = int(r);
+  o.smoothing = int(s);
+  o.u_begin = u0;
+  o.u_end = u1;
+  o.v_begin = v0;
+  o.v_end = v1;
+  return o;
+}
+
+}  // namespace
+
 TEST_CASE("smoothed dense dual triangulation (single precision) agrees with a double reference") {
   const auto scene = noisy_scene(131, 101, 9);
   const auto& c = scene.cloud;
@@ -353,13 +371,7 @@ TEST_CASE("smoothed dense dual triangulation (single precision) agrees with a do
                                              std::array<std::size_t, 6>{2, 1, 0, 1000, 0, 1000},
                                              std::array<std::size_t, 6>{8, 4, 0, 1000, 0, 1000},
                                              std::array<std::size_t, 6>{3, 2, 20, 90, 5, 64}}) {
-    scrubplan::DenseNormalOptions<double> o;
-    o.radius = int(r);
-    o.smoothing = int(s);
-    o.u_begin = u0;
-    o.u_end = u1;
-    o.v_begin = v0;
-    o.v_end = v1;
+    const auto o = window_options(r, s, u0, u1, v0, v1);
     scrubplan::dense_dual_triangulation_normals(c, o, ws, out);
     const auto smooth = box_mean(c, int(s));
     std::size_t compared = 0, count_differs = 0, missing = 0;
@@ -451,13 +463,7 @@ TEST_CASE("float normals from a double cloud: smoothed equal the double output, 
                                              std::array<std::size_t, 6>{3, 2, 21, 90, 5, 64},
                                              std::array<std::size_t, 6>{4, 0, 0, 1000, 0, 1000},
                                              std::array<std::size_t, 6>{3, 0, 9, 70, 7, 80}}) {
-    scrubplan::DenseNormalOptions<double> o;
-    o.radius = int(r);
-    o.smoothing = int(s);
-    o.u_begin = u0;
-    o.u_end = u1;
-    o.v_begin = v0;
-    o.v_end = v1;
+    const auto o = window_options(r, s, u0, u1, v0, v1);
     scrubplan::dense_dual_triangulation_normals(c, o, ws, d);
     scrubplan::dense_dual_triangulation_normals(c, o, ws, f);
     REQUIRE(f.normals.size() == c.size());
