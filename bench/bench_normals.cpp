@@ -72,34 +72,27 @@ void BM_dense_dual(benchmark::State& state, int radius, int smoothing) {
 }
 
 // The same with one workspace and output kept across frames (a camera stream): no allocation.
-void BM_dense_dual_ws(benchmark::State& state, int radius, int smoothing) {
+// Out = float: from the double cloud into float normals (DenseNormals<float>: 12 B a pixel out,
+// as PCL's pcl::Normal holds float normals; PCL writes 32 B a pixel).
+template <typename Out>
+void BM_dense_dual_ws_out(benchmark::State& state, int radius, int smoothing) {
   const auto& c = five_people();
   scrubplan::DenseNormalOptions<double> o;
   o.radius = radius;
   o.smoothing = smoothing;
   scrubplan::DenseNormalWorkspace<double> ws;
-  scrubplan::DenseNormals<double> n;
+  scrubplan::DenseNormals<Out> n;
   for (auto _ : state) {
     scrubplan::dense_dual_triangulation_normals(c, o, ws, n);
     benchmark::DoNotOptimize(n.normals.data());
   }
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * c.size()));
 }
-
-// The same from the double cloud into float normals (DenseNormals<float>: 12 B a pixel out, as
-// PCL's pcl::Normal holds float normals; PCL writes 32 B a pixel).
+void BM_dense_dual_ws(benchmark::State& state, int radius, int smoothing) {
+  BM_dense_dual_ws_out<double>(state, radius, smoothing);
+}
 void BM_dense_dual_ws_out_float(benchmark::State& state, int radius, int smoothing) {
-  const auto& c = five_people();
-  scrubplan::DenseNormalOptions<double> o;
-  o.radius = radius;
-  o.smoothing = smoothing;
-  scrubplan::DenseNormalWorkspace<double> ws;
-  scrubplan::DenseNormals<float> n;
-  for (auto _ : state) {
-    scrubplan::dense_dual_triangulation_normals(c, o, ws, n);
-    benchmark::DoNotOptimize(n.normals.data());
-  }
-  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * c.size()));
+  BM_dense_dual_ws_out<float>(state, radius, smoothing);
 }
 
 // The same on the cloud in single precision (PointCloud<float>, the points PCL is given): half

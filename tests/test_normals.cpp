@@ -298,6 +298,20 @@ scrubplan::PointCloud<double> box_mean(const scrubplan::PointCloud<double>& c, i
   return out;
 }
 
+// Dense options of radius r, smoothing s over the window u0 ≤ u < u1, v0 ≤ v < v1.
+scrubplan::DenseNormalOptions<double> window_options(std::size_t r, std::size_t s, std::size_t u0,
+                                                     std::size_t u1, std::size_t v0,
+                                                     std::size_t v1) {
+  scrubplan::DenseNormalOptions<double> o;
+  o.radius = int(r);
+  o.smoothing = int(s);
+  o.u_begin = u0;
+  o.u_end = u1;
+  o.v_begin = v0;
+  o.v_end = v1;
+  return o;
+}
+
 }  // namespace
 
 TEST_CASE("dense dual triangulation without smoothing equals the per-pixel estimator bit for bit") {
@@ -310,12 +324,7 @@ TEST_CASE("dense dual triangulation without smoothing equals the per-pixel estim
   for (const auto& [r, u0, u1, v0, v1] : {std::array<std::size_t, 5>{1, 0, 1000, 0, 1000},
                                           std::array<std::size_t, 5>{4, 0, 1000, 0, 1000},
                                           std::array<std::size_t, 5>{3, 10, 60, 7, 70}}) {
-    scrubplan::DenseNormalOptions<double> o;
-    o.radius = int(r);
-    o.u_begin = u0;
-    o.u_end = u1;
-    o.v_begin = v0;
-    o.v_end = v1;
+    const auto o = window_options(r, 0, u0, u1, v0, v1);
     scrubplan::dense_dual_triangulation_normals(c, o, ws, out);
     REQUIRE(out.normals.size() == c.size());
     REQUIRE(out.count.size() == c.size());
@@ -343,24 +352,6 @@ TEST_CASE("dense dual triangulation without smoothing equals the per-pixel estim
     CHECK(fresh.count == out.count);
   }
 }
-
-namespace {
-
-// Dense options of radius r, smoothing s over the window u0 ≤ u < u1, v0 ≤ v < v1.
-scrubplan::DenseNormalOptions<double> window_options(std::size_t r, std::size_t s, std::size_t u0,
-                                                     std::size_t u1, std::size_t v0,
-                                                     std::size_t v1) {
-  scrubplan::DenseNormalOptions<double> o;
-  o.radius = int(r);
-  o.smoothing = int(s);
-  o.u_begin = u0;
-  o.u_end = u1;
-  o.v_begin = v0;
-  o.v_end = v1;
-  return o;
-}
-
-}  // namespace
 
 TEST_CASE("smoothed dense dual triangulation (single precision) agrees with a double reference") {
   const auto scene = noisy_scene(131, 101, 9);

@@ -490,9 +490,7 @@ struct DenseSmoothBuffers {
 /// buffers (a few hundred KiB at 640 px); reusing the output `DenseNormals` as well matters more.
 template <typename Scalar>
 struct DenseNormalWorkspace {
-  detail::IntegralImages tables;  ///< summed-area tables (no longer used by the dual estimator)
-  std::vector<Eigen::Matrix<Scalar, 3, 1>> smoothed;  ///< no longer filled (kept for the API)
-  detail::DenseSmoothBuffers<float> rows;             ///< the smoothed path's row buffers
+  detail::DenseSmoothBuffers<float> rows;  ///< the smoothed path's row buffers
 };
 
 namespace detail {
