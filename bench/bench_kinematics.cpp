@@ -17,6 +17,9 @@
 //  * BM_IK/dls_warm                    inverse_dls() on the MDH chain from the warm seed;
 //  * BM_IK/kdl_nr_jl_{warm,random}     KDL ChainIkSolverPos_NR_JL (maxiter 100, eps 1e-6) with
 //                                      the datasheet limits, from the warm / random seed.
+//  * BM_Atan2/{glibc,scrubplan}        std::atan2 and detail::atan2 (the IK's and the RPY's) on
+//                                      2¹⁴ random directions (items = calls), and _chained: each
+//                                      call waits for the previous one's result (latency).
 // Counters: success = the fraction of poses solved to ≤ 1e-5 m and ≤ 1e-5 rad (rotation
 // angle by the atan2 form, not KDL's diff(), which rounds small errors to 0) with the
 // solution inside the limits; for rm65_select also the worst FK(IK(T)) error over the run.
@@ -26,8 +29,10 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <utility>
 #include <vector>
 
+#include "scrubplan/detail/atan2.hpp"
 #include "scrubplan/kinematics.hpp"
 #include "scrubplan/rm65.hpp"
 
@@ -217,6 +222,52 @@ void BM_IK_dls_warm(benchmark::State& state) {
   state.counters["success"] = double(ok) / std::max(n, 1);
 }
 BENCHMARK(BM_IK_dls_warm)->Name("BM_IK/dls_warm");
+
+const std::vector<std::pair<double, double>>& directions() {
+  static const auto yx = [] {
+    std::mt19937_64 rng(2026);
+    std::normal_distribution<double> n;
+    std::vector<std::pair<double, double>> v(1 << 14);
+    for (auto& p : v) p = {n(rng), n(rng)};
+    return v;
+  }();
+  return yx;
+}
+
+template <double (*F)(double, double)>
+void BM_atan2(benchmark::State& state) {
+  const auto& yx = directions();
+  std::vector<double> out(yx.size());
+  for (auto _ : state) {
+    for (std::size_t i = 0; i < yx.size(); ++i) out[i] = F(yx[i].first, yx[i].second);
+    benchmark::DoNotOptimize(out.data());
+    benchmark::ClobberMemory();
+  }
+  state.SetItemsProcessed(std::int64_t(state.iterations() * yx.size()));
+}
+
+template <double (*F)(double, double)>
+void BM_atan2_chained(benchmark::State& state) {
+  const auto& yx = directions();
+  double acc = 0.1;
+  for (auto _ : state) {
+    for (const auto& [y, x] : yx) acc = F(y + acc * 1e-3, x);
+    benchmark::DoNotOptimize(acc);
+  }
+  state.SetItemsProcessed(std::int64_t(state.iterations() * yx.size()));
+}
+
+double glibc_atan2(double y, double x) {
+  return std::atan2(y, x);
+}
+double our_atan2(double y, double x) {
+  return scrubplan::detail::atan2(y, x);
+}
+
+BENCHMARK(BM_atan2<glibc_atan2>)->Name("BM_Atan2/glibc");
+BENCHMARK(BM_atan2<our_atan2>)->Name("BM_Atan2/scrubplan");
+BENCHMARK(BM_atan2_chained<glibc_atan2>)->Name("BM_Atan2/glibc_chained");
+BENCHMARK(BM_atan2_chained<our_atan2>)->Name("BM_Atan2/scrubplan_chained");
 
 #if defined(SCRUBPLAN_BENCH_HAVE_KDL)
 

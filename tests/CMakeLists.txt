@@ -31,6 +31,7 @@ endfunction()
 
 scrubplan_add_test(test_bspline)
 scrubplan_add_test(test_gauss_legendre)
+scrubplan_add_test(test_atan2)
 scrubplan_add_test(test_error)
 scrubplan_add_test(test_normals)
 scrubplan_add_test(test_region scrubplan::io)

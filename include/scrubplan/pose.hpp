@@ -31,6 +31,7 @@
 #include <cmath>
 #include <limits>
 
+#include "scrubplan/detail/atan2.hpp"
 #include "scrubplan/error.hpp"
 
 namespace scrubplan {
@@ -176,13 +177,13 @@ Eigen::Vector3<Scalar> rotation_to_rpy(const Eigen::Matrix3<Scalar>& R) {
   if (horizontal <= detail::gimbal_lock_threshold<Scalar>()) {
     const Scalar half_pi = Scalar(EIGEN_PI / 2);
     return Eigen::Vector3<Scalar>(Scalar(0), R(2, 0) < Scalar(0) ? half_pi : -half_pi,
-                                  std::atan2(-R(0, 1), R(1, 1)));
+                                  detail::atan2(-R(0, 1), R(1, 1)));
   }
-  const Scalar yaw = std::atan2(R(1, 0), R(0, 0));
+  const Scalar yaw = detail::atan2(R(1, 0), R(0, 0));
   // cos yaw, sin yaw without trigonometry: (n_x, n_y) / hypot(n_x, n_y).
   const Scalar cy = R(0, 0) / horizontal, sy = R(1, 0) / horizontal;
-  const Scalar pitch = std::atan2(-R(2, 0), R(0, 0) * cy + R(1, 0) * sy);
-  const Scalar roll = std::atan2(R(0, 2) * sy - R(1, 2) * cy, R(1, 1) * cy - R(0, 1) * sy);
+  const Scalar pitch = detail::atan2(-R(2, 0), R(0, 0) * cy + R(1, 0) * sy);
+  const Scalar roll = detail::atan2(R(0, 2) * sy - R(1, 2) * cy, R(1, 1) * cy - R(0, 1) * sy);
   return Eigen::Vector3<Scalar>(roll, pitch, yaw);
 }
 

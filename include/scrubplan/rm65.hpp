@@ -54,6 +54,7 @@
 #include <utility>
 #include <vector>
 
+#include "scrubplan/detail/atan2.hpp"
 #include "scrubplan/error.hpp"
 #include "scrubplan/kinematics.hpp"
 #include "scrubplan/pose.hpp"
@@ -325,7 +326,7 @@ IkPose<Scalar> ik_pose(const Model<Scalar>& m, const Pose3<Scalar>& base_T_flang
   p.shoulder_singular = p.rho <= tol;
   // θ1 of shoulder = 1 (u = +ρ); shoulder = 0 is θ1 ± π (u = −ρ). Away from the J1 axis the
   // cosine and sine are C's direction itself (no trigonometry).
-  p.theta1_plus = p.shoulder_singular ? reference[0] : std::atan2(p.C.y(), p.C.x());
+  p.theta1_plus = p.shoulder_singular ? reference[0] : scrubplan::detail::atan2(p.C.y(), p.C.x());
   p.c1_plus = p.shoulder_singular ? std::cos(p.theta1_plus) : p.C.x() / p.rho;
   p.s1_plus = p.shoulder_singular ? std::sin(p.theta1_plus) : p.C.y() / p.rho;
   return p;
@@ -366,7 +367,7 @@ bool ik_shoulder(const Model<Scalar>& m, const IkPose<Scalar>& p, int sh,
   out.s3_abs = elbow_singular
                    ? Scalar(0)
                    : std::sqrt(std::max(Scalar(0), (Scalar(1) - out.c3) * (Scalar(1) + out.c3)));
-  out.q3_abs = std::atan2(out.s3_abs, out.c3);
+  out.q3_abs = scrubplan::detail::atan2(out.s3_abs, out.c3);
   out.flags = (p.shoulder_singular ? Singularity::shoulder : 0u) |
               (elbow_singular ? Singularity::elbow : 0u);
   return true;
@@ -392,14 +393,14 @@ void ik_arm(const Model<Scalar>& m, const IkPose<Scalar>& p, const IkShoulder<Sc
   // (θ3 = q3 + π/2): cos ψ = −sin(θ2 + q3), sin ψ = cos(θ2 + q3) by the angle sum.
   const Scalar X = a2 + d4 * c3, Y = d4 * s3;
   const Scalar x = u * X + h * Y, y = h * X - u * Y;
-  const Scalar theta2 = std::atan2(y, x);
+  const Scalar theta2 = scrubplan::detail::atan2(y, x);
   const Scalar r = std::sqrt(x * x + y * y);
   const Scalar c2 = r > Scalar(0) ? x / r : Scalar(1), s2 = r > Scalar(0) ? y / r : Scalar(0);
   const Scalar cpsi = -(s2 * c3 + c2 * s3), spsi = c2 * c3 - s2 * s3;
   const Eigen::Matrix3<Scalar> M = wrist_base<Scalar>(c1, s1, cpsi, spsi).transpose() * p.R;
   const Scalar s5_abs = std::sqrt(M(0, 2) * M(0, 2) + M(1, 2) * M(1, 2));
   const bool wrist_singular = s5_abs <= tol;
-  const Scalar q5_abs = std::atan2(s5_abs, M(2, 2));
+  const Scalar q5_abs = scrubplan::detail::atan2(s5_abs, M(2, 2));
   // wrist = 0: q5 ≥ 0, (cos q4, sin q4) = (M02, M12)/sin q5; wrist = 1 is (q4 ± π, −q5,
   // q6 ± π), the same M. At the singularity q4 comes from the reference.
   Scalar q4, q6, q6_turned = 0;
@@ -408,14 +409,14 @@ void ik_arm(const Model<Scalar>& m, const IkPose<Scalar>& p, const IkShoulder<Sc
     const Scalar c4 = std::cos(q4), s4 = std::sin(q4);
     const Scalar c5 = std::cos(q5_abs), s5 = std::sin(q5_abs);
     const Scalar n10 = -s4 * M(0, 0) + c4 * M(1, 0), a = c4 * M(0, 0) + s4 * M(1, 0);
-    q6 = std::atan2(n10, c5 * a - s5 * M(2, 0));
-    q6_turned = std::atan2(n10, c5 * a + s5 * M(2, 0));  // q5 → −q5, same q4
+    q6 = scrubplan::detail::atan2(n10, c5 * a - s5 * M(2, 0));
+    q6_turned = scrubplan::detail::atan2(n10, c5 * a + s5 * M(2, 0));  // q5 → −q5, same q4
   } else {
-    q4 = std::atan2(M(1, 2), M(0, 2));
+    q4 = scrubplan::detail::atan2(M(1, 2), M(0, 2));
     const Scalar c4 = M(0, 2) / s5_abs, s4 = M(1, 2) / s5_abs;
     // q6 from Ry(q5)ᵀ·Rz(q4)ᵀ·M = Rz(q6): consistent with the q4, q5 actually chosen.
-    q6 = std::atan2(-s4 * M(0, 0) + c4 * M(1, 0),
-                    M(2, 2) * (c4 * M(0, 0) + s4 * M(1, 0)) - s5_abs * M(2, 0));
+    q6 = scrubplan::detail::atan2(-s4 * M(0, 0) + c4 * M(1, 0),
+                                  M(2, 2) * (c4 * M(0, 0) + s4 * M(1, 0)) - s5_abs * M(2, 0));
   }
   const unsigned flags = flags_elbow | (wrist_singular ? Singularity::wrist : 0u);
   for (int wr = 0; wr < 2; ++wr) {

@@ -188,7 +188,7 @@ ToolFrame<Scalar> tool_frame(const Eigen::Vector3<Scalar>& n, const Eigen::Vecto
 /// small and near-π angles alike (unlike the arccos of eq. 18). 0 if either vector is zero.
 template <typename Scalar>
 Scalar angle_between(const Eigen::Vector3<Scalar>& a, const Eigen::Vector3<Scalar>& b) {
-  return std::atan2(a.cross(b).norm(), a.dot(b));
+  return detail::atan2(a.cross(b).norm(), a.dot(b));
 }
 
 /// Tool length and press depth (metres). Defaults: the scrubbing brush, d = 0.10 m, δ = 0.
