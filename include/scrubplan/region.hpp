@@ -16,7 +16,11 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <type_traits>
 #include <vector>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "scrubplan/cloud.hpp"
 #include "scrubplan/error.hpp"
@@ -165,6 +169,39 @@ inline void erode(std::vector<std::uint8_t>& mask, std::size_t W, std::size_t H,
     }
   }
 }
+
+#if defined(__SSE2__)
+// The automatic region's per-pixel tests (auto_region's fill: continuity with the node, depth
+// range, finite x and y, the crop box) on two consecutive pixels of a double cloud at once.
+struct PairTests {
+  __m128d near, far, lo[3], hi[3], T[3][4];
+  bool has_box = false, box_in_camera = false;
+
+  // Bit i set: pixel i of the pair at p (x0 y0 z0 x1 y1 z1) passes; thr: the continuity bound of
+  // each pixel, zn the node's depth.
+  int operator()(const double* p, __m128d zn, __m128d thr) const {
+    const __m128d a = _mm_loadu_pd(p), b = _mm_loadu_pd(p + 2), c = _mm_loadu_pd(p + 4);
+    const __m128d x = _mm_shuffle_pd(a, b, 2), y = _mm_shuffle_pd(a, c, 1),
+                  z = _mm_shuffle_pd(b, c, 2);
+    const __m128d sign = _mm_set1_pd(-0.0), zero = _mm_setzero_pd();
+    __m128d ok = _mm_cmple_pd(_mm_andnot_pd(sign, _mm_sub_pd(z, zn)), thr);
+    ok = _mm_and_pd(ok, _mm_and_pd(_mm_cmpge_pd(z, near), _mm_cmple_pd(z, far)));
+    ok = _mm_and_pd(
+        ok, _mm_and_pd(_mm_cmpeq_pd(_mm_sub_pd(x, x), zero), _mm_cmpeq_pd(_mm_sub_pd(y, y), zero)));
+    if (has_box) {
+      const __m128d xyz[3] = {x, y, z};
+      for (int k = 0; k < 3; ++k) {
+        const __m128d ck =
+            box_in_camera ? xyz[k]
+                          : _mm_add_pd(_mm_add_pd(_mm_mul_pd(T[k][0], x), _mm_mul_pd(T[k][1], y)),
+                                       _mm_add_pd(_mm_mul_pd(T[k][2], z), T[k][3]));
+        ok = _mm_and_pd(ok, _mm_and_pd(_mm_cmpge_pd(ck, lo[k]), _mm_cmple_pd(ck, hi[k])));
+      }
+    }
+    return _mm_movemask_pd(ok);
+  }
+};
+#endif
 
 }  // namespace detail
 
@@ -363,6 +400,40 @@ AutoRegion auto_region(const PointCloud<Scalar>& cloud, const AutoRegionOptions<
     r.bounds.v0 = std::min(r.bounds.v0, v);
     r.bounds.v1 = std::max(r.bounds.v1, v + 1);
   };
+  // The fill's per-pixel tests as one 0/1 value, without branches (at the region's edge pixels
+  // pass or fail in no pattern a branch predictor learns): the same tests as `cheap`, finite x
+  // and y written as x − x == 0 (false for ±∞ and NaN).
+  const auto passes = [&](const Point& p) -> bool {
+    bool ok = (p.z() >= near) & (p.z() <= far) & (p.x() - p.x() == Scalar(0)) &
+              (p.y() - p.y() == Scalar(0));
+    if (!has_box) return ok;
+    if (box_in_camera) {
+      return ok & (p.x() >= box_lo.x()) & (p.x() <= box_hi.x()) & (p.y() >= box_lo.y()) &
+             (p.y() <= box_hi.y()) & (p.z() >= box_lo.z()) & (p.z() <= box_hi.z());
+    }
+    for (int k = 0; k < 3; ++k) {
+      const Scalar c =
+          box_T(k, 0) * p.x() + box_T(k, 1) * p.y() + box_T(k, 2) * p.z() + box_T(k, 3);
+      ok = bool(ok & (c >= box_lo[k]) & (c <= box_hi[k]));
+    }
+    return ok;
+  };
+  // Chebyshev distance to the node as a Scalar, per column offset, for the current row.
+  std::vector<Scalar> chebyshev(s + 2);
+#if defined(__SSE2__)
+  detail::PairTests pair;
+  if constexpr (std::is_same_v<Scalar, double>) {
+    pair.near = _mm_set1_pd(near);
+    pair.far = _mm_set1_pd(far);
+    pair.has_box = has_box;
+    pair.box_in_camera = box_in_camera;
+    for (int k = 0; k < 3; ++k) {
+      pair.lo[k] = _mm_set1_pd(box_lo[k]);
+      pair.hi[k] = _mm_set1_pd(box_hi[k]);
+      for (int c = 0; c < 4; ++c) pair.T[k][c] = _mm_set1_pd(box_T(k, c));
+    }
+  }
+#endif
   // Row by row of pixels (the cloud is read in memory order), each row through the cells of its
   // row of nodes.
   for (std::size_t b = 0; b < bh; ++b) {
@@ -370,6 +441,7 @@ AutoRegion auto_region(const PointCloud<Scalar>& cloud, const AutoRegionOptions<
     const auto cv = cell(bb0 + b, B, H);
     for (std::size_t v = cv.first; v < cv.second; ++v) {
       const std::size_t dv = v > vn ? v - vn : vn - v;
+      for (std::size_t du = 0; du <= s + 1; ++du) chebyshev[du] = Scalar(std::max(du, dv));
       std::size_t first = W, last = 0;
       for (std::size_t a = 0, k = b * bw; a < bw; ++a, ++k) {
         if (!keep[k]) continue;
@@ -383,17 +455,36 @@ AutoRegion auto_region(const PointCloud<Scalar>& cloud, const AutoRegionOptions<
         }
         const Scalar zn = depth[k], per_pixel = jump(zn);
         const auto cu = cell(ba0 + a, A, W);
-        for (std::size_t u = cu.first; u < cu.second; ++u) {
+        std::size_t u = cu.first;
+#if defined(__SSE2__)
+        if constexpr (std::is_same_v<Scalar, double>) {
+          const __m128d zn2 = _mm_set1_pd(zn);
+          for (; u + 2 <= cu.second; u += 2) {
+            const std::size_t du0 = u > un ? u - un : un - u,
+                              du1 = u + 1 > un ? u + 1 - un : un - u - 1;
+            const std::size_t j = v * W + u;
+            const int bits =
+                pair(P[j].data(), zn2,
+                     _mm_set_pd(chebyshev[du1] * per_pixel, chebyshev[du0] * per_pixel));
+            r.mask[j] = std::uint8_t(bits & 1);
+            r.mask[j + 1] = std::uint8_t(bits >> 1);
+            r.count += std::size_t((bits & 1) + (bits >> 1));
+            if (bits) {
+              first = std::min(first, (bits & 1) ? u : u + 1);
+              last = std::max(last, (bits & 2) ? u + 2 : u + 1);
+            }
+          }
+        }
+#endif
+        for (; u < cu.second; ++u) {
           const std::size_t du = u > un ? u - un : un - u, j = v * W + u;
           const Point& p = P[j];
-          // Continuity with the node first (NaN fails it), then the cheap tests.
-          if (!(std::abs(p.z() - zn) <= Scalar(std::max(du, dv)) * per_pixel) || !cheap(p)) {
-            continue;
-          }
-          r.mask[j] = 1;
-          ++r.count;
-          first = std::min(first, u);
-          last = u + 1;
+          // Continuity with the node (NaN fails it) and the cheap tests.
+          const bool ok = (std::abs(p.z() - zn) <= chebyshev[du] * per_pixel) & passes(p);
+          r.mask[j] = ok ? 1 : 0;
+          r.count += ok ? 1 : 0;
+          first = std::min(first, ok ? u : W);
+          last = std::max(last, ok ? u + 1 : 0);
         }
       }
       if (last > 0) added(v, first, last);
