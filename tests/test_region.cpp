@@ -2,7 +2,11 @@
 // analytic scenes (a body in front of a wall above a grazing floor).
 #include "scrubplan/region.hpp"
 
+#include <algorithm>
 #include <catch2/catch.hpp>
+#include <limits>
+#include <numeric>
+#include <random>
 
 #include "scrubplan/io/pcd.hpp"
 #include "support/analytic_scene.hpp"
@@ -273,4 +277,107 @@ TEST_CASE("auto_region: a crop box in another frame equals the same box in the c
     CHECK(iou > 0.9999);
     CHECK(in_frame.region->count > 10000);
   }
+}
+
+TEST_CASE("AutoRegionRows fills rows on demand, in any order, to auto_region's mask") {
+  const auto& back = scrubplan::test::back_scene();
+  auto five =
+      scrubplan::io::read_pcd(std::string(SCRUBPLAN_DATA_DIR) + "/pcl_kinect/five_people.pcd");
+  REQUIRE(five);
+  struct Case {
+    const char* name;
+    const scrubplan::PointCloud<double>* cloud;
+    Eigen::AlignedBox3d box;
+    int stride;
+  };
+  const Eigen::AlignedBox3d five_box(Eigen::Vector3d(0.3, -0.6, 1.5),
+                                     Eigen::Vector3d(0.9, 0.4, 2.2));
+  const Case cases[] = {{"back", &back.render.camera_p, back.crop, 1},
+                        {"back", &back.render.camera_p, back.crop, 4},
+                        {"back", &back.render.camera_p, back.crop, 3},
+                        {"five_people", &five.value(), five_box, 4}};
+  std::mt19937 rng(5);
+  for (const auto& c : cases) {
+    CAPTURE(c.name, c.stride);
+    scrubplan::AutoRegionOptions<double> o;
+    o.box = c.box;
+    o.stride = c.stride;
+    const auto ref = scrubplan::auto_region(*c.cloud, o);
+    REQUIRE(ref.region);
+    const auto& want = *ref.region;
+    scrubplan::AutoRegionRows<double> rows(*c.cloud, o);
+    REQUIRE(rows.ok());
+    CHECK(rows.components() == ref.components);
+    CHECK(rows.median_depth() == ref.median_depth);
+    CHECK_FALSE(rows.complete());
+    // Constructed: the exact rows, a column range holding them all, the first and last row.
+    const auto& m = rows.mask();
+    CHECK(m.bounds.v0 == want.bounds.v0);
+    CHECK(m.bounds.v1 == want.bounds.v1);
+    CHECK(m.bounds.u0 <= want.bounds.u0);
+    CHECK(m.bounds.u1 >= want.bounds.u1);
+    const std::size_t W = want.width;
+    const auto row_of = [W](const scrubplan::RegionMask& r, std::size_t v) {
+      return std::vector<std::uint8_t>(r.mask.begin() + std::ptrdiff_t(v * W),
+                                       r.mask.begin() + std::ptrdiff_t((v + 1) * W));
+    };
+    CHECK(row_of(m, want.bounds.v0) == row_of(want, want.bounds.v0));
+    CHECK(row_of(m, want.bounds.v1 - 1) == row_of(want, want.bounds.v1 - 1));
+    // A shuffled half of the rows, each right as soon as it is filled; the others still empty.
+    std::vector<std::size_t> order(want.height);
+    std::iota(order.begin(), order.end(), 0);
+    std::shuffle(order.begin(), order.end(), rng);
+    order.resize(order.size() / 2);
+    std::vector<bool> filled(want.height, false);
+    filled[want.bounds.v0] = filled[want.bounds.v1 - 1] = true;
+    std::size_t count = 0;
+    for (const std::size_t v : order) {
+      const bool has = rows.fill_row(v);
+      filled[v] = true;
+      const auto expect = row_of(want, v);
+      CHECK(has == (std::count(expect.begin(), expect.end(), 1) > 0));
+      count += row_of(m, v) == expect ? 0 : 1;
+    }
+    CHECK(count == 0);  // rows that differ
+    std::size_t stray = 0;
+    for (std::size_t v = 0; v < want.height; ++v) {
+      if (filled[v]) continue;
+      const auto r = row_of(m, v);
+      stray += std::size_t(std::count(r.begin(), r.end(), 1));
+    }
+    CHECK(stray == 0);
+    CHECK(m.count < want.count);
+    const scrubplan::RegionMask all = rows.take();
+    CHECK(all.mask == want.mask);
+    CHECK(all.count == want.count);
+    CHECK(all.bounds.u0 == want.bounds.u0);
+    CHECK(all.bounds.u1 == want.bounds.u1);
+    CHECK(all.bounds.v0 == want.bounds.v0);
+    CHECK(all.bounds.v1 == want.bounds.v1);
+  }
+}
+
+TEST_CASE("AutoRegionRows reports no region as auto_region does") {
+  // An empty (all-NaN) cloud and a box that holds nothing.
+  scrubplan::PointCloud<double> empty(64, 48);
+  for (auto& p : empty.points) p.setConstant(std::numeric_limits<double>::quiet_NaN());
+  scrubplan::AutoRegionRows<double> none(empty);
+  CHECK_FALSE(none.ok());
+  CHECK(none.message() == scrubplan::auto_region(empty).message);
+  const auto& back = scrubplan::test::back_scene();
+  scrubplan::AutoRegionOptions<double> o;
+  o.box = Eigen::AlignedBox3d(Eigen::Vector3d(5, 5, 5), Eigen::Vector3d(6, 6, 6));
+  scrubplan::AutoRegionRows<double> outside(back.render.camera_p, o);
+  CHECK_FALSE(outside.ok());
+  CHECK(outside.message() == scrubplan::auto_region(back.render.camera_p, o).message);
+  // A surface that the inset erodes away entirely.
+  o = {};
+  o.box = back.crop;
+  o.inset = 400;
+  o.min_pixels = 1;
+  scrubplan::AutoRegionRows<double> eroded(back.render.camera_p, o);
+  CHECK_FALSE(eroded.ok());
+  CHECK(eroded.message().find("vanishes") != std::string::npos);
+  CHECK(eroded.mask().count == 0);
+  CHECK(eroded.message() == scrubplan::auto_region(back.render.camera_p, o).message);
 }

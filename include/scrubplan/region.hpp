@@ -220,284 +220,431 @@ struct PairTests {
 /// measured in pixels (nodes × stride²) and eroded by ⌈inset / stride⌉ nodes. stride = 1 is the
 /// plain per-pixel algorithm; a discontinuity that stays inside one cell (narrower than the stride)
 /// is not seen, which the inset margin covers.
+///
+/// AutoRegionRows is that computation in two steps, for a caller that needs a few rows of the
+/// mask before the others (the segmented planner's first command reads the rows of its first
+/// scan lines only): the constructor does the lattice work (incidence, components, the nearest,
+/// the erosion) and fills the first and the last row of the region, so that its rows are known
+/// exactly; fill_row() fills one pixel row on demand, fill_all() the rest. Every pixel is decided
+/// by the same tests whatever the order, so the complete mask is auto_region()'s, bit for bit.
+/// Keeps a reference to the cloud.
 template <typename Scalar>
-AutoRegion auto_region(const PointCloud<Scalar>& cloud, const AutoRegionOptions<Scalar>& o = {}) {
-  using Point = Eigen::Matrix<Scalar, 3, 1>;
-  cloud.check();
-  detail::require(cloud.organized(), "auto_region: the cloud is not organized");
-  detail::require(o.inset >= 0 && o.normal_radius >= 1 && o.stride >= 1,
-                  "auto_region: inset must be >= 0, normal_radius and stride >= 1, got ", o.inset,
-                  ", ", o.normal_radius, ", ", o.stride);
-  const std::size_t W = cloud.width, H = cloud.height;
-  const auto s = static_cast<std::size_t>(o.stride);
-  DenseNormalOptions<Scalar> no;
-  no.radius = o.normal_radius;
-  no.max_depth_jump_abs = o.max_depth_jump_abs;
-  no.max_depth_jump_rel = o.max_depth_jump_rel;
-  const Scalar cos_max = std::cos(o.max_incidence), cos2_max = cos_max * cos_max;
-  const auto nr = static_cast<std::size_t>(o.normal_radius);
-  const auto& pts = cloud.points;
-  // Valid and within the depth range (z first: a z in range is finite, NaN fails it).
-  const Scalar near = o.near, far = o.far;
-  const auto in_range = [near, far](const Point& p) {
-    return p.z() >= near && p.z() <= far && std::isfinite(p.x()) && std::isfinite(p.y());
-  };
-  // The box test axis by axis in the camera frame (each row of box_frame_T_camera once, and
-  // out at the first axis that fails); a box in the camera frame itself compares p directly.
-  const Eigen::Matrix<Scalar, 3, 4> box_T = o.box_frame_T_camera.matrix().template topRows<3>();
-  const Point box_lo = o.box ? o.box->min() : Point::Zero(),
-              box_hi = o.box ? o.box->max() : Point::Zero();
-  const bool has_box = o.box.has_value();
-  const bool box_in_camera = o.box_frame_T_camera.matrix().isIdentity(Scalar(0));
-  const auto in_box = [&box_T, &box_lo, &box_hi, box_in_camera](const Point& p) {
-    if (box_in_camera) {
-      return p.x() >= box_lo.x() && p.x() <= box_hi.x() && p.y() >= box_lo.y() &&
-             p.y() <= box_hi.y() && p.z() >= box_lo.z() && p.z() <= box_hi.z();
-    }
-    for (int k = 0; k < 3; ++k) {
-      const Scalar c =
-          box_T(k, 0) * p.x() + box_T(k, 1) * p.y() + box_T(k, 2) * p.z() + box_T(k, 3);
-      if (!(c >= box_lo[k] && c <= box_hi[k])) return false;
-    }
-    return true;
-  };
-  const auto cheap = [&](const Point& p) { return in_range(p) && (!has_box || in_box(p)); };
-  const auto jump = [&](Scalar z) { return o.max_depth_jump_abs + o.max_depth_jump_rel * z; };
-  // Pass 1 over the nodes (u = s·a, v = s·b): the cheap tests and their bounding box of nodes;
-  // the rest works on that window only.
-  const std::size_t A = (W + s - 1) / s, B = (H + s - 1) / s;
-  std::size_t ba0 = A, bb0 = B, ba1 = 0, bb1 = 0;
-  std::vector<std::uint8_t> candidate(A * B, 0);
-  for (std::size_t b = 0; b < B; ++b) {
-    for (std::size_t a = 0; a < A; ++a) {
-      if (!cheap(pts[b * s * W + a * s])) continue;
-      candidate[b * A + a] = 1;
-      ba0 = std::min(ba0, a);
-      bb0 = std::min(bb0, b);
-      ba1 = std::max(ba1, a + 1);
-      bb1 = std::max(bb1, b + 1);
-    }
-  }
-  AutoRegion out;
-  if (ba1 <= ba0) {
-    out.message = "auto_region: no valid point within the depth range" +
-                  std::string(o.box ? " and the box" : "");
-    return out;
-  }
-  const std::size_t bw = ba1 - ba0, bh = bb1 - bb0;
-  // Node a's cell: the pixels [s·a − h, s·a − h + s), h = ⌊(s − 1)/2⌋, the first from 0 and the
-  // last to the image border, so that the cells tile the image.
-  const std::size_t h = (s - 1) / 2;
-  const auto cell = [h, s](std::size_t a, std::size_t nodes, std::size_t size) {
-    const std::size_t c = a * s;
-    return std::make_pair(a == 0 ? 0 : c - h, a + 1 == nodes ? size : c + s - h);
-  };
-  // Incidence at the nodes: angle between the normal and the direction back to the camera (−p);
-  // cos(incidence) = |p·n| / (|p| |n|) ≥ cos_max, squared: no square roots, and the orientation
-  // of n does not matter. `depth` keeps the window's z contiguous.
-  std::vector<std::uint8_t> usable(bw * bh, 0);
-  std::vector<Scalar> depth(bw * bh, Scalar(0));
-  for (std::size_t b = 0, k = 0; b < bh; ++b) {
-    for (std::size_t a = 0; a < bw; ++a, ++k) {
-      if (!candidate[(bb0 + b) * A + ba0 + a]) continue;
-      const std::size_t u = (ba0 + a) * s, v = (bb0 + b) * s;
-      Point n;
-      if (detail::dual_sum_at_pixel(pts, W, H, u, v, nr, no, n) == 0) continue;
-      const Point& p = pts[v * W + u];
-      const Scalar pn = p.dot(n), nn = n.squaredNorm();
-      if (!(nn > Scalar(0)) || !std::isfinite(nn)) continue;
-      usable[k] = (cos_max <= Scalar(0) || pn * pn >= cos2_max * p.squaredNorm() * nn) ? 1 : 0;
-      depth[k] = p.z();
-    }
-  }
-  // Edges to the right and downward neighbour: both nodes usable and every pixel step between
-  // them valid, in range and within the jump.
-  const Point* P = pts.data();
-  const auto chain = [&](std::size_t i, std::size_t step) {
-    for (std::size_t t = 0; t < s; ++t, i += step) {
-      const Point &p = P[i], &q = P[i + step];
-      if ((s > 1 && !in_range(q)) || std::abs(q.z() - p.z()) > jump(p.z())) return false;
-    }
-    return true;
-  };
-  // (The last column's right and the last row's down stay 0.)
-  std::vector<std::uint8_t> right(usable.size(), 0), down(usable.size(), 0);
-  for (std::size_t b = 0, k = 0; b < bh; ++b) {
-    for (std::size_t a = 0; a < bw; ++a, ++k) {
-      if (!usable[k]) continue;
-      const std::size_t i = (bb0 + b) * s * W + (ba0 + a) * s;
-      if (a + 1 < bw && usable[k + 1]) right[k] = chain(i, 1) ? 1 : 0;
-      if (b + 1 < bh && usable[k + bw]) down[k] = chain(i, W) ? 1 : 0;
-    }
-  }
-  std::vector<std::int32_t> label(usable.size(), -1);
-  std::vector<std::size_t> queue;
-  std::int32_t best_label = -1;
-  double best_depth = 0;
-  std::int32_t next = 0;
-  std::vector<Scalar> depths;
-  for (std::size_t start = 0; start < usable.size(); ++start) {
-    if (!usable[start] || label[start] >= 0) continue;
-    const std::int32_t id = next++;
-    queue.clear();
-    queue.push_back(start);
-    label[start] = id;
-    const auto visit = [&](std::size_t j) {
-      if (label[j] < 0) {
-        label[j] = id;
-        queue.push_back(j);
-      }
+class AutoRegionRows {
+ public:
+  /// @throws scrubplan::Error as auto_region().
+  AutoRegionRows(const PointCloud<Scalar>& cloud, const AutoRegionOptions<Scalar>& o = {})
+      : cloud_(cloud) {
+    using Point = Eigen::Matrix<Scalar, 3, 1>;
+    cloud.check();
+    detail::require(cloud.organized(), "auto_region: the cloud is not organized");
+    detail::require(o.inset >= 0 && o.normal_radius >= 1 && o.stride >= 1,
+                    "auto_region: inset must be >= 0, normal_radius and stride >= 1, got ", o.inset,
+                    ", ", o.normal_radius, ", ", o.stride);
+    const std::size_t W = cloud.width, H = cloud.height;
+    const auto s = static_cast<std::size_t>(o.stride);
+    s_ = s;
+    h_ = (s - 1) / 2;
+    DenseNormalOptions<Scalar> no;
+    no.radius = o.normal_radius;
+    no.max_depth_jump_abs = o.max_depth_jump_abs;
+    no.max_depth_jump_rel = o.max_depth_jump_rel;
+    const Scalar cos_max = std::cos(o.max_incidence), cos2_max = cos_max * cos_max;
+    const auto nr = static_cast<std::size_t>(o.normal_radius);
+    const auto& pts = cloud.points;
+    // Valid and within the depth range (z first: a z in range is finite, NaN fails it).
+    const Scalar near = o.near, far = o.far;
+    const auto in_range = [near, far](const Point& p) {
+      return p.z() >= near && p.z() <= far && std::isfinite(p.x()) && std::isfinite(p.y());
     };
-    for (std::size_t q = 0; q < queue.size(); ++q) {
-      const std::size_t k = queue[q];
-      if (right[k]) visit(k + 1);
-      if (down[k]) visit(k + bw);
-      if (k > 0 && right[k - 1]) visit(k - 1);  // right is 0 at the last column
-      if (k >= bw && down[k - bw]) visit(k - bw);
-    }
-    std::size_t area = queue.size();  // pixels of the component's cells
-    if (s > 1) {
-      area = 0;
-      for (std::size_t k : queue) {
-        const auto cu = cell(ba0 + k % bw, A, W), cv = cell(bb0 + k / bw, B, H);
-        area += (cu.second - cu.first) * (cv.second - cv.first);
+    // The box test axis by axis in the camera frame (each row of box_frame_T_camera once, and
+    // out at the first axis that fails); a box in the camera frame itself compares p directly.
+    const Eigen::Matrix<Scalar, 3, 4> box_T = o.box_frame_T_camera.matrix().template topRows<3>();
+    const Point box_lo = o.box ? o.box->min() : Point::Zero(),
+                box_hi = o.box ? o.box->max() : Point::Zero();
+    const bool has_box = o.box.has_value();
+    const bool box_in_camera = o.box_frame_T_camera.matrix().isIdentity(Scalar(0));
+    const auto in_box = [&box_T, &box_lo, &box_hi, box_in_camera](const Point& p) {
+      if (box_in_camera) {
+        return p.x() >= box_lo.x() && p.x() <= box_hi.x() && p.y() >= box_lo.y() &&
+               p.y() <= box_hi.y() && p.z() >= box_lo.z() && p.z() <= box_hi.z();
+      }
+      for (int k = 0; k < 3; ++k) {
+        const Scalar c =
+            box_T(k, 0) * p.x() + box_T(k, 1) * p.y() + box_T(k, 2) * p.z() + box_T(k, 3);
+        if (!(c >= box_lo[k] && c <= box_hi[k])) return false;
+      }
+      return true;
+    };
+    const auto cheap = [&](const Point& p) { return in_range(p) && (!has_box || in_box(p)); };
+    const auto jump = [&](Scalar z) { return o.max_depth_jump_abs + o.max_depth_jump_rel * z; };
+    // Pass 1 over the nodes (u = s·a, v = s·b): the cheap tests and their bounding box of nodes;
+    // the rest works on that window only.
+    const std::size_t A = (W + s - 1) / s, B = (H + s - 1) / s;
+    std::size_t ba0 = A, bb0 = B, ba1 = 0, bb1 = 0;
+    std::vector<std::uint8_t> candidate(A * B, 0);
+    for (std::size_t b = 0; b < B; ++b) {
+      for (std::size_t a = 0; a < A; ++a) {
+        if (!cheap(pts[b * s * W + a * s])) continue;
+        candidate[b * A + a] = 1;
+        ba0 = std::min(ba0, a);
+        bb0 = std::min(bb0, b);
+        ba1 = std::max(ba1, a + 1);
+        bb1 = std::max(bb1, b + 1);
       }
     }
-    if (area < o.min_pixels) continue;
-    if (o.seed) {
-      // The seed's node: the nearest one.
-      const std::size_t sa = std::min((o.seed->first + s / 2) / s, A - 1);
-      const std::size_t sb = std::min((o.seed->second + s / 2) / s, B - 1);
-      if (sa < ba0 || sa >= ba1 || sb < bb0 || sb >= bb1) continue;
-      if (label[(sb - bb0) * bw + (sa - ba0)] != id) continue;
+    if (ba1 <= ba0) {
+      message_ = "auto_region: no valid point within the depth range" +
+                 std::string(o.box ? " and the box" : "");
+      return;
     }
-    ++out.components;
-    depths.clear();
-    depths.reserve(queue.size());
-    for (std::size_t k : queue) depths.push_back(depth[k]);
-    std::nth_element(depths.begin(), depths.begin() + depths.size() / 2, depths.end());
-    const double med = double(depths[depths.size() / 2]);
-    if (best_label < 0 || med < best_depth) {
-      best_label = id;
-      best_depth = med;
+    const std::size_t bw = ba1 - ba0, bh = bb1 - bb0;
+    // Node a's cell: the pixels [s·a − h, s·a − h + s), h = ⌊(s − 1)/2⌋, the first from 0 and the
+    // last to the image border, so that the cells tile the image.
+    const auto cell = [this](std::size_t a, std::size_t nodes, std::size_t size) {
+      return cell_of(a, nodes, size);
+    };
+    // Incidence at the nodes: angle between the normal and the direction back to the camera (−p);
+    // cos(incidence) = |p·n| / (|p| |n|) ≥ cos_max, squared: no square roots, and the orientation
+    // of n does not matter. `depth` keeps the window's z contiguous.
+    std::vector<std::uint8_t> usable(bw * bh, 0);
+    std::vector<Scalar> depth(bw * bh, Scalar(0));
+    for (std::size_t b = 0, k = 0; b < bh; ++b) {
+      for (std::size_t a = 0; a < bw; ++a, ++k) {
+        if (!candidate[(bb0 + b) * A + ba0 + a]) continue;
+        const std::size_t u = (ba0 + a) * s, v = (bb0 + b) * s;
+        Point n;
+        if (detail::dual_sum_at_pixel(pts, W, H, u, v, nr, no, n) == 0) continue;
+        const Point& p = pts[v * W + u];
+        const Scalar pn = p.dot(n), nn = n.squaredNorm();
+        if (!(nn > Scalar(0)) || !std::isfinite(nn)) continue;
+        usable[k] = (cos_max <= Scalar(0) || pn * pn >= cos2_max * p.squaredNorm() * nn) ? 1 : 0;
+        depth[k] = p.z();
+      }
     }
-  }
-  if (best_label < 0) {
-    out.message = "auto_region: no connected camera-facing surface of at least " +
-                  std::to_string(o.min_pixels) + " pixels";
-    return out;
-  }
-  // Erode the nodes in the window (outside it the mask is 0, as at the image border), then fill
-  // the kept nodes' cells.
-  std::vector<std::uint8_t> keep(usable.size(), 0);
-  for (std::size_t k = 0; k < keep.size(); ++k) keep[k] = label[k] == best_label ? 1 : 0;
-  detail::erode(keep, bw, bh, (static_cast<std::size_t>(o.inset) + s - 1) / s);
-  RegionMask r{W, H, std::vector<std::uint8_t>(cloud.size(), 0), 0, {W, H, 0, 0}};
-  // Pixels u_first ≤ u < u_last of row v hold the row's added pixels (the bounds once per row).
-  const auto added = [&r](std::size_t v, std::size_t u_first, std::size_t u_last) {
-    r.bounds.u0 = std::min(r.bounds.u0, u_first);
-    r.bounds.u1 = std::max(r.bounds.u1, u_last);
-    r.bounds.v0 = std::min(r.bounds.v0, v);
-    r.bounds.v1 = std::max(r.bounds.v1, v + 1);
-  };
-  // The fill's per-pixel tests as one 0/1 value, without branches (at the region's edge pixels
-  // pass or fail in no pattern a branch predictor learns): the same tests as `cheap`, finite x
-  // and y written as x − x == 0 (false for ±∞ and NaN).
-  const auto passes = [&](const Point& p) -> bool {
-    bool ok = (p.z() >= near) & (p.z() <= far) & (p.x() - p.x() == Scalar(0)) &
-              (p.y() - p.y() == Scalar(0));
-    if (!has_box) return ok;
-    if (box_in_camera) {
-      return ok & (p.x() >= box_lo.x()) & (p.x() <= box_hi.x()) & (p.y() >= box_lo.y()) &
-             (p.y() <= box_hi.y()) & (p.z() >= box_lo.z()) & (p.z() <= box_hi.z());
+    // Edges to the right and downward neighbour: both nodes usable and every pixel step between
+    // them valid, in range and within the jump.
+    const Point* P = pts.data();
+    const auto chain = [&](std::size_t i, std::size_t step) {
+      for (std::size_t t = 0; t < s; ++t, i += step) {
+        const Point &p = P[i], &q = P[i + step];
+        if ((s > 1 && !in_range(q)) || std::abs(q.z() - p.z()) > jump(p.z())) return false;
+      }
+      return true;
+    };
+    // (The last column's right and the last row's down stay 0.)
+    std::vector<std::uint8_t> right(usable.size(), 0), down(usable.size(), 0);
+    for (std::size_t b = 0, k = 0; b < bh; ++b) {
+      for (std::size_t a = 0; a < bw; ++a, ++k) {
+        if (!usable[k]) continue;
+        const std::size_t i = (bb0 + b) * s * W + (ba0 + a) * s;
+        if (a + 1 < bw && usable[k + 1]) right[k] = chain(i, 1) ? 1 : 0;
+        if (b + 1 < bh && usable[k + bw]) down[k] = chain(i, W) ? 1 : 0;
+      }
     }
-    for (int k = 0; k < 3; ++k) {
-      const Scalar c =
-          box_T(k, 0) * p.x() + box_T(k, 1) * p.y() + box_T(k, 2) * p.z() + box_T(k, 3);
-      ok = bool(ok & (c >= box_lo[k]) & (c <= box_hi[k]));
-    }
-    return ok;
-  };
-  // Chebyshev distance to the node as a Scalar, per column offset, for the current row.
-  std::vector<Scalar> chebyshev(s + 2);
-#if defined(__SSE2__)
-  detail::PairTests pair;
-  if constexpr (std::is_same_v<Scalar, double>) {
-    pair.near = _mm_set1_pd(near);
-    pair.far = _mm_set1_pd(far);
-    pair.has_box = has_box;
-    pair.box_in_camera = box_in_camera;
-    for (int k = 0; k < 3; ++k) {
-      pair.lo[k] = _mm_set1_pd(box_lo[k]);
-      pair.hi[k] = _mm_set1_pd(box_hi[k]);
-      for (int c = 0; c < 4; ++c) pair.T[k][c] = _mm_set1_pd(box_T(k, c));
-    }
-  }
-#endif
-  // Row by row of pixels (the cloud is read in memory order), each row through the cells of its
-  // row of nodes.
-  for (std::size_t b = 0; b < bh; ++b) {
-    const std::size_t vn = (bb0 + b) * s;
-    const auto cv = cell(bb0 + b, B, H);
-    for (std::size_t v = cv.first; v < cv.second; ++v) {
-      const std::size_t dv = v > vn ? v - vn : vn - v;
-      for (std::size_t du = 0; du <= s + 1; ++du) chebyshev[du] = Scalar(std::max(du, dv));
-      std::size_t first = W, last = 0;
-      for (std::size_t a = 0, k = b * bw; a < bw; ++a, ++k) {
-        if (!keep[k]) continue;
-        const std::size_t un = (ba0 + a) * s;
-        if (s == 1) {  // the node is the pixel, and it passed every test
-          r.mask[vn * W + un] = 1;
-          ++r.count;
-          first = std::min(first, un);
-          last = un + 1;
-          continue;
+    std::vector<std::int32_t> label(usable.size(), -1);
+    std::vector<std::size_t> queue;
+    std::int32_t best_label = -1;
+    double best_depth = 0;
+    std::int32_t next = 0;
+    std::vector<Scalar> depths;
+    for (std::size_t start = 0; start < usable.size(); ++start) {
+      if (!usable[start] || label[start] >= 0) continue;
+      const std::int32_t id = next++;
+      queue.clear();
+      queue.push_back(start);
+      label[start] = id;
+      const auto visit = [&](std::size_t j) {
+        if (label[j] < 0) {
+          label[j] = id;
+          queue.push_back(j);
         }
-        const Scalar zn = depth[k], per_pixel = jump(zn);
-        const auto cu = cell(ba0 + a, A, W);
-        std::size_t u = cu.first;
+      };
+      for (std::size_t q = 0; q < queue.size(); ++q) {
+        const std::size_t k = queue[q];
+        if (right[k]) visit(k + 1);
+        if (down[k]) visit(k + bw);
+        if (k > 0 && right[k - 1]) visit(k - 1);  // right is 0 at the last column
+        if (k >= bw && down[k - bw]) visit(k - bw);
+      }
+      std::size_t area = queue.size();  // pixels of the component's cells
+      if (s > 1) {
+        area = 0;
+        for (std::size_t k : queue) {
+          const auto cu = cell(ba0 + k % bw, A, W), cv = cell(bb0 + k / bw, B, H);
+          area += (cu.second - cu.first) * (cv.second - cv.first);
+        }
+      }
+      if (area < o.min_pixels) continue;
+      if (o.seed) {
+        // The seed's node: the nearest one.
+        const std::size_t sa = std::min((o.seed->first + s / 2) / s, A - 1);
+        const std::size_t sb = std::min((o.seed->second + s / 2) / s, B - 1);
+        if (sa < ba0 || sa >= ba1 || sb < bb0 || sb >= bb1) continue;
+        if (label[(sb - bb0) * bw + (sa - ba0)] != id) continue;
+      }
+      ++components_;
+      depths.clear();
+      depths.reserve(queue.size());
+      for (std::size_t k : queue) depths.push_back(depth[k]);
+      std::nth_element(depths.begin(), depths.begin() + depths.size() / 2, depths.end());
+      const double med = double(depths[depths.size() / 2]);
+      if (best_label < 0 || med < best_depth) {
+        best_label = id;
+        best_depth = med;
+      }
+    }
+    if (best_label < 0) {
+      message_ = "auto_region: no connected camera-facing surface of at least " +
+                 std::to_string(o.min_pixels) + " pixels";
+      return;
+    }
+    // Erode the nodes in the window (outside it the mask is 0, as at the image border).
+    median_depth_ = best_depth;
+    keep_.assign(usable.size(), 0);
+    for (std::size_t k = 0; k < keep_.size(); ++k) keep_[k] = label[k] == best_label ? 1 : 0;
+    detail::erode(keep_, bw, bh, (static_cast<std::size_t>(o.inset) + s - 1) / s);
+    depth_ = std::move(depth);
+    A_ = A;
+    B_ = B;
+    ba0_ = ba0;
+    bb0_ = bb0;
+    bw_ = bw;
+    bh_ = bh;
+    near_ = near;
+    far_ = far;
+    jump_abs_ = o.max_depth_jump_abs;
+    jump_rel_ = o.max_depth_jump_rel;
+    has_box_ = has_box;
+    box_in_camera_ = box_in_camera;
+    box_T_ = box_T;
+    box_lo_ = box_lo;
+    box_hi_ = box_hi;
 #if defined(__SSE2__)
-        if constexpr (std::is_same_v<Scalar, double>) {
-          const __m128d zn2 = _mm_set1_pd(zn);
-          for (; u + 2 <= cu.second; u += 2) {
-            const std::size_t du0 = u > un ? u - un : un - u,
-                              du1 = u + 1 > un ? u + 1 - un : un - u - 1;
-            const std::size_t j = v * W + u;
-            const int bits =
-                pair(P[j].data(), zn2,
-                     _mm_set_pd(chebyshev[du1] * per_pixel, chebyshev[du0] * per_pixel));
-            r.mask[j] = std::uint8_t(bits & 1);
-            r.mask[j + 1] = std::uint8_t(bits >> 1);
-            r.count += std::size_t((bits & 1) + (bits >> 1));
-            if (bits) {
-              first = std::min(first, (bits & 1) ? u : u + 1);
-              last = std::max(last, (bits & 2) ? u + 2 : u + 1);
-            }
+    if constexpr (std::is_same_v<Scalar, double>) {
+      pair_.near = _mm_set1_pd(near);
+      pair_.far = _mm_set1_pd(far);
+      pair_.has_box = has_box;
+      pair_.box_in_camera = box_in_camera;
+      for (int k = 0; k < 3; ++k) {
+        pair_.lo[k] = _mm_set1_pd(box_lo[k]);
+        pair_.hi[k] = _mm_set1_pd(box_hi[k]);
+        for (int c = 0; c < 4; ++c) pair_.T[k][c] = _mm_set1_pd(box_T(k, c));
+      }
+    }
+#endif
+    mask_ = RegionMask{W, H, std::vector<std::uint8_t>(cloud.size(), 0), 0, {W, H, 0, 0}};
+    row_done_.assign(H, 0);
+    row_has_.assign(H, 0);
+    chebyshev_.assign(s + 2, Scalar(0));
+    filled_ = {W, H, 0, 0};
+    // The pixel rows of the window's node rows; the kept nodes' columns (a superset of every
+    // row's pixels).
+    rows_ = {cell_of(bb0, B, H).first, cell_of(bb0 + bh - 1, B, H).second};
+    std::size_t a0 = bw, a1 = 0;
+    for (std::size_t k = 0; k < keep_.size(); ++k) {
+      if (!keep_[k]) continue;
+      a0 = std::min(a0, k % bw);
+      a1 = std::max(a1, k % bw + 1);
+    }
+    ok_lattice_ = true;
+    // The exact first and last rows: filled from the top and from the bottom until a row adds a
+    // pixel.
+    std::size_t v_top = rows_.second;
+    for (std::size_t v = rows_.first; v < rows_.second; ++v) {
+      if (fill_row(v)) {
+        v_top = v;
+        break;
+      }
+    }
+    if (v_top == rows_.second || a1 == 0) {
+      message_ = "auto_region: the nearest surface vanishes under an inset of " +
+                 std::to_string(o.inset) + " pixels";
+      mask_.count = 0;
+      mask_.bounds = {};
+      return;
+    }
+    std::size_t v_bottom = v_top;
+    for (std::size_t v = rows_.second; v-- > v_top;) {
+      if (fill_row(v)) {
+        v_bottom = v;
+        break;
+      }
+    }
+    mask_.bounds = {cell_of(ba0 + a0, A, W).first, v_top, cell_of(ba0 + a1 - 1, A, W).second,
+                    v_bottom + 1};
+  }
+
+  /// False when there is no region: message() says why (auto_region()'s messages).
+  bool ok() const {
+    return message_.empty();
+  }
+  const std::string& message() const {
+    return message_;
+  }
+  /// Candidate components (≥ min_pixels) and the chosen one's median depth (m).
+  std::size_t components() const {
+    return components_;
+  }
+  double median_depth() const {
+    return median_depth_;
+  }
+  /// The mask so far: the rows filled (the first and the last when constructed); the others
+  /// are 0. Until complete(), count is the filled rows' pixels and bounds has the region's exact
+  /// rows and a column range that holds every row's pixels (the kept nodes' cells); complete:
+  /// the exact count and bounds.
+  const RegionMask& mask() const {
+    return mask_;
+  }
+  bool complete() const {
+    return complete_;
+  }
+
+  /// Fills pixel row v (a row already filled, or outside the region's node rows, is left as it
+  /// is). Returns whether the row holds a pixel of the region.
+  bool fill_row(std::size_t v) {
+    using Point = Eigen::Matrix<Scalar, 3, 1>;
+    const std::size_t W = mask_.width, H = mask_.height, s = s_;
+    if (v >= H || row_done_[v]) return v < H && row_has_[v];
+    row_done_[v] = 1;
+    if (!ok_lattice_) return false;
+    // The node row whose cells hold row v.
+    const std::size_t nb = std::min((v + h_) / s, B_ - 1);
+    if (nb < bb0_ || nb >= bb0_ + bh_) return false;
+    const std::size_t b = nb - bb0_, vn = nb * s;
+    const std::size_t dv = v > vn ? v - vn : vn - v;
+    for (std::size_t du = 0; du <= s + 1; ++du) chebyshev_[du] = Scalar(std::max(du, dv));
+    const Point* P = cloud_.points.data();
+    std::size_t first = W, last = 0;
+    for (std::size_t a = 0, k = b * bw_; a < bw_; ++a, ++k) {
+      if (!keep_[k]) continue;
+      const std::size_t un = (ba0_ + a) * s;
+      if (s == 1) {  // the node is the pixel, and it passed every test
+        mask_.mask[vn * W + un] = 1;
+        ++mask_.count;
+        first = std::min(first, un);
+        last = un + 1;
+        continue;
+      }
+      const Scalar zn = depth_[k], per_pixel = jump_abs_ + jump_rel_ * zn;
+      const auto cu = cell_of(ba0_ + a, A_, W);
+      std::size_t u = cu.first;
+#if defined(__SSE2__)
+      if constexpr (std::is_same_v<Scalar, double>) {
+        const __m128d zn2 = _mm_set1_pd(zn);
+        for (; u + 2 <= cu.second; u += 2) {
+          const std::size_t du0 = u > un ? u - un : un - u,
+                            du1 = u + 1 > un ? u + 1 - un : un - u - 1;
+          const std::size_t j = v * W + u;
+          const int bits =
+              pair_(P[j].data(), zn2,
+                    _mm_set_pd(chebyshev_[du1] * per_pixel, chebyshev_[du0] * per_pixel));
+          mask_.mask[j] = std::uint8_t(bits & 1);
+          mask_.mask[j + 1] = std::uint8_t(bits >> 1);
+          mask_.count += std::size_t((bits & 1) + (bits >> 1));
+          if (bits) {
+            first = std::min(first, (bits & 1) ? u : u + 1);
+            last = std::max(last, (bits & 2) ? u + 2 : u + 1);
           }
         }
-#endif
-        for (; u < cu.second; ++u) {
-          const std::size_t du = u > un ? u - un : un - u, j = v * W + u;
-          const Point& p = P[j];
-          // Continuity with the node (NaN fails it) and the cheap tests.
-          const bool ok = (std::abs(p.z() - zn) <= chebyshev[du] * per_pixel) & passes(p);
-          r.mask[j] = ok ? 1 : 0;
-          r.count += ok ? 1 : 0;
-          first = std::min(first, ok ? u : W);
-          last = std::max(last, ok ? u + 1 : 0);
-        }
       }
-      if (last > 0) added(v, first, last);
+#endif
+      for (; u < cu.second; ++u) {
+        const std::size_t du = u > un ? u - un : un - u, j = v * W + u;
+        const Point& p = P[j];
+        // Continuity with the node (NaN fails it) and the cheap tests.
+        const bool ok = (std::abs(p.z() - zn) <= chebyshev_[du] * per_pixel) & passes(p);
+        mask_.mask[j] = ok ? 1 : 0;
+        mask_.count += ok ? 1 : 0;
+        first = std::min(first, ok ? u : W);
+        last = std::max(last, ok ? u + 1 : 0);
+      }
     }
+    if (last == 0) return false;
+    row_has_[v] = 1;
+    filled_.u0 = std::min(filled_.u0, first);
+    filled_.u1 = std::max(filled_.u1, last);
+    filled_.v0 = std::min(filled_.v0, v);
+    filled_.v1 = std::max(filled_.v1, v + 1);
+    return true;
   }
-  if (r.count == 0) r.bounds = {};
-  out.median_depth = best_depth;
-  if (r.count == 0) {
-    out.message = "auto_region: the nearest surface vanishes under an inset of " +
-                  std::to_string(o.inset) + " pixels";
+
+  /// Fills every row not filled yet; then mask() is complete (auto_region()'s mask).
+  void fill_all() {
+    if (complete_) return;
+    for (std::size_t v = rows_.first; v < rows_.second; ++v) fill_row(v);
+    complete_ = true;
+    if (!ok()) return;
+    mask_.bounds = mask_.count > 0 ? filled_ : PixelRect{};
+  }
+
+  /// fill_all(), then the mask moved out (this object is left empty).
+  RegionMask take() {
+    fill_all();
+    return std::move(mask_);
+  }
+
+ private:
+  // Node a's cell: the pixels [s·a − h, s·a − h + s), h = ⌊(s − 1)/2⌋, the first from 0 and the
+  // last to the image border, so that the cells tile the image.
+  std::pair<std::size_t, std::size_t> cell_of(std::size_t a, std::size_t nodes,
+                                              std::size_t size) const {
+    const std::size_t c = a * s_;
+    return {a == 0 ? 0 : c - h_, a + 1 == nodes ? size : c + s_ - h_};
+  }
+  // The fill's per-pixel tests as one 0/1 value, without branches (at the region's edge pixels
+  // pass or fail in no pattern a branch predictor learns): valid, in the depth range, in the box;
+  // finite x and y written as x − x == 0 (false for ±∞ and NaN).
+  bool passes(const Eigen::Matrix<Scalar, 3, 1>& p) const {
+    bool ok = (p.z() >= near_) & (p.z() <= far_) & (p.x() - p.x() == Scalar(0)) &
+              (p.y() - p.y() == Scalar(0));
+    if (!has_box_) return ok;
+    if (box_in_camera_) {
+      return ok & (p.x() >= box_lo_.x()) & (p.x() <= box_hi_.x()) & (p.y() >= box_lo_.y()) &
+             (p.y() <= box_hi_.y()) & (p.z() >= box_lo_.z()) & (p.z() <= box_hi_.z());
+    }
+    for (int k = 0; k < 3; ++k) {
+      const Scalar c =
+          box_T_(k, 0) * p.x() + box_T_(k, 1) * p.y() + box_T_(k, 2) * p.z() + box_T_(k, 3);
+      ok = bool(ok & (c >= box_lo_[k]) & (c <= box_hi_[k]));
+    }
+    return ok;
+  }
+
+  const PointCloud<Scalar>& cloud_;
+  std::string message_;
+  std::size_t components_ = 0;
+  double median_depth_ = 0;
+  bool ok_lattice_ = false, complete_ = false;
+  std::size_t s_ = 1, h_ = 0, A_ = 0, B_ = 0, ba0_ = 0, bb0_ = 0, bw_ = 0, bh_ = 0;
+  std::vector<std::uint8_t> keep_;  // eroded kept nodes of the window, bw × bh
+  std::vector<Scalar> depth_;       // node depths of the window
+  Scalar near_ = 0, far_ = 0, jump_abs_ = 0, jump_rel_ = 0;
+  bool has_box_ = false, box_in_camera_ = false;
+  Eigen::Matrix<Scalar, 3, 4> box_T_ = Eigen::Matrix<Scalar, 3, 4>::Zero();
+  Eigen::Matrix<Scalar, 3, 1> box_lo_ = Eigen::Matrix<Scalar, 3, 1>::Zero(),
+                              box_hi_ = Eigen::Matrix<Scalar, 3, 1>::Zero();
+#if defined(__SSE2__)
+  detail::PairTests pair_;
+#endif
+  RegionMask mask_;
+  std::vector<std::uint8_t> row_done_, row_has_;
+  std::pair<std::size_t, std::size_t> rows_{0, 0};  // the pixel rows of the window's node rows
+  PixelRect filled_;                                // exact bounds of the rows filled
+  std::vector<Scalar> chebyshev_;  // Chebyshev distance to the node per column offset, one row
+};
+
+/// The connected surface nearest the camera: AutoRegionRows, every row filled (see there).
+template <typename Scalar>
+AutoRegion auto_region(const PointCloud<Scalar>& cloud, const AutoRegionOptions<Scalar>& o = {}) {
+  AutoRegionRows<Scalar> rows(cloud, o);
+  AutoRegion out;
+  out.components = rows.components();
+  out.median_depth = rows.median_depth();
+  if (!rows.ok()) {
+    out.message = rows.message();
     return out;
   }
-  out.region = std::move(r);
+  out.region = rows.take();
   return out;
 }
 
