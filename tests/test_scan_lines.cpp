@@ -6,6 +6,7 @@
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "support/analytic_scene.hpp"
@@ -192,4 +193,58 @@ TEST_CASE("ScanLineExtractor gives extract_scan_lines' lines one at a time") {
     CHECK(lines[i].data == all.lines[i].data);
     CHECK(lines[i].samples.samples.size() == all.lines[i].samples.samples.size());
   }
+}
+
+TEST_CASE(
+    "ScanLineExtractor over AutoRegionRows fills the rows it reads and gives the same lines") {
+  auto scene = scrubplan::test::ray_cast(camera(), kBack);
+  scrubplan::test::add_noise_and_holes(scene.cloud, 0.0005, 0.002, 3);
+  for (const auto orientation :
+       {scrubplan::LineOrientation::image_rows, scrubplan::LineOrientation::horizontal}) {
+    for (const int stride : {1, 4}) {
+      CAPTURE(int(orientation), stride);
+      scrubplan::AutoRegionOptions<double> ao;
+      ao.stride = stride;
+      const auto ref = scrubplan::auto_region(scene.cloud, ao);
+      INFO(ref.message);
+      REQUIRE(ref.region);
+      scrubplan::ScanLineOptions<double> o;
+      o.lines = 6;
+      o.serpentine = true;
+      o.orientation = orientation;
+      // Horizontal: z up (−y of the camera).
+      o.frame_T_camera = Eigen::Isometry3d(Eigen::AngleAxisd(-M_PI / 2, Eigen::Vector3d::UnitX()));
+      const auto all = scrubplan::extract_scan_lines(scene.cloud, *ref.region, o);
+      REQUIRE(all.lines.size() >= 4);
+      scrubplan::AutoRegionRows<double> rows(scene.cloud, ao);
+      scrubplan::ScanLineExtractor<double> x(scene.cloud, rows, o);
+      auto first = x.next();
+      REQUIRE(first);
+      // Image rows: line 0 has read its own row only (and the region's first and last row).
+      const bool by_rows = orientation == scrubplan::LineOrientation::image_rows;
+      CHECK(rows.complete() == !by_rows);
+      if (by_rows) CHECK(rows.mask().count < ref.region->count);
+      std::vector<scrubplan::ScanLine<double>> lines{*first};
+      while (auto l = x.next()) lines.push_back(*l);
+      REQUIRE(lines.size() == all.lines.size());
+      for (std::size_t i = 0; i < lines.size(); ++i) {
+        CHECK(lines[i].level == all.lines[i].level);
+        CHECK(lines[i].reversed == all.lines[i].reversed);
+        CHECK(lines[i].raw == all.lines[i].raw);
+        CHECK(lines[i].data == all.lines[i].data);
+        REQUIRE(lines[i].samples.samples.size() == all.lines[i].samples.samples.size());
+        CHECK(lines[i].samples.samples.back().point == all.lines[i].samples.samples.back().point);
+      }
+      CHECK(x.dropped().size() == all.dropped.size());
+      // What the rows read equals the complete region there; filling the rest gives it all.
+      const auto done = rows.take();
+      CHECK(done.mask == ref.region->mask);
+      CHECK(done.count == ref.region->count);
+    }
+  }
+  // No region: misuse.
+  scrubplan::PointCloud<double> empty(32, 24);
+  for (auto& p : empty.points) p.setConstant(std::numeric_limits<double>::quiet_NaN());
+  scrubplan::AutoRegionRows<double> none(empty);
+  CHECK_THROWS_AS(scrubplan::ScanLineExtractor<double>(empty, none), scrubplan::Error);
 }

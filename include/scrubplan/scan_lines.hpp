@@ -220,6 +220,39 @@ class ScanLineExtractor {
   ScanLineExtractor(const PointCloud<Scalar>& cloud, const RegionMask& region,
                     ScanLineOptions<Scalar> options = {})
       : cloud_(cloud), region_(region), o_(std::move(options)) {
+    init();
+  }
+
+  /// The same over an automatic region filled on demand: image-row lines fill each row just
+  /// before they read it (so the first line needs the region's first rows only); horizontal
+  /// lines, which read the whole mask, fill every row first. The lines are those of the
+  /// complete region. Keeps a reference to `region_rows`.
+  /// @throws scrubplan::Error as above, or if `region_rows` holds no region.
+  ScanLineExtractor(const PointCloud<Scalar>& cloud, AutoRegionRows<Scalar>& region_rows,
+                    ScanLineOptions<Scalar> options = {})
+      : cloud_(cloud), region_(region_rows.mask()), o_(std::move(options)), rows_(&region_rows) {
+    detail::require(region_rows.ok(), "extract_scan_lines: no region (", region_rows.message(),
+                    ")");
+    if (!rows()) region_rows.fill_all();
+    init();
+  }
+
+  /// The next kept line, or nullopt when every level is done.
+  std::optional<ScanLine<Scalar>> next() {
+    while (cursor_ < levels_.size()) {
+      if (auto line = extract(levels_[cursor_++])) return line;
+    }
+    return std::nullopt;
+  }
+  bool done() const { return cursor_ >= levels_.size(); }
+  const std::vector<Scalar>& levels() const { return levels_; }
+  const std::vector<DroppedLine>& dropped() const { return dropped_; }
+  std::size_t kept() const { return kept_; }
+
+ private:
+  void init() {
+    const auto& region = region_;
+    const auto& cloud = cloud_;
     const auto& o = o_;
     cloud.check();
     detail::require(cloud.organized(), "extract_scan_lines: the cloud is not organized");
@@ -261,19 +294,6 @@ class ScanLineExtractor {
     }
   }
 
-  /// The next kept line, or nullopt when every level is done.
-  std::optional<ScanLine<Scalar>> next() {
-    while (cursor_ < levels_.size()) {
-      if (auto line = extract(levels_[cursor_++])) return line;
-    }
-    return std::nullopt;
-  }
-  bool done() const { return cursor_ >= levels_.size(); }
-  const std::vector<Scalar>& levels() const { return levels_; }
-  const std::vector<DroppedLine>& dropped() const { return dropped_; }
-  std::size_t kept() const { return kept_; }
-
- private:
   bool rows() const { return o_.orientation == LineOrientation::image_rows; }
   Scalar height_of(const Point& p) const { return (o_.frame_T_camera * p).z(); }
 
@@ -285,6 +305,7 @@ class ScanLineExtractor {
     raw_.clear();
     if (rows()) {
       const auto v = static_cast<std::size_t>(level);
+      if (rows_) rows_->fill_row(v);
       for (std::size_t u = region.bounds.u0; u < region.bounds.u1; ++u) {
         if (region.mask[v * W + u]) raw_.push_back(cloud.points[v * W + u]);
       }
@@ -350,6 +371,7 @@ class ScanLineExtractor {
   std::size_t cursor_ = 0, kept_ = 0;
   std::vector<DroppedLine> dropped_;
   std::vector<Point> raw_;
+  AutoRegionRows<Scalar>* rows_ = nullptr;  // the region filled on demand, if any
 };
 
 /// Scan lines over `region` of `cloud` (camera frame), all of them. See the file comment.
