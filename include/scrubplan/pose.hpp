@@ -163,16 +163,11 @@ bool is_gimbal_lock(const Eigen::Matrix3<Scalar>& R) {
          detail::gimbal_lock_threshold<Scalar>();
 }
 
-/// (roll, pitch, yaw) with R = Rz(yaw)·Ry(pitch)·Rx(roll): the paper's eq. 17.
-/// Away from the lock, the solution with pitch ∈ (−π/2, π/2) (the other one is roll + π,
-/// π − pitch, yaw + π). At the gimbal lock (is_gimbal_lock) roll = 0, pitch = ±π/2 exactly and
-/// yaw = atan2(−R₀₁, R₁₁). rpy_to_rotation() of the result reproduces R to round-off everywhere
-/// (≤ 16ε per element at the lock).
-/// @pre R is a rotation (is_rotation: orthonormal within √ε, det > 0).
-/// @throws Error if R is not a rotation.
+namespace detail {
+
+// rotation_to_rpy() without the rotation check, for frames built orthonormal (the planner's).
 template <typename Scalar>
-Eigen::Vector3<Scalar> rotation_to_rpy(const Eigen::Matrix3<Scalar>& R) {
-  detail::require_rotation<Scalar>(R, "rotation_to_rpy");
+Eigen::Vector3<Scalar> rotation_to_rpy_unchecked(const Eigen::Matrix3<Scalar>& R) {
   const Scalar horizontal = std::sqrt(R(0, 0) * R(0, 0) + R(1, 0) * R(1, 0));  // |cos pitch|
   if (horizontal <= detail::gimbal_lock_threshold<Scalar>()) {
     const Scalar half_pi = Scalar(EIGEN_PI / 2);
@@ -185,6 +180,21 @@ Eigen::Vector3<Scalar> rotation_to_rpy(const Eigen::Matrix3<Scalar>& R) {
   const Scalar pitch = detail::atan2(-R(2, 0), R(0, 0) * cy + R(1, 0) * sy);
   const Scalar roll = detail::atan2(R(0, 2) * sy - R(1, 2) * cy, R(1, 1) * cy - R(0, 1) * sy);
   return Eigen::Vector3<Scalar>(roll, pitch, yaw);
+}
+
+}  // namespace detail
+
+/// (roll, pitch, yaw) with R = Rz(yaw)·Ry(pitch)·Rx(roll): the paper's eq. 17.
+/// Away from the lock, the solution with pitch ∈ (−π/2, π/2) (the other one is roll + π,
+/// π − pitch, yaw + π). At the gimbal lock (is_gimbal_lock) roll = 0, pitch = ±π/2 exactly and
+/// yaw = atan2(−R₀₁, R₁₁). rpy_to_rotation() of the result reproduces R to round-off everywhere
+/// (≤ 16ε per element at the lock).
+/// @pre R is a rotation (is_rotation: orthonormal within √ε, det > 0).
+/// @throws Error if R is not a rotation.
+template <typename Scalar>
+Eigen::Vector3<Scalar> rotation_to_rpy(const Eigen::Matrix3<Scalar>& R) {
+  detail::require_rotation<Scalar>(R, "rotation_to_rpy");
+  return detail::rotation_to_rpy_unchecked<Scalar>(R);
 }
 
 /// The (roll, pitch, yaw) of R nearest to `reference` (sum of squared differences), for

@@ -606,7 +606,9 @@ PathFrames<typename DP::Scalar> plan_tool_frames(
     }
   }
 
-  // Poses, RPY, errors, counts.
+  // Poses, RPY (the commanded rotations are orthonormal by construction: unchecked), errors,
+  // counts.
+  const Pose3<Scalar> tool_T_flange = options.flange_T_tool.inverse(Eigen::Isometry);
   bool have_prev_rpy = false;
   Vec prev_rpy = Vec::Zero();
   for (std::size_t i = 0; i < n; ++i) {
@@ -625,10 +627,10 @@ PathFrames<typename DP::Scalar> plan_tool_frames(
     s.base_T_tool = Pose3<Scalar>::Identity();
     s.base_T_tool.linear() = commanded[i];
     s.base_T_tool.translation() = s.point;
-    s.base_T_flange = flange_pose<Scalar>(s.base_T_tool, options.flange_T_tool);
+    s.base_T_flange = s.base_T_tool * tool_T_flange;  // flange_pose(), the inverse once
     s.tool_rpy = options.continuous_rpy && have_prev_rpy
                      ? rotation_to_rpy_near<Scalar>(commanded[i], prev_rpy)
-                     : rotation_to_rpy<Scalar>(commanded[i]);
+                     : detail::rotation_to_rpy_unchecked<Scalar>(commanded[i]);
     prev_rpy = s.tool_rpy;
     have_prev_rpy = true;
     if (s.normal.cwiseAbs().maxCoeff() > Scalar(0)) {
