@@ -306,28 +306,17 @@ Scalar corrected_step(const BSplineEvaluator<Scalar, Dim>& ev, Scalar u0,
   const Scalar u_end = ev.u_max();
   at_end = false;
   iterations = 0;
-  // Bracket [a, b] with g(a) < 0 ≤ g(b), g(u) = |p(u) − p0| − l. g(u0) = −l.
-  Scalar a = u0;
+  // Safeguarded Halley iterations on g(u) = |p(u) − p0| − l from the predictor, which is
+  // accurate to O(l³): usually one correction brings |g| to round-off. The bracket [a, b] with
+  // g(a) < 0 ≤ g(b) (g(u0) = −l) grows as the iterations learn it; before a b is known, a step
+  // that does not move forward doubles the distance from u0 instead.
+  Scalar a = u0, b = u_end;
+  bool have_b = false;
   // A strictly positive first trial step, even when l/σ underflows.
-  Scalar du = std::max(guess - u0, std::numeric_limits<Scalar>::epsilon() *
-                                       std::max(std::abs(u0), u_end - ev.u_min()));
-  Scalar b = std::min(u0 + du, u_end);
-  last = curve_point(ev, b, piece);
-  Scalar gb = (last.d[0] - p0).norm() - l;
-  while (gb < Scalar(0)) {
-    if (b >= u_end) {
-      at_end = true;
-      return u_end;
-    }
-    a = b;
-    du *= Scalar(2);
-    b = std::min(u0 + du, u_end);
-    last = curve_point(ev, b, piece);
-    gb = (last.d[0] - p0).norm() - l;
-  }
-  // Safeguarded Newton inside [a, b], started at the first-order-accurate point b when the
-  // predictor already brackets, else at the midpoint; p and p′ at b are already known.
-  Scalar u = b;
+  const Scalar du = std::max(guess - u0, std::numeric_limits<Scalar>::epsilon() *
+                                             std::max(std::abs(u0), u_end - ev.u_min()));
+  Scalar u = std::min(u0 + du, u_end);
+  last = curve_point(ev, u, piece);
   const Scalar tol =
       std::max(opt.chord_tolerance * l,
                Scalar(16) * std::numeric_limits<Scalar>::epsilon() * p0.cwiseAbs().maxCoeff());
@@ -340,24 +329,33 @@ Scalar corrected_step(const BSplineEvaluator<Scalar, Dim>& ev, Scalar u0,
       return u;
     }
     if (gu < Scalar(0)) {
+      if (!(u < u_end)) {
+        at_end = true;  // the chord never reaches l before the end
+        return u_end;
+      }
       a = u;
     } else {
       b = u;
+      have_b = true;
     }
     // Halley's update (Newton with the curvature term, cubic convergence): g′ = c·p′/r,
     // g″ = (|p′|² + c·p″ − g′²)/r; Newton's if the Halley denominator is not positive.
     const Scalar dg = r > Scalar(0) ? c.dot(last.d[1]) / r : Scalar(0);
-    Scalar next = (a + b) / Scalar(2);
+    Scalar next = std::numeric_limits<Scalar>::quiet_NaN();
     if (dg > Scalar(0)) {
       const Scalar ddg = (last.d[1].squaredNorm() + c.dot(last.d[2]) - dg * dg) / r;
       const Scalar den = Scalar(2) * dg * dg - gu * ddg;
       next = den > Scalar(0) ? u - Scalar(2) * gu * dg / den : u - gu / dg;
     }
-    if (!(next > a && next < b)) {
+    if (!have_b) {
+      // Not bracketed yet: forward only, at most to the end; twice as far from u0 otherwise.
+      if (!(next > a)) next = u0 + Scalar(2) * (a - u0);
+      next = std::min(next, u_end);
+    } else if (!(next > a && next < b)) {
       next = (a + b) / Scalar(2);
     }
     if (std::abs(next - u) <= Scalar(4) * std::numeric_limits<Scalar>::epsilon() * std::abs(u) ||
-        b - a <= Scalar(4) * std::numeric_limits<Scalar>::epsilon() * std::abs(b)) {
+        (have_b && b - a <= Scalar(4) * std::numeric_limits<Scalar>::epsilon() * std::abs(b))) {
       return next;  // the bracket is at round-off: the best this precision can do
     }
     u = next;
