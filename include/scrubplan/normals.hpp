@@ -41,6 +41,21 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
+// The smoothed dense path also has AVX2 kernels, chosen at run time when the CPU has AVX2
+// (target attributes: the build needs no -m flags). Off without optimization (GCC passes 256-bit
+// values between non-inlined functions of different targets incompatibly) and where
+// SCRUBPLAN_DENSE_AVX2 is defined to 0.
+#ifndef SCRUBPLAN_DENSE_AVX2
+#if defined(__SSE2__) && defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && \
+    defined(__OPTIMIZE__)
+#define SCRUBPLAN_DENSE_AVX2 1
+#else
+#define SCRUBPLAN_DENSE_AVX2 0
+#endif
+#endif
+#if SCRUBPLAN_DENSE_AVX2
+#include <immintrin.h>
+#endif
 
 #include "scrubplan/cloud.hpp"
 #include "scrubplan/error.hpp"
@@ -450,36 +465,14 @@ int dual_at_pixel(const std::vector<Eigen::Matrix<Scalar, 3, 1>>& pts, std::size
 
 namespace detail {
 
-// Rows of a cloud as a structure of arrays in `Work` precision: x, y, z and a validity mask m
-// (1 = valid; an invalid entry has m = 0 and coordinates 0). `rows` rows of `stride` entries.
-template <typename Work>
-struct SoaRows {
-  std::size_t rows = 0, stride = 0;
-  std::vector<Work> x, y, z, m;
-  void resize(std::size_t n_rows, std::size_t n_stride) {
-    rows = n_rows;
-    stride = n_stride;
-    const std::size_t n = n_rows * n_stride;
-    for (auto* v : {&x, &y, &z, &m}) {
-      if (v->size() < n) v->resize(n);
-    }
-  }
-  void clear_row(std::size_t k) {
-    for (auto* v : {&x, &y, &z, &m}) {
-      std::fill(v->begin() + static_cast<std::ptrdiff_t>(k * stride),
-                v->begin() + static_cast<std::ptrdiff_t>((k + 1) * stride), Work(0));
-    }
-  }
-};
-
-// The buffers of the smoothed dense path: a ring of 2·smoothing + 1 input rows, one row of
-// column sums (padded by `smoothing` zeros each side), a ring of 2·radius + 1 smoothed rows
-// (padded by `radius` invalid entries each side) plus one all-invalid row for the rows outside
-// the image, and one row of results.
-template <typename Work>
+// The buffers of the smoothed dense path, single precision, each a structure of arrays whose
+// rows are padded to whole vectors: one converted input row (x, y, z, mask; `smoothing` zeros
+// each side), a ring of 2·smoothing + 1 rows of horizontal box sums (x, y, z, count and the
+// centre's mask), and a ring of 2·radius + 1 smoothed rows (x, y, z; `radius` invalid entries
+// each side) plus one all-invalid row for the rows outside the image.
 struct DenseSmoothBuffers {
-  SoaRows<Work> stage, column, smoothed, result;
-  std::vector<const Work*> row_pointers;  // the stage rows of one vertical sum, per channel
+  std::vector<float> input, hsum, smoothed;
+  std::vector<const float*> row_pointers;  // the box-sum rows of one vertical sum, per channel
 };
 
 }  // namespace detail
@@ -490,7 +483,7 @@ struct DenseSmoothBuffers {
 /// buffers (a few hundred KiB at 640 px); reusing the output `DenseNormals` as well matters more.
 template <typename Scalar>
 struct DenseNormalWorkspace {
-  detail::DenseSmoothBuffers<float> rows;  ///< the smoothed path's row buffers
+  detail::DenseSmoothBuffers rows;  ///< the smoothed path's row buffers
 };
 
 namespace detail {
@@ -580,314 +573,546 @@ void dense_dual_unsmoothed(const PointCloud<Scalar>& cloud,
   out.missing = missing;
 }
 
-// dst[j] = Σ_q rows[q][j], q < nq (nq ≥ 1), j < n.
-inline void sum_rows(float* __restrict dst, const float* const* rows, std::size_t nq,
-                     std::size_t n) {
-  std::size_t j = 0;
+// The smoothed path's vector operations, one struct per instruction set with the same members:
+// R (a register of N floats; comparisons return lane masks, all bits set or clear), the lane-wise
+// IEEE arithmetic, loads of N points into x, y, z registers and stores of N normals and counts.
+// Only correctly rounded operations (no fused multiply-add, no approximate reciprocals), so the
+// three give bit-identical results: SimdScalar on any target (and for the row tails), SimdSse2 on
+// x86-64, SimdAvx2 where the CPU has AVX2 (selected at run time; the build needs no -m flags).
+struct SimdScalar {
+  using R = float;
+  static constexpr std::size_t N = 1;
+  static std::uint32_t bits(float a) {
+    std::uint32_t u;
+    std::memcpy(&u, &a, sizeof u);
+    return u;
+  }
+  static float from_bits(std::uint32_t u) {
+    float a;
+    std::memcpy(&a, &u, sizeof a);
+    return a;
+  }
+  static R lanes(bool b) { return from_bits(b ? 0xffffffffU : 0U); }
+  static R load(const float* p) { return *p; }
+  static void store(float* p, R a) { *p = a; }
+  static R set1(float a) { return a; }
+  static R add(R a, R b) { return a + b; }
+  static R sub(R a, R b) { return a - b; }
+  static R mul(R a, R b) { return a * b; }
+  static R div(R a, R b) { return a / b; }
+  static R sqrt(R a) { return std::sqrt(a); }
+  static R and_(R a, R b) { return from_bits(bits(a) & bits(b)); }
+  static R andnot(R a, R b) { return from_bits(~bits(a) & bits(b)); }  // ~a & b
+  static R or_(R a, R b) { return from_bits(bits(a) | bits(b)); }
+  static R xor_(R a, R b) { return from_bits(bits(a) ^ bits(b)); }
+  static R cmple(R a, R b) { return lanes(a <= b); }
+  static R cmplt(R a, R b) { return lanes(a < b); }
+  static R cmpgt(R a, R b) { return lanes(a > b); }
+  static R cmpeq(R a, R b) { return lanes(a == b); }
+  static R cmpord(R a, R b) { return lanes(!std::isnan(a) && !std::isnan(b)); }
+  static unsigned movemask(R a) { return bits(a) >> 31; }
+  template <typename Scalar>
+  static void load_points(const Eigen::Matrix<Scalar, 3, 1>* p, R& x, R& y, R& z) {
+    x = static_cast<float>(p->x());
+    y = static_cast<float>(p->y());
+    z = static_cast<float>(p->z());
+  }
+  template <typename Out>
+  static void store_points(Eigen::Matrix<Out, 3, 1>* dst, R x, R y, R z) {
+    *dst = Eigen::Matrix<Out, 3, 1>(Out(x), Out(y), Out(z));
+  }
+  static void store_counts(std::uint8_t* dst, R c) { *dst = static_cast<std::uint8_t>(c); }
+};
+
 #if defined(__SSE2__)
-  for (; j + 4 <= n; j += 4) {
-    __m128 acc = _mm_loadu_ps(rows[0] + j);
-    for (std::size_t q = 1; q < nq; ++q) acc = _mm_add_ps(acc, _mm_loadu_ps(rows[q] + j));
-    _mm_storeu_ps(dst + j, acc);
-  }
-#endif
-  for (; j < n; ++j) {
-    float acc = rows[0][j];
-    for (std::size_t q = 1; q < nq; ++q) acc += rows[q][j];
-    dst[j] = acc;
-  }
+// Four points x0 y0 z0 x1 | y1 z1 x2 y2 | z2 x3 y3 z3 (f0, f1, f2) into x, y, z registers.
+inline void soa_from_aos(__m128 f0, __m128 f1, __m128 f2, __m128& x, __m128& y, __m128& z) {
+  const __m128 x23 = _mm_shuffle_ps(f1, f2, _MM_SHUFFLE(0, 1, 0, 2));  // x2 _ x3 _
+  x = _mm_shuffle_ps(f0, x23, _MM_SHUFFLE(2, 0, 3, 0));
+  const __m128 y01 = _mm_shuffle_ps(f0, f1, _MM_SHUFFLE(0, 0, 0, 1));  // y0 _ y1 _
+  const __m128 y23 = _mm_shuffle_ps(f1, f2, _MM_SHUFFLE(0, 2, 0, 3));  // y2 _ y3 _
+  y = _mm_shuffle_ps(y01, y23, _MM_SHUFFLE(2, 0, 2, 0));
+  const __m128 z01 = _mm_shuffle_ps(f0, f1, _MM_SHUFFLE(0, 1, 0, 2));  // z0 _ z1 _
+  const __m128 z23 = _mm_shuffle_ps(f2, f2, _MM_SHUFFLE(0, 3, 0, 0));  // z2 _ z3 _
+  z = _mm_shuffle_ps(z01, z23, _MM_SHUFFLE(2, 0, 2, 0));
 }
 
-// The horizontal box of k taps over the column sums b* (entry j sums b[j .. j + k)) and the
-// mean at the entries whose centre mask is set; the others become invalid: x = y = 0, m = 0 and
-// z = NaN, so that every depth comparison with them fails (the normal kernel needs no mask).
-inline void box_row(float* __restrict x, float* __restrict y, float* __restrict z,
-                    float* __restrict m, const float* bx, const float* by, const float* bz,
-                    const float* bm, std::size_t k, const float* __restrict centre, std::size_t n) {
-  std::size_t j = 0;
-#if defined(__SSE2__)
-  const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
-  const __m128 nan = _mm_set1_ps(std::numeric_limits<float>::quiet_NaN());
-  const auto taps = [k](const float* b) {
-    __m128 acc = _mm_loadu_ps(b);
-    for (std::size_t d = 1; d < k; ++d) acc = _mm_add_ps(acc, _mm_loadu_ps(b + d));
-    return acc;
-  };
-  for (; j + 4 <= n; j += 4) {
-    const __m128 ok = _mm_cmpgt_ps(_mm_loadu_ps(centre + j), zero);
-    const __m128 cnt = _mm_or_ps(_mm_and_ps(ok, taps(bm + j)), _mm_andnot_ps(ok, one));
-    const __m128 inv = _mm_and_ps(ok, _mm_div_ps(one, cnt));
-    _mm_storeu_ps(x + j, _mm_mul_ps(taps(bx + j), inv));
-    _mm_storeu_ps(y + j, _mm_mul_ps(taps(by + j), inv));
-    _mm_storeu_ps(z + j,
-                  _mm_or_ps(_mm_and_ps(ok, _mm_mul_ps(taps(bz + j), inv)), _mm_andnot_ps(ok, nan)));
-    _mm_storeu_ps(m + j, _mm_and_ps(ok, one));
-  }
-#endif
-  for (; j < n; ++j) {
-    float sx = 0, sy = 0, sz = 0, sm = 0;
-    for (std::size_t d = 0; d < k; ++d) {
-      sx += bx[j + d];
-      sy += by[j + d];
-      sz += bz[j + d];
-      sm += bm[j + d];
-    }
-    const bool ok = centre[j] > 0.0f;
-    const float inv = ok ? 1.0f / sm : 0.0f;
-    x[j] = sx * inv;
-    y[j] = sy * inv;
-    z[j] = ok ? sz * inv : std::numeric_limits<float>::quiet_NaN();
-    m[j] = ok ? 1.0f : 0.0f;
-  }
+// The inverse: x, y, z registers of four points into x0 y0 z0 x1 | y1 z1 x2 y2 | z2 x3 y3 z3.
+inline void aos_from_soa(__m128 x, __m128 y, __m128 z, __m128& o0, __m128& o1, __m128& o2) {
+  const __m128 xy01 = _mm_unpacklo_ps(x, y), xy23 = _mm_unpackhi_ps(x, y);
+  const __m128 t = _mm_shuffle_ps(z, xy01, _MM_SHUFFLE(3, 2, 1, 0));  // z0 z1 x1 y1
+  o0 = _mm_shuffle_ps(xy01, t, _MM_SHUFFLE(2, 0, 1, 0));
+  o1 = _mm_shuffle_ps(t, xy23, _MM_SHUFFLE(1, 0, 1, 3));
+  const __m128 w = _mm_shuffle_ps(z, xy23, _MM_SHUFFLE(3, 2, 3, 2));  // z2 z3 x3 y3
+  o2 = _mm_shuffle_ps(w, w, _MM_SHUFFLE(1, 3, 2, 0));
 }
 
-// Points p[0..n) into SoA float rows: coordinates (0 where invalid) and the mask (1 = valid).
-// Validity is tested after the conversion (a NaN or an infinity makes (x−x)+(y−y)+(z−z) NaN),
-// so a double beyond the float range is invalid too.
-template <typename Scalar>
-void convert_row(const Eigen::Matrix<Scalar, 3, 1>* __restrict p, std::size_t n,
-                 float* __restrict x, float* __restrict y, float* __restrict z,
-                 float* __restrict m) {
-  std::size_t j = 0;
-#if defined(__SSE2__)
-  if constexpr (std::is_same_v<Scalar, double>) {
-    const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
-    for (; j + 4 <= n; j += 4) {
-      const double* d = p[j].data();  // 12 packed doubles: x0 y0 z0 x1 y1 z1 …
-      const __m128d a = _mm_loadu_pd(d), b = _mm_loadu_pd(d + 2), c = _mm_loadu_pd(d + 4);
-      const __m128d e = _mm_loadu_pd(d + 6), f = _mm_loadu_pd(d + 8), g = _mm_loadu_pd(d + 10);
-      const auto pair = [](__m128d lo, __m128d hi) {
-        return _mm_movelh_ps(_mm_cvtpd_ps(lo), _mm_cvtpd_ps(hi));
+struct SimdSse2 {
+  using R = __m128;
+  static constexpr std::size_t N = 4;
+  static R load(const float* p) { return _mm_loadu_ps(p); }
+  static void store(float* p, R a) { _mm_storeu_ps(p, a); }
+  static R set1(float a) { return _mm_set1_ps(a); }
+  static R add(R a, R b) { return _mm_add_ps(a, b); }
+  static R sub(R a, R b) { return _mm_sub_ps(a, b); }
+  static R mul(R a, R b) { return _mm_mul_ps(a, b); }
+  static R div(R a, R b) { return _mm_div_ps(a, b); }
+  static R sqrt(R a) { return _mm_sqrt_ps(a); }
+  static R and_(R a, R b) { return _mm_and_ps(a, b); }
+  static R andnot(R a, R b) { return _mm_andnot_ps(a, b); }
+  static R or_(R a, R b) { return _mm_or_ps(a, b); }
+  static R xor_(R a, R b) { return _mm_xor_ps(a, b); }
+  static R cmple(R a, R b) { return _mm_cmple_ps(a, b); }
+  static R cmplt(R a, R b) { return _mm_cmplt_ps(a, b); }
+  static R cmpgt(R a, R b) { return _mm_cmpgt_ps(a, b); }
+  static R cmpeq(R a, R b) { return _mm_cmpeq_ps(a, b); }
+  static R cmpord(R a, R b) { return _mm_cmpord_ps(a, b); }
+  static unsigned movemask(R a) { return static_cast<unsigned>(_mm_movemask_ps(a)); }
+  template <typename Scalar>
+  static void load_points(const Eigen::Matrix<Scalar, 3, 1>* p, R& x, R& y, R& z) {
+    if constexpr (std::is_same_v<Scalar, double>) {
+      const double* d = p->data();  // 12 packed doubles
+      const auto f = [d](int k) {
+        return _mm_movelh_ps(_mm_cvtpd_ps(_mm_loadu_pd(d + 4 * k)),
+                             _mm_cvtpd_ps(_mm_loadu_pd(d + 4 * k + 2)));
       };
-      const __m128 X = pair(_mm_shuffle_pd(a, b, 2), _mm_shuffle_pd(e, f, 2));
-      const __m128 Y = pair(_mm_shuffle_pd(a, c, 1), _mm_shuffle_pd(e, g, 1));
-      const __m128 Z = pair(_mm_shuffle_pd(b, c, 2), _mm_shuffle_pd(f, g, 2));
-      const __m128 t = _mm_add_ps(_mm_add_ps(_mm_sub_ps(X, X), _mm_sub_ps(Y, Y)), _mm_sub_ps(Z, Z));
-      const __m128 ok = _mm_cmpeq_ps(t, zero);
-      _mm_storeu_ps(x + j, _mm_and_ps(ok, X));
-      _mm_storeu_ps(y + j, _mm_and_ps(ok, Y));
-      _mm_storeu_ps(z + j, _mm_and_ps(ok, Z));
-      _mm_storeu_ps(m + j, _mm_and_ps(ok, one));
+      soa_from_aos(f(0), f(1), f(2), x, y, z);
+    } else {
+      const float* f = p->data();
+      soa_from_aos(_mm_loadu_ps(f), _mm_loadu_ps(f + 4), _mm_loadu_ps(f + 8), x, y, z);
     }
   }
+  template <typename Out>
+  static void store_points(Eigen::Matrix<Out, 3, 1>* dst, R x, R y, R z) {
+    __m128 o[3];
+    aos_from_soa(x, y, z, o[0], o[1], o[2]);
+    Out* d = dst->data();
+    for (int k = 0; k < 3; ++k) {
+      if constexpr (std::is_same_v<Out, float>) {
+        _mm_storeu_ps(d + 4 * k, o[k]);
+      } else {
+        _mm_storeu_pd(d + 4 * k, _mm_cvtps_pd(o[k]));
+        _mm_storeu_pd(d + 4 * k + 2, _mm_cvtps_pd(_mm_movehl_ps(o[k], o[k])));
+      }
+    }
+  }
+  static void store_counts(std::uint8_t* dst, R c) {
+    const __m128i ci = _mm_cvttps_epi32(c);
+    const __m128i c8 = _mm_packus_epi16(_mm_packs_epi32(ci, ci), _mm_setzero_si128());
+    const auto c32 = static_cast<std::uint32_t>(_mm_cvtsi128_si32(c8));
+    std::memcpy(dst, &c32, 4);
+  }
+};
 #endif
-  for (; j < n; ++j) {
-    const float X = static_cast<float>(p[j].x()), Y = static_cast<float>(p[j].y()),
-                Z = static_cast<float>(p[j].z());
-    const bool ok = (X - X) + (Y - Y) + (Z - Z) == 0.0f;
-    x[j] = ok ? X : 0.0f;
-    y[j] = ok ? Y : 0.0f;
-    z[j] = ok ? Z : 0.0f;
-    m[j] = ok ? 1.0f : 0.0f;
+
+#if SCRUBPLAN_DENSE_AVX2
+#define SCRUBPLAN_AVX2_FN __attribute__((target("avx2")))
+// The AVX2 entry points inline everything they call (flatten), so that no 256-bit value crosses
+// a call between code compiled for AVX2 and baseline code.
+#define SCRUBPLAN_AVX2_ENTRY __attribute__((target("avx2"), flatten))
+struct SimdAvx2 {
+  using R = __m256;
+  static constexpr std::size_t N = 8;
+  SCRUBPLAN_AVX2_FN static R load(const float* p) { return _mm256_loadu_ps(p); }
+  SCRUBPLAN_AVX2_FN static void store(float* p, R a) { _mm256_storeu_ps(p, a); }
+  SCRUBPLAN_AVX2_FN static R set1(float a) { return _mm256_set1_ps(a); }
+  SCRUBPLAN_AVX2_FN static R add(R a, R b) { return _mm256_add_ps(a, b); }
+  SCRUBPLAN_AVX2_FN static R sub(R a, R b) { return _mm256_sub_ps(a, b); }
+  SCRUBPLAN_AVX2_FN static R mul(R a, R b) { return _mm256_mul_ps(a, b); }
+  SCRUBPLAN_AVX2_FN static R div(R a, R b) { return _mm256_div_ps(a, b); }
+  SCRUBPLAN_AVX2_FN static R sqrt(R a) { return _mm256_sqrt_ps(a); }
+  SCRUBPLAN_AVX2_FN static R and_(R a, R b) { return _mm256_and_ps(a, b); }
+  SCRUBPLAN_AVX2_FN static R andnot(R a, R b) { return _mm256_andnot_ps(a, b); }
+  SCRUBPLAN_AVX2_FN static R or_(R a, R b) { return _mm256_or_ps(a, b); }
+  SCRUBPLAN_AVX2_FN static R xor_(R a, R b) { return _mm256_xor_ps(a, b); }
+  SCRUBPLAN_AVX2_FN static R cmple(R a, R b) { return _mm256_cmp_ps(a, b, _CMP_LE_OS); }
+  SCRUBPLAN_AVX2_FN static R cmplt(R a, R b) { return _mm256_cmp_ps(a, b, _CMP_LT_OS); }
+  SCRUBPLAN_AVX2_FN static R cmpgt(R a, R b) { return _mm256_cmp_ps(a, b, _CMP_GT_OS); }
+  SCRUBPLAN_AVX2_FN static R cmpeq(R a, R b) { return _mm256_cmp_ps(a, b, _CMP_EQ_OQ); }
+  SCRUBPLAN_AVX2_FN static R cmpord(R a, R b) { return _mm256_cmp_ps(a, b, _CMP_ORD_Q); }
+  SCRUBPLAN_AVX2_FN static unsigned movemask(R a) {
+    return static_cast<unsigned>(_mm256_movemask_ps(a));
+  }
+  template <typename Scalar>
+  SCRUBPLAN_AVX2_FN static void load_points(const Eigen::Matrix<Scalar, 3, 1>* p, R& x, R& y,
+                                            R& z) {
+    __m128 f[6];  // points 0–3 in f[0..2], 4–7 in f[3..5], as soa_from_aos takes them
+    if constexpr (std::is_same_v<Scalar, double>) {
+      const double* d = p->data();
+      for (int k = 0; k < 6; ++k) f[k] = _mm256_cvtpd_ps(_mm256_loadu_pd(d + 4 * k));
+    } else {
+      const float* s = p->data();
+      for (int k = 0; k < 6; ++k) f[k] = _mm_loadu_ps(s + 4 * k);
+    }
+    // soa_from_aos on both halves at once: its shuffles act within 128-bit lanes.
+    const __m256 f0 = _mm256_set_m128(f[3], f[0]), f1 = _mm256_set_m128(f[4], f[1]);
+    const __m256 f2 = _mm256_set_m128(f[5], f[2]);
+    const __m256 x23 = _mm256_shuffle_ps(f1, f2, _MM_SHUFFLE(0, 1, 0, 2));
+    x = _mm256_shuffle_ps(f0, x23, _MM_SHUFFLE(2, 0, 3, 0));
+    const __m256 y01 = _mm256_shuffle_ps(f0, f1, _MM_SHUFFLE(0, 0, 0, 1));
+    const __m256 y23 = _mm256_shuffle_ps(f1, f2, _MM_SHUFFLE(0, 2, 0, 3));
+    y = _mm256_shuffle_ps(y01, y23, _MM_SHUFFLE(2, 0, 2, 0));
+    const __m256 z01 = _mm256_shuffle_ps(f0, f1, _MM_SHUFFLE(0, 1, 0, 2));
+    const __m256 z23 = _mm256_shuffle_ps(f2, f2, _MM_SHUFFLE(0, 3, 0, 0));
+    z = _mm256_shuffle_ps(z01, z23, _MM_SHUFFLE(2, 0, 2, 0));
+  }
+  template <typename Out>
+  SCRUBPLAN_AVX2_FN static void store_points(Eigen::Matrix<Out, 3, 1>* dst, R x, R y, R z) {
+    __m128 o[6];
+    aos_from_soa(_mm256_castps256_ps128(x), _mm256_castps256_ps128(y), _mm256_castps256_ps128(z),
+                 o[0], o[1], o[2]);
+    aos_from_soa(_mm256_extractf128_ps(x, 1), _mm256_extractf128_ps(y, 1),
+                 _mm256_extractf128_ps(z, 1), o[3], o[4], o[5]);
+    Out* d = dst->data();
+    for (int k = 0; k < 6; ++k) {
+      if constexpr (std::is_same_v<Out, float>) {
+        _mm_storeu_ps(d + 4 * k, o[k]);
+      } else {
+        _mm256_storeu_pd(d + 4 * k, _mm256_cvtps_pd(o[k]));
+      }
+    }
+  }
+  SCRUBPLAN_AVX2_FN static void store_counts(std::uint8_t* dst, R c) {
+    const __m256i ci = _mm256_cvttps_epi32(c);
+    const __m128i c16 =
+        _mm_packs_epi32(_mm256_castsi256_si128(ci), _mm256_extracti128_si256(ci, 1));
+    const __m128i c8 = _mm_packus_epi16(c16, c16);
+    const auto c64 = static_cast<std::uint64_t>(_mm_cvtsi128_si64(c8));
+    std::memcpy(dst, &c64, 8);
+  }
+};
+#endif
+
+// The kernel templates below are instantiated for SimdAvx2 without the target attribute, which
+// GCC warns about (-Wpsabi: a 256-bit value passed to or returned from such a function uses
+// another ABI); they are only ever inlined into the SCRUBPLAN_AVX2_ENTRY functions, where no
+// such call remains (tests/test_normals.cpp compares the paths bit for bit).
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wpsabi"
+#endif
+
+#if defined(__GNUC__) || defined(__clang__)
+#define SCRUBPLAN_DENSE_INLINE inline __attribute__((always_inline))
+#else
+#define SCRUBPLAN_DENSE_INLINE inline
+#endif
+
+#ifndef SCRUBPLAN_DENSE_PREFETCH
+#define SCRUBPLAN_DENSE_PREFETCH 4096
+#endif
+
+inline unsigned popcount8(unsigned v) {
+  static constexpr std::uint8_t bits[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
+  return bits[v & 15U] + bits[(v >> 4) & 15U];
+}
+
+// Converts points p[0..V::N) into the padded input row (x, y, z, then the mask: 1 = valid;
+// invalid points have coordinates 0). Validity is tested after the conversion (a NaN or an
+// infinity makes (x−x)+(y−y)+(z−z) NaN), so a double beyond the float range is invalid too.
+template <typename V, typename Scalar>
+SCRUBPLAN_DENSE_INLINE void convert_points(const Eigen::Matrix<Scalar, 3, 1>* p, float* ix,
+                                           float* iy, float* iz, float* im) {
+  typename V::R x, y, z;
+  V::load_points(p, x, y, z);
+  const auto t = V::add(V::add(V::sub(x, x), V::sub(y, y)), V::sub(z, z));
+  const auto ok = V::cmpeq(t, V::set1(0.0f));
+  V::store(ix, V::and_(ok, x));
+  V::store(iy, V::and_(ok, y));
+  V::store(iz, V::and_(ok, z));
+  V::store(im, V::and_(ok, V::set1(1.0f)));
+}
+
+// The horizontal sums of hbox_row over `k` taps (K: the same known at compile time, or 0).
+template <typename V, std::size_t K>
+SCRUBPLAN_DENSE_INLINE void hbox_sums(const float* in, std::size_t is, std::size_t s,
+                                      std::size_t first, std::size_t k, std::size_t np,
+                                      float* const (&h)[5]) {
+  const std::size_t taps = K > 0 ? K : k;
+  for (std::size_t j = 0; j < np; j += V::N) {
+    for (std::size_t c = 0; c < 4; ++c) {
+      const float* b = in + c * is + first + j;
+      auto acc = V::load(b);
+      for (std::size_t d = 1; d < taps; ++d) acc = V::add(acc, V::load(b + d));
+      V::store(h[c] + j, acc);
+    }
+    V::store(h[4] + j, V::load(in + 3 * is + first + j + s));
   }
 }
 
-// Whether the smoothed path writes its output rows with non-temporal (streaming) stores, which
-// skip the read-for-ownership of the output lines (3.7 MB in float, 7.4 MB in double at
-// 640 × 480) but leave them out of the cache for the caller. Off: on the bench machine the
-// difference was within the run-to-run noise (docs/PERFORMANCE.md).
-#ifndef SCRUBPLAN_DENSE_STREAM_STORES
-#define SCRUBPLAN_DENSE_STREAM_STORES 0
+// One input row into horizontal box sums. `p`: the row's in_w points from the first input
+// column; `in`: the padded input row, 4 channels `is` apart, the points at entry s + j (the other
+// entries stay 0). Box sum j (j < n, rounded up to whole vectors) is Σ entries first + j ..
+// first + j + 2s (the window of smoothed column j); h[4] gets the centre's mask (0 past n).
+template <typename V, typename Scalar>
+void hbox_row(const Eigen::Matrix<Scalar, 3, 1>* p, std::size_t in_w, float* in, std::size_t is,
+              std::size_t s, std::size_t first, std::size_t n, float* const (&h)[5]) {
+  constexpr std::size_t N = V::N;
+  float *ix = in + s, *iy = ix + is, *iz = iy + is, *im = iz + is;
+  std::size_t j = 0;
+  for (; j + N <= in_w; j += N) {
+#if SCRUBPLAN_DENSE_PREFETCH > 0 && (defined(__GNUC__) || defined(__clang__))
+    const char* ahead = reinterpret_cast<const char*>(p + j) + SCRUBPLAN_DENSE_PREFETCH;
+    for (std::size_t b = 0; b < N * sizeof(*p); b += 64) __builtin_prefetch(ahead + b);
 #endif
+    convert_points<V>(p + j, ix + j, iy + j, iz + j, im + j);
+  }
+  for (; j < in_w; ++j) convert_points<SimdScalar>(p + j, ix + j, iy + j, iz + j, im + j);
+  const std::size_t k = 2 * s + 1, np = (n + N - 1) / N * N;
+  switch (k) {  // the common window widths with the taps unrolled
+    case 3:
+      hbox_sums<V, 3>(in, is, s, first, k, np, h);
+      break;
+    case 5:
+      hbox_sums<V, 5>(in, is, s, first, k, np, h);
+      break;
+    case 9:
+      hbox_sums<V, 9>(in, is, s, first, k, np, h);
+      break;
+    default:
+      hbox_sums<V, 0>(in, is, s, first, k, np, h);
+  }
+  for (j = n; j < np; ++j) h[4][j] = 0.0f;
+}
 
-// One result row (SoA floats nx, ny, nz and the count nc) into the output's points and count
-// bytes; returns how many pixels with pm > 0 got no normal.
-template <typename Out>
-std::size_t write_row(const float* __restrict nx, const float* __restrict ny,
-                      const float* __restrict nz, const float* __restrict nc,
-                      const float* __restrict pm, std::size_t n,
-                      Eigen::Matrix<Out, 3, 1>* __restrict normals,
-                      std::uint8_t* __restrict count) {
-  std::size_t j = 0, missing = 0;
-#if defined(__SSE2__)
-  const __m128 zero = _mm_setzero_ps();
-  static constexpr std::uint8_t bits[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
-  // Scalar head up to a 16-byte aligned group of 4 (float) or 2 (double) points.
-  const auto aligned = [&](std::size_t i) {
-    return (reinterpret_cast<std::uintptr_t>(normals[i].data()) & 15U) == 0;
-  };
-  constexpr std::size_t head_max = std::is_same_v<Out, float> ? 4 : 2;
-  for (std::size_t h = 0; h < head_max && j < n && !aligned(j); ++h, ++j) {
-    normals[j] = Eigen::Matrix<Out, 3, 1>(Out(nx[j]), Out(ny[j]), Out(nz[j]));
-    count[j] = static_cast<std::uint8_t>(nc[j]);
-    missing += (pm[j] > 0.0f && !(nc[j] > 0.0f)) ? 1U : 0U;
-  }
-  if (j < n && aligned(j)) {
-    for (; j + 4 <= n; j += 4) {
-      const __m128 x = _mm_loadu_ps(nx + j), y = _mm_loadu_ps(ny + j), z = _mm_loadu_ps(nz + j);
-      const __m128 c = _mm_loadu_ps(nc + j);
-      Out* dst = normals[j].data();
-      if constexpr (std::is_same_v<Out, float>) {
-        // SoA → AoS: x0 y0 z0 x1 | y1 z1 x2 y2 | z2 x3 y3 z3.
-        const __m128 xy01 = _mm_unpacklo_ps(x, y), xy23 = _mm_unpackhi_ps(x, y);
-        const __m128 t = _mm_shuffle_ps(z, xy01, _MM_SHUFFLE(3, 2, 1, 0));  // z0 z1 x1 y1
-        const __m128 o0 = _mm_shuffle_ps(xy01, t, _MM_SHUFFLE(2, 0, 1, 0));
-        const __m128 o1 = _mm_shuffle_ps(t, xy23, _MM_SHUFFLE(1, 0, 1, 3));
-        const __m128 w = _mm_shuffle_ps(z, xy23, _MM_SHUFFLE(3, 2, 3, 2));  // z2 z3 x3 y3
-        const __m128 o2 = _mm_shuffle_ps(w, w, _MM_SHUFFLE(1, 3, 2, 0));
-#if SCRUBPLAN_DENSE_STREAM_STORES
-        _mm_stream_ps(dst, o0);
-        _mm_stream_ps(dst + 4, o1);
-        _mm_stream_ps(dst + 8, o2);
-#else
-        _mm_store_ps(dst, o0);
-        _mm_store_ps(dst + 4, o1);
-        _mm_store_ps(dst + 8, o2);
-#endif
-      } else {
-        const __m128d X0 = _mm_cvtps_pd(x), X1 = _mm_cvtps_pd(_mm_movehl_ps(x, x));
-        const __m128d Y0 = _mm_cvtps_pd(y), Y1 = _mm_cvtps_pd(_mm_movehl_ps(y, y));
-        const __m128d Z0 = _mm_cvtps_pd(z), Z1 = _mm_cvtps_pd(_mm_movehl_ps(z, z));
-        const __m128d o[6] = {_mm_unpacklo_pd(X0, Y0),   _mm_shuffle_pd(Z0, X0, 2),
-                              _mm_unpackhi_pd(Y0, Z0),   _mm_unpacklo_pd(X1, Y1),
-                              _mm_shuffle_pd(Z1, X1, 2), _mm_unpackhi_pd(Y1, Z1)};
-        for (int k = 0; k < 6; ++k) {
-#if SCRUBPLAN_DENSE_STREAM_STORES
-          _mm_stream_pd(dst + 2 * k, o[k]);
-#else
-          _mm_store_pd(dst + 2 * k, o[k]);
-#endif
-        }
-      }
-      const __m128i ci = _mm_cvttps_epi32(c);
-      const __m128i c8 = _mm_packus_epi16(_mm_packs_epi32(ci, ci), _mm_setzero_si128());
-      const auto c32 = static_cast<std::uint32_t>(_mm_cvtsi128_si32(c8));
-      std::memcpy(count + j, &c32, 4);
-      const __m128 lost =
-          _mm_andnot_ps(_mm_cmpgt_ps(c, zero), _mm_cmpgt_ps(_mm_loadu_ps(pm + j), zero));
-      missing += bits[_mm_movemask_ps(lost)];
+// The vertical sums and means of vmean_row over nq rows (NQ: the same known, or 0).
+template <typename V, std::size_t NQ>
+SCRUBPLAN_DENSE_INLINE void vmean_rows(const float* const* rows, std::size_t K1, std::size_t nq,
+                                       const float* centre, std::size_t n, float* sx, float* sy,
+                                       float* sz) {
+  constexpr std::size_t N = V::N;
+  const std::size_t m = NQ > 0 ? NQ : nq;
+  const auto zero = V::set1(0.0f), one = V::set1(1.0f);
+  const auto nan = V::set1(std::numeric_limits<float>::quiet_NaN());
+  for (std::size_t j = 0; j < n; j += N) {
+    typename V::R acc[4];
+    for (std::size_t c = 0; c < 4; ++c) {
+      const float* const* rc = rows + c * K1;
+      acc[c] = V::load(rc[0] + j);
+      for (std::size_t q = 1; q < m; ++q) acc[c] = V::add(acc[c], V::load(rc[q] + j));
     }
+    const auto ok = V::cmpgt(V::load(centre + j), zero);
+    const auto cnt = V::or_(V::and_(ok, acc[3]), V::andnot(ok, one));
+    const auto inv = V::and_(ok, V::div(one, cnt));
+    V::store(sx + j, V::mul(acc[0], inv));
+    V::store(sy + j, V::mul(acc[1], inv));
+    V::store(sz + j, V::or_(V::and_(ok, V::mul(acc[2], inv)), V::andnot(ok, nan)));
   }
-#endif
-  for (; j < n; ++j) {
-    normals[j] = Eigen::Matrix<Out, 3, 1>(Out(nx[j]), Out(ny[j]), Out(nz[j]));
-    count[j] = static_cast<std::uint8_t>(nc[j]);
-    missing += (pm[j] > 0.0f && !(nc[j] > 0.0f)) ? 1U : 0U;
+}
+
+// The vertical sums of nq box-sum rows (rows[c·K1 + q]: channel c of row q) and the means at the
+// entries whose centre mask is set; the others become invalid: x = y = 0 and z = NaN, so that
+// every depth comparison with them fails (the normal kernel needs no mask).
+template <typename V>
+void vmean_row(const float* const* rows, std::size_t K1, std::size_t nq, const float* centre,
+               std::size_t n, float* sx, float* sy, float* sz) {
+  switch (nq) {  // the common window heights with the rows unrolled
+    case 3:
+      vmean_rows<V, 3>(rows, K1, nq, centre, n, sx, sy, sz);
+      break;
+    case 5:
+      vmean_rows<V, 5>(rows, K1, nq, centre, n, sx, sy, sz);
+      break;
+    case 9:
+      vmean_rows<V, 9>(rows, K1, nq, centre, n, sx, sy, sz);
+      break;
+    default:
+      vmean_rows<V, 0>(rows, K1, nq, centre, n, sx, sy, sz);
+  }
+}
+
+// One row of the smoothed four-triangle normals. p*, u*, d*: the smoothed centre row and the
+// rows `r` up and down, entry j the window's pixel j (padded rows: p[j ± r] exist, and whole
+// vectors past n). Invalid entries have z = NaN (see vmean_row).
+struct DualRowArgs {
+  const float *px, *py, *pz, *ux, *uy, *uz, *dx, *dy, *dz;
+  std::size_t r, n;
+  float jump_abs, jump_rel, vx, vy, vz;
+};
+
+// The unit normal toward the viewpoint (0 where none), the triangle count (0 where none) and
+// the lanes of valid pixels without a normal, for entries j .. j + V::N.
+template <typename V>
+SCRUBPLAN_DENSE_INLINE void dual_group(const DualRowArgs& a, std::size_t j, typename V::R (&nrm)[3],
+                                       typename V::R& used_ok, typename V::R& lost) {
+  using R = typename V::R;
+  const std::size_t r = a.r;
+  const R zero = V::set1(0.0f), one = V::set1(1.0f);
+  const R Px = V::load(a.px + j), Py = V::load(a.py + j), Pz = V::load(a.pz + j);
+  const R bound = V::add(V::set1(a.jump_abs), V::mul(V::set1(a.jump_rel), Pz));
+  const R abs_mask = V::set1(SimdScalar::from_bits(0x7fffffffU));
+  // Neighbour offsets from P, zero where the neighbour is invalid or across a depth jump.
+  const auto take = [&](const float* qx, const float* qy, const float* qz, R& ox, R& oy, R& oz,
+                        R& hk) {
+    const R Qz = V::load(qz + j);
+    // Invalid entries (and an invalid P) have z = NaN: the comparison fails, no mask needed.
+    const R h = V::cmple(V::and_(V::sub(Pz, Qz), abs_mask), bound);
+    ox = V::and_(h, V::sub(V::load(qx + j), Px));
+    oy = V::and_(h, V::sub(V::load(qy + j), Py));
+    oz = V::and_(h, V::sub(Qz, Pz));
+    hk = V::and_(h, one);
+  };
+  R ax, ay, az, bx, by, bz, cx, cy, cz, ex, ey, ez, h0, h1, h2, h3;
+  take(a.px + r, a.py + r, a.pz + r, ax, ay, az, h0);
+  take(a.ux, a.uy, a.uz, bx, by, bz, h1);
+  take(a.px - r, a.py - r, a.pz - r, cx, cy, cz, h2);
+  take(a.dx, a.dy, a.dz, ex, ey, ez, h3);
+  // Σ d_k × d_{k+1} over R, U, L, D (cyclic) = (d_R − d_L) × (d_U − d_D), an identity of the
+  // cross product that holds whichever offsets are zero.
+  const R hx = V::sub(ax, cx), hy = V::sub(ay, cy), hz = V::sub(az, cz);
+  const R gx = V::sub(bx, ex), gy = V::sub(by, ey), gz = V::sub(bz, ez);
+  const R sx = V::sub(V::mul(hy, gz), V::mul(hz, gy));
+  const R sy = V::sub(V::mul(hz, gx), V::mul(hx, gz));
+  const R sz = V::sub(V::mul(hx, gy), V::mul(hy, gx));
+  // Consecutive used pairs: h0h1 + h1h2 + h2h3 + h3h0 = (h0 + h2)(h1 + h3).
+  const R used = V::mul(V::add(h0, h2), V::add(h1, h3));
+  const R len2 = V::add(V::add(V::mul(sx, sx), V::mul(sy, sy)), V::mul(sz, sz));
+  const R ok = V::and_(
+      V::cmpgt(used, zero),
+      V::and_(V::cmpgt(len2, zero), V::cmple(len2, V::set1(std::numeric_limits<float>::max()))));
+  const R safe = V::or_(V::and_(ok, len2), V::andnot(ok, one));
+  const R inv = V::div(one, V::sqrt(safe));
+  const R toward =
+      V::add(V::add(V::mul(sx, V::sub(V::set1(a.vx), Px)), V::mul(sy, V::sub(V::set1(a.vy), Py))),
+             V::mul(sz, V::sub(V::set1(a.vz), Pz)));
+  const R sign = V::set1(SimdScalar::from_bits(0x80000000U));
+  const R k = V::xor_(inv, V::and_(V::cmplt(toward, zero), sign));
+  nrm[0] = V::and_(ok, V::mul(sx, k));
+  nrm[1] = V::and_(ok, V::mul(sy, k));
+  nrm[2] = V::and_(ok, V::mul(sz, k));
+  used_ok = V::and_(ok, used);
+  lost = V::andnot(ok, V::cmpord(Pz, Pz));
+}
+
+// dual_group over the row, written straight into the output points and count bytes; returns
+// how many valid pixels got no normal.
+template <typename V, typename Out>
+std::size_t dual_row(const DualRowArgs& a, Eigen::Matrix<Out, 3, 1>* normals, std::uint8_t* count) {
+  constexpr std::size_t N = V::N;
+  using R = typename V::R;
+  std::size_t j = 0, missing = 0;
+  R nrm[3], c, lost;
+  for (; j + N <= a.n; j += N) {
+    dual_group<V>(a, j, nrm, c, lost);
+    V::store_points(normals + j, nrm[0], nrm[1], nrm[2]);
+    V::store_counts(count + j, c);
+    missing += popcount8(V::movemask(lost));
+  }
+  if (j < a.n) {  // the last, partial vector (the rows are padded): lane by lane
+    dual_group<V>(a, j, nrm, c, lost);
+    float t[4][N];
+    V::store(t[0], nrm[0]);
+    V::store(t[1], nrm[1]);
+    V::store(t[2], nrm[2]);
+    V::store(t[3], c);
+    const unsigned lost_bits = V::movemask(lost);
+    for (std::size_t i = 0; j + i < a.n; ++i) {
+      normals[j + i] = Eigen::Matrix<Out, 3, 1>(Out(t[0][i]), Out(t[1][i]), Out(t[2][i]));
+      count[j + i] = static_cast<std::uint8_t>(t[3][i]);
+      missing += (lost_bits >> i) & 1U;
+    }
   }
   return missing;
 }
 
-// One row of the smoothed four-triangle normals. p*, u*, d*: the smoothed centre row and the
-// rows `r` up and down, each entry j the window's pixel j (a padded row: p[j ± r] exist); m = 1
-// where valid (not read here: invalid entries have z = NaN, see box_row). Writes the unit normal
-// toward (vx, vy, vz) or 0, and the triangle count or 0.
-struct DualRow {
-  const float *px, *py, *pz, *pm, *ux, *uy, *uz, *um, *dx, *dy, *dz, *dm;
-  std::size_t r, n;
-  float jump_abs, jump_rel, vx, vy, vz;
-  float *nx, *ny, *nz, *nc;
-
-  // Entry j by the scalar path (the vector path's tail and its reference).
-  void scalar(std::size_t j) const {
-    const float Px = px[j], Py = py[j], Pz = pz[j];
-    const float bound = jump_abs + jump_rel * Pz;
-    float o[4][3];
-    float h[4];
-    const float* qx[4] = {px + r, ux, px - r, dx};  // R, U, L, D
-    const float* qy[4] = {py + r, uy, py - r, dy};
-    const float* qz[4] = {pz + r, uz, pz - r, dz};
-    for (int k = 0; k < 4; ++k) {
-      const bool use = std::abs(Pz - qz[k][j]) <= bound;  // false when either z is NaN
-      h[k] = use ? 1.0f : 0.0f;
-      o[k][0] = use ? qx[k][j] - Px : 0.0f;
-      o[k][1] = use ? qy[k][j] - Py : 0.0f;
-      o[k][2] = use ? qz[k][j] - Pz : 0.0f;
-    }
-    // Σ o_k × o_{k+1} (cyclic) = (o_R − o_L) × (o_U − o_D), as the vector path.
-    const float hx = o[0][0] - o[2][0], hy = o[0][1] - o[2][1], hz = o[0][2] - o[2][2];
-    const float gx = o[1][0] - o[3][0], gy = o[1][1] - o[3][1], gz = o[1][2] - o[3][2];
-    const float sx = hy * gz - hz * gy, sy = hz * gx - hx * gz, sz = hx * gy - hy * gx;
-    const float used = (h[0] + h[2]) * (h[1] + h[3]);
-    const float len2 = sx * sx + sy * sy + sz * sz;
-    const bool ok = used > 0.0f && len2 > 0.0f && len2 <= std::numeric_limits<float>::max();
-    const float inv = ok ? 1.0f / std::sqrt(len2) : 0.0f;
-    const float toward = sx * (vx - Px) + sy * (vy - Py) + sz * (vz - Pz);
-    const float k = toward < 0.0f ? -inv : inv;
-    nx[j] = sx * k;
-    ny[j] = sy * k;
-    nz[j] = sz * k;
-    nc[j] = ok ? used : 0.0f;
+// The three row kernels of one instruction set.
+template <typename V>
+struct DenseRowKernels {
+  template <typename Scalar>
+  static void hbox(const Eigen::Matrix<Scalar, 3, 1>* p, std::size_t in_w, float* in,
+                   std::size_t is, std::size_t s, std::size_t first, std::size_t n,
+                   float* const (&h)[5]) {
+    hbox_row<V>(p, in_w, in, is, s, first, n, h);
   }
-
-  void run() const {
-    std::size_t j = 0;
-#if defined(__SSE2__)
-    const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
-    const __m128 abs_mask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
-    const __m128 sign_mask = _mm_castsi128_ps(_mm_set1_epi32(std::int32_t(0x80000000U)));
-    const __m128 big = _mm_set1_ps(std::numeric_limits<float>::max());
-    const __m128 ja = _mm_set1_ps(jump_abs), jr = _mm_set1_ps(jump_rel);
-    const __m128 Vx = _mm_set1_ps(vx), Vy = _mm_set1_ps(vy), Vz = _mm_set1_ps(vz);
-    for (; j + 4 <= n; j += 4) {
-      const __m128 Px = _mm_loadu_ps(px + j), Py = _mm_loadu_ps(py + j), Pz = _mm_loadu_ps(pz + j);
-      const __m128 bound = _mm_add_ps(ja, _mm_mul_ps(jr, Pz));
-      // Neighbour offsets from P, zero where the neighbour is invalid or across a depth jump.
-      const auto take = [&](const float* qx, const float* qy, const float* qz, __m128& ox,
-                            __m128& oy, __m128& oz) {
-        const __m128 Qz = _mm_loadu_ps(qz + j);
-        // Invalid entries (and an invalid P) have z = NaN: the comparison fails, no mask needed.
-        const __m128 h = _mm_cmple_ps(_mm_and_ps(_mm_sub_ps(Pz, Qz), abs_mask), bound);
-        ox = _mm_and_ps(h, _mm_sub_ps(_mm_loadu_ps(qx + j), Px));
-        oy = _mm_and_ps(h, _mm_sub_ps(_mm_loadu_ps(qy + j), Py));
-        oz = _mm_and_ps(h, _mm_sub_ps(Qz, Pz));
-        return _mm_and_ps(h, one);
-      };
-      __m128 ax, ay, az, bx, by, bz, cx, cy, cz, ex, ey, ez;
-      const __m128 h0 = take(px + r, py + r, pz + r, ax, ay, az);
-      const __m128 h1 = take(ux, uy, uz, bx, by, bz);
-      const __m128 h2 = take(px - r, py - r, pz - r, cx, cy, cz);
-      const __m128 h3 = take(dx, dy, dz, ex, ey, ez);
-      const auto mul = [](__m128 a, __m128 b) { return _mm_mul_ps(a, b); };
-      const auto crs = [&](__m128 a1, __m128 a2, __m128 b1, __m128 b2) {
-        return _mm_sub_ps(mul(a1, b2), mul(a2, b1));
-      };
-      // Σ d_k × d_{k+1} over R, U, L, D (cyclic) = (d_R − d_L) × (d_U − d_D), an identity of
-      // the cross product that holds whichever offsets are zero.
-      const __m128 hx = _mm_sub_ps(ax, cx), hy = _mm_sub_ps(ay, cy), hz = _mm_sub_ps(az, cz);
-      const __m128 gx = _mm_sub_ps(bx, ex), gy = _mm_sub_ps(by, ey), gz = _mm_sub_ps(bz, ez);
-      const __m128 sx = crs(hy, hz, gy, gz);
-      const __m128 sy = crs(hz, hx, gz, gx);
-      const __m128 sz = crs(hx, hy, gx, gy);
-      // Consecutive used pairs: h0h1 + h1h2 + h2h3 + h3h0 = (h0 + h2)(h1 + h3).
-      const __m128 used = mul(_mm_add_ps(h0, h2), _mm_add_ps(h1, h3));
-      const __m128 len2 = _mm_add_ps(_mm_add_ps(mul(sx, sx), mul(sy, sy)), mul(sz, sz));
-      const __m128 ok = _mm_and_ps(_mm_cmpgt_ps(used, zero),
-                                   _mm_and_ps(_mm_cmpgt_ps(len2, zero), _mm_cmple_ps(len2, big)));
-      const __m128 safe = _mm_or_ps(_mm_and_ps(ok, len2), _mm_andnot_ps(ok, one));
-      const __m128 inv = _mm_and_ps(ok, _mm_div_ps(one, _mm_sqrt_ps(safe)));
-      const __m128 toward =
-          _mm_add_ps(_mm_add_ps(mul(sx, _mm_sub_ps(Vx, Px)), mul(sy, _mm_sub_ps(Vy, Py))),
-                     mul(sz, _mm_sub_ps(Vz, Pz)));
-      const __m128 k = _mm_xor_ps(inv, _mm_and_ps(_mm_cmplt_ps(toward, zero), sign_mask));
-      _mm_storeu_ps(nx + j, mul(sx, k));
-      _mm_storeu_ps(ny + j, mul(sy, k));
-      _mm_storeu_ps(nz + j, mul(sz, k));
-      _mm_storeu_ps(nc + j, _mm_and_ps(ok, used));
-    }
-#endif
-    for (; j < n; ++j) scalar(j);
+  static void vmean(const float* const* rows, std::size_t K1, std::size_t nq, const float* centre,
+                    std::size_t n, float* sx, float* sy, float* sz) {
+    vmean_row<V>(rows, K1, nq, centre, n, sx, sy, sz);
+  }
+  template <typename Out>
+  static std::size_t dual(const DualRowArgs& a, Eigen::Matrix<Out, 3, 1>* normals,
+                          std::uint8_t* count) {
+    return dual_row<V>(a, normals, count);
   }
 };
 
+#if SCRUBPLAN_DENSE_AVX2
+struct DenseRowKernelsAvx2 {
+  template <typename Scalar>
+  SCRUBPLAN_AVX2_ENTRY static void hbox(const Eigen::Matrix<Scalar, 3, 1>* p, std::size_t in_w,
+                                        float* in, std::size_t is, std::size_t s, std::size_t first,
+                                        std::size_t n, float* const (&h)[5]) {
+    hbox_row<SimdAvx2>(p, in_w, in, is, s, first, n, h);
+  }
+  SCRUBPLAN_AVX2_ENTRY static void vmean(const float* const* rows, std::size_t K1, std::size_t nq,
+                                         const float* centre, std::size_t n, float* sx, float* sy,
+                                         float* sz) {
+    vmean_row<SimdAvx2>(rows, K1, nq, centre, n, sx, sy, sz);
+  }
+  template <typename Out>
+  SCRUBPLAN_AVX2_ENTRY static std::size_t dual(const DualRowArgs& a,
+                                               Eigen::Matrix<Out, 3, 1>* normals,
+                                               std::uint8_t* count) {
+    return dual_row<SimdAvx2>(a, normals, count);
+  }
+};
+#endif
+
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic pop
+#endif
+
+/// The instruction sets of the smoothed dense path (identical results).
+enum class DenseSimd { scalar, sse2, avx2 };
+
+inline bool dense_simd_available(DenseSimd k) {
+  switch (k) {
+    case DenseSimd::scalar:
+      return true;
+    case DenseSimd::sse2:
+#if defined(__SSE2__)
+      return true;
+#else
+      return false;
+#endif
+    case DenseSimd::avx2:
+#if SCRUBPLAN_DENSE_AVX2
+    {
+      static const bool have = __builtin_cpu_supports("avx2") != 0;
+      return have;
+    }
+#else
+      return false;
+#endif
+  }
+  return false;
+}
+
+inline DenseSimd dense_simd_best() {
+  if (dense_simd_available(DenseSimd::avx2)) return DenseSimd::avx2;
+  if (dense_simd_available(DenseSimd::sse2)) return DenseSimd::sse2;
+  return DenseSimd::scalar;
+}
+
 // The smoothed dense dual triangulation in single precision, streamed over rows: each input row
-// is converted once into a ring of 2s + 1 rows, the (2s + 1)² box mean of the valid points is a
-// vertical then a horizontal sum of those rows, and the four-triangle normal of row w is
-// computed as soon as the smoothed row w + radius exists — a working set of a few hundred KiB
-// instead of whole-image tables. The per-pixel loops have no branches (the neighbours are
-// selected by masks, the triangles summed as Σ d_k × d_{k+1} over the neighbour offsets
-// d_k = n_k − P, zero when neighbour k is not used, which equals Σ (n_k − P) × (n_{k+1} − n_k)
-// over the used consecutive pairs and, over the whole cycle, (d_R − d_L) × (d_U − d_D): one cross
-// product per pixel).
-template <typename Scalar, typename Out>
-void dense_dual_smoothed(const PointCloud<Scalar>& cloud, const DenseNormalOptions<Scalar>& options,
-                         DenseSmoothBuffers<float>& buf, DenseNormals<Out>& out) {
+// is converted and summed horizontally over 2s + 1 columns once, into a ring of 2s + 1 rows; the
+// (2s + 1)² box mean of the valid points is the vertical sum of those rows, and the
+// four-triangle normal of row w is computed as soon as the smoothed row w + radius exists and
+// written straight into the output — a working set of a few hundred KiB instead of whole-image
+// tables. The per-pixel loops have no branches (the neighbours are selected by masks, the
+// triangles summed as Σ d_k × d_{k+1} over the neighbour offsets d_k = n_k − P, zero when
+// neighbour k is not used, which equals Σ (n_k − P) × (n_{k+1} − n_k) over the used consecutive
+// pairs and, over the whole cycle, (d_R − d_L) × (d_U − d_D): one cross product per pixel).
+template <typename K, typename Scalar, typename Out>
+void dense_dual_smoothed_with(const PointCloud<Scalar>& cloud,
+                              const DenseNormalOptions<Scalar>& options, DenseSmoothBuffers& buf,
+                              DenseNormals<Out>& out) {
   using F = float;
-  using Point = Eigen::Matrix<Scalar, 3, 1>;
   const std::size_t W = cloud.width, H = cloud.height;
   const std::size_t ub = std::min(options.u_begin, W), ue = std::min(options.u_end, W);
   const std::size_t vb = std::min(options.v_begin, H), ve = std::min(options.v_end, H);
   if (ub >= ue || vb >= ve) {
     zero_dense_range(out, 0, W * H);
+    out.missing = 0;
     return;
   }
   const auto r = static_cast<std::size_t>(options.radius);
@@ -897,126 +1122,103 @@ void dense_dual_smoothed(const PointCloud<Scalar>& cloud, const DenseNormalOptio
   const std::size_t sv0 = vb > r ? vb - r : 0, sv1 = std::min(H, ve + r);
   const std::size_t iu0 = su0 > s ? su0 - s : 0, iu1 = std::min(W, su1 + s);
   const std::size_t K1 = 2 * s + 1, K2 = 2 * r + 1;
-  const std::size_t in_w = iu1 - iu0;            // stage row: columns iu0..iu1
-  const std::size_t col_w = in_w + 2 * s;        // column sums, padded by s zeros each side
-  const std::size_t sm_w = (su1 - su0) + 2 * r;  // smoothed row, padded by r invalid each side
-  buf.stage.resize(K1, in_w);
-  buf.column.resize(1, col_w);
-  buf.column.clear_row(0);
-  buf.smoothed.resize(K2 + 1, sm_w);  // the last row: all invalid
-  for (std::size_t k = 0; k <= K2; ++k) buf.smoothed.clear_row(k);
-  std::fill(buf.smoothed.z.begin(),
-            buf.smoothed.z.begin() + static_cast<std::ptrdiff_t>((K2 + 1) * sm_w),
-            std::numeric_limits<F>::quiet_NaN());  // invalid entries: see box_row
-  buf.result.resize(1, ue - ub);
-  if (buf.row_pointers.size() < 4 * K1) buf.row_pointers.resize(4 * K1);
+  // Row strides in whole vectors of the widest instruction set, with a vector to spare.
+  constexpr std::size_t A = 16;
+  const auto whole = [](std::size_t v) { return (v + 2 * A - 1) / A * A; };
+  const std::size_t in_w = iu1 - iu0, ns = su1 - su0, nw = ue - ub;
+  const std::size_t is = whole(in_w + 2 * s), hs = whole(ns), ss = whole(ns + 2 * r);
+  buf.input.assign(4 * is, F(0));
+  buf.hsum.resize(5 * K1 * hs);
+  buf.smoothed.assign(3 * (K2 + 1) * ss, F(0));  // x, y = 0; z = NaN: invalid (see vmean_row)
+  std::fill(buf.smoothed.begin() + static_cast<std::ptrdiff_t>(2 * (K2 + 1) * ss),
+            buf.smoothed.end(), std::numeric_limits<F>::quiet_NaN());
+  buf.row_pointers.resize(4 * K1);
+  F* const hsum = buf.hsum.data();
+  const auto hrow = [&](std::size_t c, std::size_t q) { return hsum + (c * K1 + q % K1) * hs; };
+  const std::size_t sc = (K2 + 1) * ss;  // channel stride of the smoothed ring
 
-  const Point* pts = cloud.points.data();
-  const auto stage_row = [&](std::size_t q) {  // input row q → stage slot q mod K1
-    const std::size_t o = (q % K1) * in_w;
-    convert_row(pts + q * W + iu0, in_w, buf.stage.x.data() + o, buf.stage.y.data() + o,
-                buf.stage.z.data() + o, buf.stage.m.data() + o);
+  const Eigen::Matrix<Scalar, 3, 1>* pts = cloud.points.data();
+  const auto stage_row = [&](std::size_t q) {  // input row q → box-sum slot q mod K1
+    F* const h[5] = {hrow(0, q), hrow(1, q), hrow(2, q), hrow(3, q), hrow(4, q)};
+    K::hbox(pts + q * W + iu0, in_w, buf.input.data(), is, s, su0 - iu0, ns, h);
   };
   const auto smooth_row = [&](std::size_t t) {  // smoothed row t → smoothed slot t mod K2
     const std::size_t q0 = t >= s ? t - s : 0, q1 = std::min(H, t + s + 1);
-    // Vertical sums of the stage rows q0..q1 into the padded column row.
-    const std::size_t nq = q1 - q0;
-    const F** rows = buf.row_pointers.data();  // 4 groups of K1: x, y, z, m
-    for (std::size_t q = q0; q < q1; ++q) {
-      const std::size_t o = (q % K1) * in_w;
-      rows[q - q0] = buf.stage.x.data() + o;
-      rows[K1 + q - q0] = buf.stage.y.data() + o;
-      rows[2 * K1 + q - q0] = buf.stage.z.data() + o;
-      rows[3 * K1 + q - q0] = buf.stage.m.data() + o;
+    const F** rows = buf.row_pointers.data();
+    for (std::size_t c = 0; c < 4; ++c) {
+      for (std::size_t q = q0; q < q1; ++q) rows[c * K1 + q - q0] = hrow(c, q);
     }
-    sum_rows(buf.column.x.data() + s, rows, nq, in_w);
-    sum_rows(buf.column.y.data() + s, rows + K1, nq, in_w);
-    sum_rows(buf.column.z.data() + s, rows + 2 * K1, nq, in_w);
-    sum_rows(buf.column.m.data() + s, rows + 3 * K1, nq, in_w);
-    // Horizontal sums over 2s + 1 columns and the means: smoothed column u (su0 ≤ u < su1)
-    // is the window whose first tap is column sum u − iu0 (padded by s), at the valid pixels
-    // only (the centre's own mask, from its stage row).
-    const std::size_t n = su1 - su0, first = su0 - iu0;
-    const std::size_t o = (t % K2) * sm_w + r;
-    box_row(buf.smoothed.x.data() + o, buf.smoothed.y.data() + o, buf.smoothed.z.data() + o,
-            buf.smoothed.m.data() + o, buf.column.x.data() + first, buf.column.y.data() + first,
-            buf.column.z.data() + first, buf.column.m.data() + first, K1,
-            buf.stage.m.data() + (t % K1) * in_w + first, n);
+    F* const o = buf.smoothed.data() + (t % K2) * ss + r;
+    K::vmean(rows, K1, q1 - q0, hrow(4, t), ns, o, o + sc, o + 2 * sc);
   };
-  const F jump_abs = static_cast<F>(options.max_depth_jump_abs);
-  const F jump_rel = static_cast<F>(options.max_depth_jump_rel);
-  const F vx = static_cast<F>(options.viewpoint.x()), vy = static_cast<F>(options.viewpoint.y()),
-          vz = static_cast<F>(options.viewpoint.z());
+  DualRowArgs args{};
+  args.r = r;
+  args.n = nw;
+  args.jump_abs = static_cast<F>(options.max_depth_jump_abs);
+  args.jump_rel = static_cast<F>(options.max_depth_jump_rel);
+  args.vx = static_cast<F>(options.viewpoint.x());
+  args.vy = static_cast<F>(options.viewpoint.y());
+  args.vz = static_cast<F>(options.viewpoint.z());
   std::size_t missing = 0;
   const auto slot = [&](std::ptrdiff_t w) -> std::size_t {  // smoothed slot of row w
     return (w < 0 || w >= std::ptrdiff_t(H)) ? K2 : std::size_t(w) % K2;
   };
-  const auto dual_row = [&](std::size_t w) {
+  const F* const sm = buf.smoothed.data();
+  const auto dual_row_at = [&](std::size_t w) {
     const std::ptrdiff_t iw = std::ptrdiff_t(w), ir = std::ptrdiff_t(r);
     // Pixel u of the window is entry u − su0 + r of a padded smoothed row.
-    const std::size_t oc = slot(iw) * sm_w + r + (ub - su0);
-    const std::size_t ou = slot(iw - ir) * sm_w + r + (ub - su0);
-    const std::size_t od = slot(iw + ir) * sm_w + r + (ub - su0);
-    const F* __restrict px = buf.smoothed.x.data() + oc;
-    const F* __restrict py = buf.smoothed.y.data() + oc;
-    const F* __restrict pz = buf.smoothed.z.data() + oc;
-    const F* __restrict pm = buf.smoothed.m.data() + oc;
-    const F* __restrict ux = buf.smoothed.x.data() + ou;
-    const F* __restrict uy = buf.smoothed.y.data() + ou;
-    const F* __restrict uz = buf.smoothed.z.data() + ou;
-    const F* __restrict um = buf.smoothed.m.data() + ou;
-    const F* __restrict dx = buf.smoothed.x.data() + od;
-    const F* __restrict dy = buf.smoothed.y.data() + od;
-    const F* __restrict dz = buf.smoothed.z.data() + od;
-    const F* __restrict dm = buf.smoothed.m.data() + od;
-    const std::size_t n = ue - ub;
-    const DualRow kernel{px,
-                         py,
-                         pz,
-                         pm,
-                         ux,
-                         uy,
-                         uz,
-                         um,
-                         dx,
-                         dy,
-                         dz,
-                         dm,
-                         r,
-                         n,
-                         jump_abs,
-                         jump_rel,
-                         vx,
-                         vy,
-                         vz,
-                         buf.result.x.data(),
-                         buf.result.y.data(),
-                         buf.result.z.data(),
-                         buf.result.m.data()};
-    kernel.run();
+    const std::size_t oc = slot(iw) * ss + r + (ub - su0);
+    const std::size_t ou = slot(iw - ir) * ss + r + (ub - su0);
+    const std::size_t od = slot(iw + ir) * ss + r + (ub - su0);
+    args.px = sm + oc;
+    args.py = sm + sc + oc;
+    args.pz = sm + 2 * sc + oc;
+    args.ux = sm + ou;
+    args.uy = sm + sc + ou;
+    args.uz = sm + 2 * sc + ou;
+    args.dx = sm + od;
+    args.dy = sm + sc + od;
+    args.dz = sm + 2 * sc + od;
     const std::size_t row = w * W;
-    missing += write_row(buf.result.x.data(), buf.result.y.data(), buf.result.z.data(),
-                         buf.result.m.data(), pm, n, out.normals.data() + row + ub,
-                         out.count.data() + row + ub);
+    missing += K::dual(args, out.normals.data() + row + ub, out.count.data() + row + ub);
     zero_dense_range(out, row, row + ub);
     zero_dense_range(out, row + ue, row + W);
   };
 
   zero_dense_range(out, 0, vb * W);
-  // Stage rows up to q_next − 1 are converted; smoothed row t needs rows up to t + s.
+  // Input rows up to q_next − 1 are summed; smoothed row t needs rows up to t + s.
   std::size_t q_next = sv0 > s ? sv0 - s : 0;
   for (std::size_t t = sv0; t < sv1; ++t) {
     for (; q_next < std::min(H, t + s + 1); ++q_next) stage_row(q_next);
     smooth_row(t);
-    if (t >= vb + r && t - r < ve) dual_row(t - r);
+    if (t >= vb + r && t - r < ve) dual_row_at(t - r);
   }
   // The last window rows, whose lower neighbour row is outside the image.
-  for (std::size_t w = std::max(vb, sv1 > r ? sv1 - r : 0); w < ve; ++w) dual_row(w);
+  for (std::size_t w = std::max(vb, sv1 > r ? sv1 - r : 0); w < ve; ++w) dual_row_at(w);
   zero_dense_range(out, ve * W, H * W);
-#if defined(__SSE2__) && SCRUBPLAN_DENSE_STREAM_STORES
-  _mm_sfence();  // the streamed rows are visible before the result is used
-#endif
   out.missing = missing;
+}
+
+template <typename Scalar, typename Out>
+void dense_dual_smoothed(const PointCloud<Scalar>& cloud, const DenseNormalOptions<Scalar>& options,
+                         DenseSmoothBuffers& buf, DenseNormals<Out>& out,
+                         DenseSimd simd = dense_simd_best()) {
+  require(dense_simd_available(simd), "dense_dual_smoothed: instruction set not available");
+  switch (simd) {
+#if SCRUBPLAN_DENSE_AVX2
+    case DenseSimd::avx2:
+      dense_dual_smoothed_with<DenseRowKernelsAvx2>(cloud, options, buf, out);
+      return;
+#endif
+#if defined(__SSE2__)
+    case DenseSimd::sse2:
+      dense_dual_smoothed_with<DenseRowKernels<SimdSse2>>(cloud, options, buf, out);
+      return;
+#endif
+    default:
+      dense_dual_smoothed_with<DenseRowKernels<SimdScalar>>(cloud, options, buf, out);
+      return;
+  }
 }
 
 }  // namespace detail
