@@ -5,6 +5,8 @@
 #include <array>
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <cstring>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -484,4 +486,152 @@ TEST_CASE("float normals from a double cloud: smoothed equal the double output, 
   CHECK(ps.compared == plane.cloud.size());
   CHECK(f.missing == 0);
   CHECK(ps.max_deg < 0.01);  // float rounding only (see the double test above)
+}
+
+namespace {
+
+// The instruction sets of the smoothed dense path this machine runs.
+std::vector<scrubplan::detail::DenseSimd> available_simd() {
+  using scrubplan::detail::DenseSimd;
+  std::vector<DenseSimd> out;
+  for (const auto k : {DenseSimd::scalar, DenseSimd::sse2, DenseSimd::avx2}) {
+    if (scrubplan::detail::dense_simd_available(k)) out.push_back(k);
+  }
+  return out;
+}
+
+// The smoothed path of `simd` into `out`, as dense_dual_triangulation_normals calls it.
+template <typename Scalar, typename Out>
+void smoothed_with(scrubplan::detail::DenseSimd simd, const scrubplan::PointCloud<Scalar>& c,
+                   const scrubplan::DenseNormalOptions<Scalar>& o,
+                   scrubplan::DenseNormalWorkspace<Scalar>& ws, scrubplan::DenseNormals<Out>& out) {
+  scrubplan::detail::prepare_dense_output(out, c.width, c.height);
+  scrubplan::detail::dense_dual_smoothed(c, o, ws.rows, out, simd);
+}
+
+template <typename Out>
+bool same_bits(const scrubplan::DenseNormals<Out>& a, const scrubplan::DenseNormals<Out>& b) {
+  return a.missing == b.missing && a.count == b.count && a.normals.size() == b.normals.size() &&
+         std::memcmp(a.normals.data(), b.normals.data(), a.normals.size() * sizeof(a.normals[0])) ==
+             0;
+}
+
+}  // namespace
+
+TEST_CASE("smoothed dense normals: the scalar, SSE2 and AVX2 kernels agree bit for bit") {
+  using scrubplan::detail::DenseSimd;
+  const auto simd = available_simd();
+  INFO(simd.size() << " instruction sets");
+  REQUIRE(simd.front() == DenseSimd::scalar);
+#if defined(__SSE2__)
+  REQUIRE(simd.size() >= 2);
+#endif
+  // Widths on and off the vector widths (8 and 4 lanes), images smaller than the radius, and a
+  // cloud with the awkward inputs: NaN rows at the top and bottom (the first and last rows of the
+  // rings), a column of infinities, a double beyond the float range, a negative zero.
+  std::vector<scrubplan::PointCloud<double>> clouds = {
+      noisy_scene(131, 101, 9).cloud, noisy_scene(37, 23, 5).cloud, noisy_scene(7, 9, 2).cloud,
+      noisy_scene(16, 3, 1).cloud};
+  auto odd = noisy_scene(45, 40, 13).cloud;
+  const double inf = std::numeric_limits<double>::infinity();
+  for (std::size_t u = 0; u < odd.width; ++u) {
+    odd.points[u].setConstant(std::numeric_limits<double>::quiet_NaN());
+    odd.points[(odd.height - 1) * odd.width + u].setConstant(
+        std::numeric_limits<double>::quiet_NaN());
+  }
+  for (std::size_t v = 0; v < odd.height; ++v) odd.points[v * odd.width + 17].x() = inf;
+  odd.points[20 * odd.width + 30].y() = 1e39;  // finite in double, infinite in float: invalid
+  odd.points[21 * odd.width + 30].x() = -0.0;
+  clouds.push_back(odd);
+  std::size_t compared = 0;
+  for (const auto& c : clouds) {
+    const scrubplan::PointCloud<float> cf = c.cast<float>();
+    for (const auto& [r, s, u0, u1, v0, v1] :
+         {std::array<std::size_t, 6>{1, 1, 0, 1000, 0, 1000},
+          std::array<std::size_t, 6>{4, 2, 0, 1000, 0, 1000},
+          std::array<std::size_t, 6>{2, 3, 0, 1000, 0, 1000},   // 7 taps: the generic loops
+          std::array<std::size_t, 6>{8, 4, 0, 1000, 0, 1000},   // 9 taps
+          std::array<std::size_t, 6>{3, 5, 0, 1000, 0, 1000},   // 11 taps
+          std::array<std::size_t, 6>{20, 2, 0, 1000, 0, 1000},  // neighbours off the image
+          std::array<std::size_t, 6>{3, 2, 5, 36, 3, 21},
+          std::array<std::size_t, 6>{4, 1, 1, 10, 2, 9}}) {
+      const auto o = window_options(r, s, u0, u1, v0, v1);
+      scrubplan::DenseNormalOptions<float> of;
+      of.radius = o.radius;
+      of.smoothing = o.smoothing;
+      of.u_begin = u0;
+      of.u_end = u1;
+      of.v_begin = v0;
+      of.v_end = v1;
+      scrubplan::DenseNormalWorkspace<double> ws;
+      scrubplan::DenseNormalWorkspace<float> wsf;
+      scrubplan::DenseNormals<double> ref_d, d;
+      scrubplan::DenseNormals<float> ref_f, f, ref_ff, ff;
+      smoothed_with(DenseSimd::scalar, c, o, ws, ref_d);
+      smoothed_with(DenseSimd::scalar, c, o, ws, ref_f);
+      smoothed_with(DenseSimd::scalar, cf, of, wsf, ref_ff);
+      // The scalar reference is sane: unit normals or zero, counts 0..4, none at invalid pixels;
+      // `missing` counts the pixels valid in single precision (1e39 is not) without a normal.
+      std::size_t with = 0, lost = 0;
+      for (std::size_t i = 0; i < c.size(); ++i) {
+        const auto& n = ref_d.normals[i];
+        REQUIRE(n.allFinite());
+        REQUIRE(ref_d.count[i] <= 4);
+        if (ref_d.count[i] > 0) {
+          REQUIRE(c.valid(i));
+          REQUIRE(n.norm() == Approx(1.0).epsilon(1e-6));
+          ++with;
+        } else {
+          REQUIRE(n.isZero(0));
+          lost += cf.valid(i) && i % c.width >= u0 && i % c.width < u1 && i / c.width >= v0 &&
+                          i / c.width < v1
+                      ? 1U
+                      : 0U;
+        }
+      }
+      CHECK(ref_d.missing == lost);
+      compared += with;
+      for (const auto k : simd) {
+        INFO("simd " << int(k) << ", " << c.width << " x " << c.height << ", r " << r << " s " << s
+                     << ", window " << u0 << ".." << u1 << " x " << v0 << ".." << v1);
+        smoothed_with(k, c, o, ws, d);
+        CHECK(same_bits(d, ref_d));
+        smoothed_with(k, c, o, ws, f);
+        CHECK(same_bits(f, ref_f));
+        smoothed_with(k, cf, of, wsf, ff);
+        CHECK(same_bits(ff, ref_ff));
+      }
+      // The public overload runs the best of them.
+      scrubplan::dense_dual_triangulation_normals(c, o, ws, d);
+      CHECK(same_bits(d, ref_d));
+    }
+  }
+  CHECK(compared > 50000);
+}
+
+TEST_CASE("smoothed dense normals: no normal and no NaN where single precision overflows") {
+  // A plane 1e30 m away: the box means are finite floats, but the triangles' cross products
+  // (≈ (5e27)² per component) overflow, so no pixel gets a normal — zero vectors, count 0.
+  const auto K = scrubplan::test::small_camera(40, 30);
+  const scrubplan::test::Plane tilted{Eigen::Vector3d(0.3, 0.2, -1).normalized(), -0.8};
+  auto plane = scrubplan::test::ray_cast(K, tilted);
+  for (auto& p : plane.cloud.points) p *= 1.25e30;
+  scrubplan::DenseNormalOptions<double> o;
+  o.smoothing = 2;
+  o.max_depth_jump_rel = 0.5;
+  for (const auto k : available_simd()) {
+    INFO("simd " << int(k));
+    scrubplan::DenseNormalWorkspace<double> ws;
+    scrubplan::DenseNormals<double> out;
+    smoothed_with(k, plane.cloud, o, ws, out);
+    CHECK(out.missing == plane.cloud.valid_count());
+    for (std::size_t i = 0; i < out.normals.size(); ++i) {
+      REQUIRE(out.count[i] == 0);
+      REQUIRE(out.normals[i].isZero(0));
+    }
+  }
+  // The same plane at 0.8 m (the scale is the only difference) has a normal everywhere.
+  const auto near = scrubplan::test::ray_cast(K, tilted);
+  const auto n = scrubplan::dense_dual_triangulation_normals(near.cloud, o);
+  CHECK(n.missing == 0);
 }

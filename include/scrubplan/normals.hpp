@@ -1247,8 +1247,10 @@ void dense_dual_into(const PointCloud<Scalar>& cloud, const DenseNormalOptions<S
 /// into `out`, reusing `ws` and out's storage (nothing is allocated once both have been used
 /// on a cloud of the same size). Without smoothing the results are those of the per-pixel
 /// estimator (bit-identical, double precision when Scalar is double). With smoothing the box mean
-/// and the four triangles are computed in single precision (a vectorized row stream; within
-/// 1e-4 rad of a double-precision evaluation, 2.5–6.7e-5 in tests/test_normals.cpp).
+/// and the four triangles are computed in single precision (a vectorized row stream, AVX2 where
+/// the CPU has it and SSE2 otherwise, chosen at run time, with identical results; within 1e-4 rad
+/// of a double-precision evaluation, 2.4–6.9e-5 in tests/test_normals.cpp; a point beyond the
+/// float range counts as invalid there).
 /// @throws scrubplan::Error if the cloud is not organized or radius < 1, smoothing < 0.
 template <typename Scalar>
 void dense_dual_triangulation_normals(const PointCloud<Scalar>& cloud,
