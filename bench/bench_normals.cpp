@@ -7,6 +7,8 @@
 //                                      across frames; *_ws_out_float: double cloud, float
 //                                      normals out; *_ws_float on the cloud in float; r8s4:
 //                                      the accurate variant of docs/ACCURACY.md
+//  * BM_Normals/*_sse2/r4s2           the smoothed workspace variants with the SSE2 kernels
+//                                      forced (the default runs AVX2 where the CPU has it)
 //  * BM_Normals/dense_pca/r4           PCA over 9 × 9 windows by integral images
 //  * BM_Normals/grid_dual, grid_pca    the scan-line grid of the same cloud (30 lines, 2 mm step)
 //  * BM_Normals/pcl_*                  PCL NormalEstimation (k = 16, kd-tree, 1 thread) and
@@ -95,6 +97,30 @@ void BM_dense_dual_ws_out_float(benchmark::State& state, int radius, int smoothi
   BM_dense_dual_ws_out<float>(state, radius, smoothing);
 }
 
+// The workspace variants with the smoothed path's SSE2 kernels forced (what a CPU without AVX2
+// runs; the default picks AVX2 where the CPU has it, with identical results).
+template <typename Out>
+void BM_dense_dual_ws_sse2_out(benchmark::State& state, int radius, int smoothing) {
+  const auto& c = five_people();
+  scrubplan::DenseNormalOptions<double> o;
+  o.radius = radius;
+  o.smoothing = smoothing;
+  scrubplan::DenseNormalWorkspace<double> ws;
+  scrubplan::DenseNormals<Out> n;
+  scrubplan::detail::prepare_dense_output(n, c.width, c.height);
+  for (auto _ : state) {
+    scrubplan::detail::dense_dual_smoothed(c, o, ws.rows, n, scrubplan::detail::DenseSimd::sse2);
+    benchmark::DoNotOptimize(n.normals.data());
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * c.size()));
+}
+void BM_dense_dual_ws_sse2(benchmark::State& state, int radius, int smoothing) {
+  BM_dense_dual_ws_sse2_out<double>(state, radius, smoothing);
+}
+void BM_dense_dual_ws_out_float_sse2(benchmark::State& state, int radius, int smoothing) {
+  BM_dense_dual_ws_sse2_out<float>(state, radius, smoothing);
+}
+
 // The same on the cloud in single precision (PointCloud<float>, the points PCL is given): half
 // the memory traffic of the double cloud (12 B in, 12 B out per pixel).
 void BM_dense_dual_ws_float(benchmark::State& state, int radius, int smoothing) {
@@ -164,6 +190,14 @@ BENCHMARK_CAPTURE(BM_dense_dual_ws_out_float, r4s2, 4, 2)
 BENCHMARK_CAPTURE(BM_dense_dual_ws_out_float, r8s4, 8, 4)
     ->Name("BM_Normals/dense_dual_smooth_ws_out_float/r8s4")
     ->Unit(benchmark::kMillisecond);
+#if defined(__SSE2__)
+BENCHMARK_CAPTURE(BM_dense_dual_ws_sse2, r4s2, 4, 2)
+    ->Name("BM_Normals/dense_dual_smooth_ws_sse2/r4s2")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_dense_dual_ws_out_float_sse2, r4s2, 4, 2)
+    ->Name("BM_Normals/dense_dual_smooth_ws_out_float_sse2/r4s2")
+    ->Unit(benchmark::kMillisecond);
+#endif
 BENCHMARK_CAPTURE(BM_dense_dual_ws_float, r4, 4, 0)
     ->Name("BM_Normals/dense_dual_ws_float/r4")
     ->Unit(benchmark::kMillisecond);
