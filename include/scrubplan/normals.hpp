@@ -42,11 +42,13 @@
 #include <emmintrin.h>
 #endif
 // The smoothed dense path also has AVX2 kernels, chosen at run time when the CPU has AVX2
-// (target attributes: the build needs no -m flags). Off without optimization (GCC passes 256-bit
-// values between non-inlined functions of different targets incompatibly) and where
-// SCRUBPLAN_DENSE_AVX2 is defined to 0.
+// (target attributes: the build needs no -m flags). GCC only, and only when optimizing: the
+// kernel templates are shared with the baseline instruction sets and reach AVX2 code by being
+// inlined into AVX2 entry points, which Clang rejects (256-bit values in baseline functions) and
+// GCC does not do without optimization (it then passes them between functions of different
+// targets incompatibly). Off where SCRUBPLAN_DENSE_AVX2 is defined to 0.
 #ifndef SCRUBPLAN_DENSE_AVX2
-#if defined(__SSE2__) && defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && \
+#if defined(__SSE2__) && defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && \
     defined(__OPTIMIZE__)
 #define SCRUBPLAN_DENSE_AVX2 1
 #else
