@@ -1079,7 +1079,10 @@ inline bool dense_simd_available(DenseSimd k) {
     case DenseSimd::avx2:
 #if SCRUBPLAN_DENSE_AVX2
     {
-      static const bool have = __builtin_cpu_supports("avx2") != 0;
+      static const bool have = [] {
+        __builtin_cpu_init();  // in case this runs before the constructors (a static initializer)
+        return __builtin_cpu_supports("avx2") != 0;
+      }();
       return have;
     }
 #else
