@@ -800,6 +800,8 @@ struct SimdAvx2 {
 #define SCRUBPLAN_DENSE_INLINE inline
 #endif
 
+// How far ahead (bytes) the row conversion prefetches the cloud (0 = off): ≈ 10 % on the
+// bench machine, whose hardware prefetch alone left the conversion waiting on the cloud's loads.
 #ifndef SCRUBPLAN_DENSE_PREFETCH
 #define SCRUBPLAN_DENSE_PREFETCH 4096
 #endif
