@@ -258,6 +258,22 @@ void turn_symmetric_tool(PathFrames<Scalar>& frames) {
   }
 }
 
+namespace detail {
+
+// The automatic region's options of `o`: its auto_region options, cropped by o.box if set.
+template <typename Scalar>
+AutoRegionOptions<Scalar> auto_region_options(const PlanOptions<Scalar>& o) {
+  AutoRegionOptions<Scalar> ao = o.auto_region;
+  if (!o.box.isEmpty()) {
+    ao.box = o.box;
+    ao.box_frame_T_camera =
+        o.box_in_base ? o.base_T_camera : Pose3<Scalar>(Pose3<Scalar>::Identity());
+  }
+  return ao;
+}
+
+}  // namespace detail
+
 /// Step 1 of plan_frame: the region of `o` (automatic, rect or box) over the cloud; nullopt
 /// with `why` set when there is none or it holds no valid point.
 template <typename Scalar>
@@ -266,13 +282,7 @@ std::optional<RegionMask> plan_region(const PointCloud<Scalar>& camera_cloud,
   RegionMask region;
   switch (o.region) {
     case RegionMode::automatic: {
-      AutoRegionOptions<Scalar> ao = o.auto_region;
-      if (!o.box.isEmpty()) {
-        ao.box = o.box;
-        ao.box_frame_T_camera =
-            o.box_in_base ? o.base_T_camera : Pose3<Scalar>(Pose3<Scalar>::Identity());
-      }
-      AutoRegion a = auto_region(camera_cloud, ao);
+      AutoRegion a = auto_region(camera_cloud, detail::auto_region_options(o));
       if (!a.region) {
         why = a.message;
         return std::nullopt;

@@ -214,7 +214,7 @@ class SegmentedPlanner {
         seg_(segments) {
     detail::require(seg_.points >= 4, "SegmentedPlanner: segments need at least 4 data points");
   }
-  // The line extractor refers to region_: the planner stays where it was built.
+  // The line extractor refers to the region: the planner stays where it was built.
   SegmentedPlanner(const SegmentedPlanner&) = delete;
   SegmentedPlanner& operator=(const SegmentedPlanner&) = delete;
 
@@ -224,10 +224,17 @@ class SegmentedPlanner {
     const auto t0 = std::chrono::steady_clock::now();
     PlanOptions<Scalar> o = plan_;
     o.scan.fit = false;
-    std::string why;
-    auto region = plan_region(cloud_, o, why);
-    if (!region) return fail(SegmentedStatus::no_region, why);
-    region_ = std::move(*region);
+    if (o.region == RegionMode::automatic) {
+      // The automatic region's rows are filled as the lines read them: line 0 needs its own
+      // row (and the region's first and last), the other lines come after the first command.
+      region_rows_.emplace(cloud_, detail::auto_region_options(o));
+      if (!region_rows_->ok()) return fail(SegmentedStatus::no_region, region_rows_->message());
+    } else {
+      std::string why;
+      auto region = plan_region(cloud_, o, why);
+      if (!region) return fail(SegmentedStatus::no_region, why);
+      region_ = std::move(*region);
+    }
     if (o.normals == GridNormalMethod::dense) {
       K_ = o.intrinsics ? o.intrinsics : estimate_intrinsics(cloud_);
       if (!K_) {
@@ -238,7 +245,11 @@ class SegmentedPlanner {
     }
     ScanLineOptions<Scalar> scan = o.scan;
     if (scan.orientation == LineOrientation::horizontal) scan.frame_T_camera = o.base_T_camera;
-    extractor_.emplace(cloud_, region_, scan);
+    if (region_rows_) {
+      extractor_.emplace(cloud_, *region_rows_, scan);
+    } else {
+      extractor_.emplace(cloud_, region_, scan);
+    }
     if (!have_line(0)) {
       return fail(SegmentedStatus::no_lines,
                   "no scan line kept (" + std::to_string(lines_.dropped.size()) + " dropped)");
@@ -542,7 +553,9 @@ class SegmentedPlanner {
     GridNormals<Scalar> normals;
     if (plan_.normals == GridNormalMethod::dense) {
       // The rows the line's samples fall on, widened by the smoothing window's reach.
-      std::size_t v_lo = region_.bounds.v1, v_hi = region_.bounds.v0;
+      // (The region's rows are exact; its columns may be a superset while it fills.)
+      const PixelRect& bounds = region().bounds;
+      std::size_t v_lo = bounds.v1, v_hi = bounds.v0;
       for (Eigen::Index k = 0; k < grid[own].cols(); ++k) {
         if (const auto uv = K_->project(grid[own].col(k))) {
           const double v = std::round(double((*uv)(1)));
@@ -551,7 +564,7 @@ class SegmentedPlanner {
           v_hi = std::max(v_hi, std::size_t(v));
         }
       }
-      PixelRect band = region_.bounds;
+      PixelRect band = bounds;
       const std::size_t reach = std::size_t(std::max(0, plan_.dense.smoothing)) + 2;
       if (v_lo <= v_hi) {
         band.v0 = std::max(band.v0, v_lo > reach ? v_lo - reach : 0);
@@ -600,8 +613,11 @@ class SegmentedPlanner {
   TimingOptions<Scalar> timing_;
   SegmentOptions seg_;
   ScanLines<Scalar> lines_;
+  // The region: filled row by row as the lines need it (automatic), or whole (rect, box).
+  const RegionMask& region() const { return region_rows_ ? region_rows_->mask() : region_; }
   RegionMask region_;
-  std::optional<ScanLineExtractor<Scalar>> extractor_;  // over region_
+  std::optional<AutoRegionRows<Scalar>> region_rows_;
+  std::optional<ScanLineExtractor<Scalar>> extractor_;  // over region()
   std::optional<PinholeIntrinsics<Scalar>> K_;
   std::vector<std::optional<SegmentedSampling<Scalar>>> sampled_;
   std::vector<DroppedLine> dropped_;
