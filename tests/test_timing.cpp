@@ -19,6 +19,7 @@ using Vec = Eigen::VectorXd;
 constexpr double kR = 0.2;                      // cylinder radius (m)
 const Eigen::Vector3d kAxis(0.0, 0.0, 0.9);     // axis along y through (0, ·, 0.9)
 constexpr double kPress = 0.005, kTool = 0.10;  // δ, d
+constexpr double kPi = 3.14159265358979323846;
 
 // Lines y = const over the front of the cylinder, x in [−w, w] (arc step h). `reverse` flips
 // every other line (serpentine); false keeps them all left to right.
@@ -246,29 +247,286 @@ TEST_CASE("a straight hop that would cut toward the body is lifted to keep the s
   CHECK(min_air >= o.standoff - 1e-4);
 }
 
-TEST_CASE("an unreachable sample is named by line and index; a branch flip is refused") {
+// The forward kinematics of the gantry: the flange at q[0..2], oriented by the RPY q[3..5].
+scrubplan::Pose3d gantry_forward(const Vec& q) {
+  scrubplan::Pose3d T = scrubplan::Pose3d::Identity();
+  T.translation() = q.head<3>();
+  T.linear() = scrubplan::rpy_to_rotation(Eigen::Vector3d(q.tail<3>()));
+  return T;
+}
+
+namespace {
+
+// Flange x of sample k's contact and standoff poses.
+std::pair<double, double> contact_and_standoff_x(const scrubplan::PathFrames<double>& line,
+                                                 std::size_t k,
+                                                 const scrubplan::TimingOptions<double>& o) {
+  const auto& s = line.samples[k];
+  return {s.base_T_flange.translation().x(),
+          scrubplan::detail::at_press(s, -o.standoff, o.tool.tool_length).translation().x()};
+}
+
+// The samples the skipped ranges of line `line` cover.
+std::vector<std::size_t> skipped_samples(const scrubplan::JointTrajectory<double>& j,
+                                         std::size_t line) {
+  std::vector<std::size_t> out;
+  for (const auto& r : j.skipped) {
+    if (r.line != line) continue;
+    for (std::size_t k = r.first; k < r.end; ++k) out.push_back(k);
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+std::vector<scrubplan::Phase> phase_order(const std::vector<scrubplan::Setpoint<double>>& sp) {
+  std::vector<scrubplan::Phase> order;
+  for (const auto& s : sp) {
+    if (order.empty() || order.back() != s.phase) order.push_back(s.phase);
+  }
+  return order;
+}
+
+// Every phase starts and ends at rest: across a phase change at time t_b (σ̇ = 0 there) the
+// joints move by at most ½·q̈max·((t_b − t₀)² + (t₁ − t_b)²) ≤ ½·q̈max·T² between setpoints.
+double worst_rest_ratio(const std::vector<scrubplan::Setpoint<double>>& sp,
+                        const scrubplan::ArmLimits<double>& L, double T) {
+  double worst = 0;
+  for (std::size_t k = 1; k < sp.size(); ++k) {
+    if (sp[k].phase == sp[k - 1].phase) continue;
+    const Vec dq = (sp[k].q - sp[k - 1].q).cwiseAbs();
+    worst = std::max(worst, (dq.array() / (0.5 * L.max_accel.array() * T * T)).maxCoeff());
+  }
+  return worst;
+}
+
+}  // namespace
+
+TEST_CASE("an unreachable stretch in the middle of a line: two pieces, the stretch reported") {
+  const auto lines = cylinder_lines(1, 0.1, 0.002, false);
+  const auto o = options(0.01);
+  const auto L = gantry_limits();
+  // The gantry refuses a slab of flange x in the middle of the line, near the skin only (the
+  // flange within r_cut of the cylinder's axis: the contact poses, not the standoff, so that the
+  // arm can travel over it in the air).
+  const double x_lo = 0.01, x_hi = 0.03, r_cut = kR + kTool + 0.02;
+  const auto radial = [](const Eigen::Vector3d& p) {
+    return std::hypot(p.x() - kAxis.x(), p.z() - kAxis.z());
+  };
+  const auto in_slab = [&](const scrubplan::Pose3d& T) {
+    return T.translation().x() >= x_lo && T.translation().x() <= x_hi &&
+           radial(T.translation()) < r_cut;
+  };
+  const auto holed = [&](const scrubplan::Pose3d& T, const Vec* prev) -> std::optional<Vec> {
+    if (in_slab(T)) return std::nullopt;
+    return Gantry{}(T, prev);
+  };
+  // Truth: a sample is out when its approach (radial on the cylinder: the flange moves along K
+  // from the standoff to the contact, x and the radius linear along it) enters the slab below
+  // r_cut.
+  std::vector<std::size_t> out;
+  for (std::size_t k = 0; k < lines[0].samples.size(); ++k) {
+    const auto& smp = lines[0].samples[k];
+    const Eigen::Vector3d c = smp.base_T_flange.translation();
+    const Eigen::Vector3d a =
+        scrubplan::detail::at_press(smp, -o.standoff, o.tool.tool_length).translation();
+    const double w = (r_cut - radial(c)) / (radial(a) - radial(c));
+    REQUIRE((w > 0 && w < 1));
+    const double x_cut = c.x() + w * (a.x() - c.x());
+    if (std::max(c.x(), x_cut) >= x_lo && std::min(c.x(), x_cut) <= x_hi) out.push_back(k);
+  }
+  REQUIRE(out.size() >= 5);
+  REQUIRE(out.front() > 10);
+  REQUIRE(out.back() + 10 < lines[0].samples.size());
+  for (std::size_t k = 1; k < out.size(); ++k) REQUIRE(out[k] == out[k - 1] + 1);
+
+  const auto j = scrubplan::time_parameterize(lines, holed, L, o);
+  INFO(j.message);
+  REQUIRE(j.ok());
+  CHECK(j.pieces == 2);
+  CHECK(skipped_samples(j, 0) == out);
+  for (const auto& r : j.skipped) {
+    CHECK(r.reason == scrubplan::SkipReason::unreachable);
+    CHECK(r.posed == r.end - r.first);
+  }
+  CHECK(scrubplan::summarize(j.skipped).samples == out.size());
+  using P = scrubplan::Phase;
+  CHECK(phase_order(j.setpoints) == std::vector<P>{P::approach, P::scrub, P::retreat, P::travel,
+                                                   P::approach, P::scrub, P::retreat});
+  // Both pieces scrub right up to the stretch: the first retreats from the last sample before
+  // it, the second approaches the first after it.
+  std::size_t before = SIZE_MAX, after = SIZE_MAX;
+  bool second = false;
+  for (std::size_t k = 0; k < j.setpoints.size(); ++k) {
+    const auto& sp = j.setpoints[k];
+    CHECK_FALSE(in_slab(sp.base_T_flange));
+    if (sp.phase == P::travel) second = true;
+    if (sp.phase == P::retreat && !second) before = sp.index;
+    if (sp.phase == P::approach && second && after == SIZE_MAX) after = sp.index;
+    if (sp.phase != P::scrub) continue;
+    CHECK(!std::binary_search(out.begin(), out.end(), sp.index));
+    CHECK(std::abs(surface_distance(tool_origin(sp))) <= 5e-6);
+  }
+  CHECK(before == out.front() - 1);
+  CHECK(after == out.back() + 1);
+  // Uniform period; within the limits by finite differences; every phase from rest to rest;
+  // the tip keeps the standoff while travelling.
+  for (std::size_t k = 1; k + 1 < j.setpoints.size(); ++k) {
+    REQUIRE(j.setpoints[k].t - j.setpoints[k - 1].t == Approx(o.period).margin(1e-12));
+  }
+  const auto [vr, ar] = limit_ratios(j.setpoints, L);
+  CHECK(vr <= 1.0);
+  CHECK(ar <= 1.0);
+  CHECK(worst_rest_ratio(j.setpoints, L, o.period) <= 1.0 + 1e-6);
+  for (const auto& sp : j.setpoints) {
+    if (sp.phase == P::travel) CHECK(surface_distance(brush_tip(sp)) >= o.standoff - 1e-4);
+  }
+  // Pieces cut shorter than the minimum are skipped too: a second slab 16 mm (flange x) past
+  // the first leaves a piece of about 4 samples (8 mm of skin) between them, below the 1 cm
+  // minimum; with no minimum length it is scrubbed.
+  const double x2 = x_hi + 0.016;
+  const auto two_holes = [&](const scrubplan::Pose3d& T, const Vec* prev) -> std::optional<Vec> {
+    const double x = T.translation().x();
+    if (in_slab(T) || (x >= x2 && x <= x2 + 0.01 && radial(T.translation()) < r_cut)) {
+      return std::nullopt;
+    }
+    return Gantry{}(T, prev);
+  };
+  const auto j2 = scrubplan::time_parameterize(lines, two_holes, L, o);
+  INFO(j2.message);
+  REQUIRE(j2.ok());
+  CHECK(j2.pieces == 2);
+  const auto s2 = scrubplan::summarize(j2.skipped);
+  CHECK(s2.too_short == 1);
+  CHECK(s2.unreachable == 2);
+  auto o_short = o;
+  o_short.min_piece_length = 0;
+  const auto j3 = scrubplan::time_parameterize(lines, two_holes, L, o_short);
+  REQUIRE(j3.ok());
+  CHECK(j3.pieces == 3);
+  CHECK(scrubplan::summarize(j3.skipped).too_short == 0);
+}
+
+TEST_CASE("a branch flip in a line: retreat, change the branch in the air, approach again") {
+  const auto lines = cylinder_lines(1, 0.1, 0.002, false);
+  const auto o = options(0.01);
+  const auto L = gantry_limits();
+  // Past flange x = x_f the solver answers with the other wrist branch of the same rotation,
+  // (roll + π, π − pitch, yaw + π): 3 joints jump by about π.
+  const double x_f = 0.0123;
+  const auto flipping = [&](const scrubplan::Pose3d& T, const Vec*) -> std::optional<Vec> {
+    auto q = Gantry{}(T, nullptr);
+    if (T.translation().x() > x_f) {
+      (*q)[3] += kPi;
+      (*q)[4] = kPi - (*q)[4];
+      (*q)[5] += kPi;
+    }
+    return q;
+  };
+  // The twin is the same pose.
+  {
+    const auto& T = lines[0].samples.back().base_T_flange;
+    REQUIRE(T.translation().x() > x_f);
+    const auto q = flipping(T, nullptr);
+    CHECK((gantry_forward(*q).matrix() - T.matrix()).norm() <= 1e-9);
+  }
+  // Without forward kinematics no joint-space travel: a flip ends the motion, as it did.
+  const auto refused = scrubplan::time_parameterize(lines, flipping, L, o);
+  CHECK(refused.status == scrubplan::TimingStatus::discontinuous);
+  CHECK(refused.setpoints.empty());
+  // Truth: the piece before ends at the last sample whose approach stays on the first branch,
+  // the one after starts at the first whose approach is on the second; samples between (the
+  // approach crosses x_f) cannot be reached on either without a flip.
+  std::size_t last_first = 0, first_second = SIZE_MAX;
+  for (std::size_t k = 0; k < lines[0].samples.size(); ++k) {
+    const auto [cx, sx] = contact_and_standoff_x(lines[0], k, o);
+    if (std::max(cx, sx) <= x_f) last_first = k;
+    if (std::min(cx, sx) > x_f && first_second == SIZE_MAX) first_second = k;
+  }
+  REQUIRE(last_first > 10);
+  REQUIRE(first_second + 10 < lines[0].samples.size());
+  const auto j = scrubplan::time_parameterize(lines, flipping, L, o, {}, gantry_forward);
+  INFO(j.message);
+  REQUIRE(j.ok());
+  CHECK(j.pieces == 2);
+  REQUIRE(!j.skipped.empty());
+  for (const auto& r : j.skipped) CHECK(r.reason == scrubplan::SkipReason::branch_flip);
+  std::vector<std::size_t> between;
+  for (std::size_t k = last_first + 1; k < first_second; ++k) between.push_back(k);
+  CHECK(skipped_samples(j, 0) == between);
+  if (between.empty()) {
+    REQUIRE(j.skipped.size() == 1);
+    CHECK(j.skipped[0].first == first_second);
+    CHECK(j.skipped[0].end == first_second);
+  }
+  using P = scrubplan::Phase;
+  CHECK(phase_order(j.setpoints) == std::vector<P>{P::approach, P::scrub, P::retreat, P::travel,
+                                                   P::approach, P::scrub, P::retreat});
+  std::size_t before = SIZE_MAX, after = SIZE_MAX;
+  bool second = false;
+  Vec travel_lo = Vec::Constant(6, 1e9), travel_hi = Vec::Constant(6, -1e9);
+  for (const auto& sp : j.setpoints) {
+    // The joints are the pose's (the solver's for the path, the FK's in the air).
+    CHECK((gantry_forward(sp.q).matrix() - sp.base_T_flange.matrix()).norm() <= 1e-9);
+    if (sp.phase == P::travel) {
+      second = true;
+      travel_lo = travel_lo.cwiseMin(sp.q);
+      travel_hi = travel_hi.cwiseMax(sp.q);
+      CHECK(surface_distance(brush_tip(sp)) >= o.standoff - 1e-4);
+    }
+    if (sp.phase == P::retreat && !second) before = sp.index;
+    if (sp.phase == P::approach && second && after == SIZE_MAX) after = sp.index;
+  }
+  std::string skipped_text;
+  for (const auto& r : j.skipped) skipped_text += scrubplan::to_string(r) + "; ";
+  CAPTURE(skipped_text, last_first, first_second);
+  CHECK(before == last_first);
+  CHECK(after == first_second);
+  // The travel turns the wrist by about π on three joints, within the limits.
+  CHECK((travel_hi - travel_lo).tail<3>().minCoeff() >= 2.5);
+  const auto [vr, ar] = limit_ratios(j.setpoints, L);
+  CHECK(vr <= 1.0);
+  CHECK(ar <= 1.0);
+  CHECK(j.max_speed_ratio == Approx(vr).margin(1e-12));
+  CHECK(worst_rest_ratio(j.setpoints, L, o.period) <= 1.0 + 1e-6);
+  for (std::size_t k = 1; k + 1 < j.setpoints.size(); ++k) {
+    REQUIRE(j.setpoints[k].t - j.setpoints[k - 1].t == Approx(o.period).margin(1e-12));
+  }
+}
+
+TEST_CASE("an unreachable line end is skipped and reported; nothing reachable is unreachable") {
   const auto lines = cylinder_lines(3, 0.1, 0.002, true);
   const auto o = options(0.01);
-  // Nothing beyond x = 0.05 m is reachable: the first sample past it on line 0.
-  std::size_t expect_index = 0;
-  for (std::size_t k = 0; k < lines[0].samples.size(); ++k) {
-    if (lines[0].samples[k].base_T_flange.translation().x() > 0.05) {
-      expect_index = k;
-      break;
-    }
-  }
-  REQUIRE(expect_index > 0);
+  // Nothing beyond flange x = 0.05 m is reachable: each line loses its +x end.
   const auto limited = [](const scrubplan::Pose3d& T, const Vec* prev) -> std::optional<Vec> {
     if (T.translation().x() > 0.05) return std::nullopt;
     return Gantry{}(T, prev);
   };
-  const auto bad = scrubplan::time_parameterize(lines, limited, gantry_limits(), o);
+  const auto j = scrubplan::time_parameterize(lines, limited, gantry_limits(), o);
+  INFO(j.message);
+  REQUIRE(j.ok());
+  CHECK(j.pieces == 3);
+  for (std::size_t li = 0; li < lines.size(); ++li) {
+    std::vector<std::size_t> out;
+    for (std::size_t k = 0; k < lines[li].samples.size(); ++k) {
+      const auto [cx, sx] = contact_and_standoff_x(lines[li], k, o);
+      if (std::max(cx, sx) > 0.05) out.push_back(k);
+    }
+    REQUIRE(!out.empty());
+    CAPTURE(li);
+    CHECK(skipped_samples(j, li) == out);
+  }
+  for (const auto& sp : j.setpoints) CHECK(sp.base_T_flange.translation().x() <= 0.05);
+  // Nothing reachable: unreachable, nothing returned.
+  const auto none = [](const scrubplan::Pose3d&, const Vec*) { return std::optional<Vec>(); };
+  const auto bad = scrubplan::time_parameterize(lines, none, gantry_limits(), o);
   CHECK(bad.status == scrubplan::TimingStatus::unreachable);
   CHECK(bad.failed_line == 0);
-  CHECK(bad.failed_index == expect_index);
+  CHECK(bad.failed_index == 0);
   CHECK(bad.setpoints.empty());
-  CHECK(bad.message.find("line 0, sample " + std::to_string(expect_index)) != std::string::npos);
-  // A solver that jumps its yaw by 2π·0.5 past x = 0: discontinuous.
+  CHECK(bad.skipped.empty());
+  CHECK(bad.message.find("line 0, sample 0") != std::string::npos);
+  // A solver that jumps its yaw by 3 rad past x = 0 (not a branch: no joint-space travel
+  // without forward kinematics): discontinuous.
   const auto flipping = [](const scrubplan::Pose3d& T, const Vec* prev) -> std::optional<Vec> {
     auto q = Gantry{}(T, prev);
     if (q && T.translation().x() > 0.0) (*q)[5] += 3.0;
@@ -278,9 +536,19 @@ TEST_CASE("an unreachable sample is named by line and index; a branch flip is re
   CHECK(flip.status == scrubplan::TimingStatus::discontinuous);
   CHECK(flip.setpoints.empty());
   // No line with a pose at all.
-  const auto none = scrubplan::time_parameterize(std::vector<scrubplan::PathFrames<double>>{},
-                                                 Gantry{}, gantry_limits(), o);
-  CHECK(none.status == scrubplan::TimingStatus::empty);
+  const auto empty = scrubplan::time_parameterize(std::vector<scrubplan::PathFrames<double>>{},
+                                                  Gantry{}, gantry_limits(), o);
+  CHECK(empty.status == scrubplan::TimingStatus::empty);
+}
+
+TEST_CASE("skipped ranges print their line, samples and reason") {
+  using R = scrubplan::SkipReason;
+  CHECK(scrubplan::to_string(scrubplan::SkippedRange{2, 40, 53, 13, R::unreachable}) ==
+        "line 2, samples 40-52 (13 posed): unreachable");
+  CHECK(scrubplan::to_string(scrubplan::SkippedRange{0, 7, 8, 1, R::too_short}) ==
+        "line 0, sample 7: piece too short");
+  CHECK(scrubplan::to_string(scrubplan::SkippedRange{1, 30, 30, 0, R::branch_flip}) ==
+        "line 1, between samples 29 and 30: branch flip");
 }
 
 // trim_to_reach against the reach itself: a gantry that reaches only a slab of x, so the

@@ -46,13 +46,16 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <cstdio>
 #include <limits>
+#include <map>
 #include <optional>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "scrubplan/error.hpp"
@@ -119,6 +122,12 @@ struct TimingOptions {
   Scalar accel_window = Scalar(0);
   /// The tool: its length d gives the press depth of every setpoint.
   ToolGeometry<Scalar> tool{};
+  /// A piece of a line cut where the arm cannot follow it (see "Pieces" in the file comment) is
+  /// scrubbed only with at least this many posed samples and this length along its samples (m);
+  /// a shorter one is skipped (SkipReason::too_short): approach and retreat cost seconds for a
+  /// few millimetres of skin. A line that is not cut is never dropped by these.
+  std::size_t min_piece_samples = 2;
+  Scalar min_piece_length = Scalar(0.01);
 };
 
 /// One joint setpoint at the controller period.
@@ -159,6 +168,68 @@ inline const char* to_string(TimingStatus s) {
   return "unknown";
 }
 
+/// Why samples of a line are not scrubbed.
+enum class SkipReason : std::uint8_t {
+  unreachable,  ///< no IK solution within the limits (contact, standoff, or on the way)
+  branch_flip,  ///< following the IK branch would jump by more than max_node_step
+  too_short,    ///< a piece between cuts shorter than min_piece_samples / min_piece_length
+};
+
+inline const char* to_string(SkipReason r) {
+  switch (r) {
+    case SkipReason::unreachable:
+      return "unreachable";
+    case SkipReason::branch_flip:
+      return "branch flip";
+    case SkipReason::too_short:
+      return "piece too short";
+  }
+  return "unknown";
+}
+
+/// Samples of a line the motion leaves out: [first, end) by sample index in the line's
+/// PathFrames (posed ones counted in `posed`). Empty (first == end): the arm scrubs samples
+/// first − 1 and first in two pieces (a branch flip, or an unreachable pose between them), the
+/// stretch between them is left out.
+struct SkippedRange {
+  std::size_t line = 0;
+  std::size_t first = 0, end = 0;
+  std::size_t posed = 0;
+  SkipReason reason = SkipReason::unreachable;
+};
+
+inline std::string to_string(const SkippedRange& r) {
+  std::string s = "line " + std::to_string(r.line) + ", ";
+  if (r.end <= r.first) {
+    s += "between samples " + std::to_string(r.first == 0 ? 0 : r.first - 1) + " and " +
+         std::to_string(r.first);
+  } else if (r.end == r.first + 1) {
+    s += "sample " + std::to_string(r.first);
+  } else {
+    s += "samples " + std::to_string(r.first) + "-" + std::to_string(r.end - 1) + " (" +
+         std::to_string(r.posed) + " posed)";
+  }
+  return s + ": " + to_string(r.reason);
+}
+
+/// Totals of a list of skipped ranges.
+struct SkipSummary {
+  std::size_t ranges = 0, samples = 0;                          ///< posed samples left out
+  std::size_t unreachable = 0, branch_flip = 0, too_short = 0;  ///< ranges per reason
+};
+
+inline SkipSummary summarize(const std::vector<SkippedRange>& skipped) {
+  SkipSummary s;
+  for (const auto& r : skipped) {
+    ++s.ranges;
+    s.samples += r.posed;
+    (r.reason == SkipReason::unreachable   ? s.unreachable
+     : r.reason == SkipReason::branch_flip ? s.branch_flip
+                                           : s.too_short) += 1;
+  }
+  return s;
+}
+
 /// The setpoints and what they respect.
 template <typename Scalar>
 struct JointTrajectory {
@@ -180,10 +251,19 @@ struct JointTrajectory {
   Scalar min_travel_clearance = std::numeric_limits<Scalar>::infinity();
   Scalar min_press = 0, max_press = 0;
   std::size_t ik_calls = 0;
+  /// The pieces scrubbed (one per line when the arm follows every line whole) and what was left
+  /// out, by line and sample (see "Pieces" in the file comment); empty unless ok.
+  std::size_t pieces = 0;
+  std::vector<SkippedRange> skipped;
   bool ok() const { return status == TimingStatus::ok; }
 };
 
 namespace detail {
+
+// No forward kinematics given: no joint-space travel (a branch change in the air).
+struct NoForward {};
+template <typename Fk>
+constexpr bool has_forward = !std::is_same_v<std::decay_t<Fk>, NoForward>;
 
 template <typename Scalar>
 struct PathNode {
@@ -433,11 +513,12 @@ ReachTrims trim_to_reach(std::vector<PathFrames<Scalar>>& lines, Ik&& ik,
 /// `starts`: candidate joint vectors for the first pose (e.g. every IK branch of it,
 /// Arm::inverse_all); the one whose pass over the key poses has the smallest largest
 /// single-joint step (then the fewest IK failures) is used. Empty: ik(first pose, nullptr).
-template <typename Scalar, typename Ik>
+template <typename Scalar, typename Ik, typename Fk = detail::NoForward>
 JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>& lines, Ik&& ik,
                                           const ArmLimits<Scalar>& limits,
                                           const TimingOptions<Scalar>& o = {},
-                                          const std::vector<Eigen::VectorX<Scalar>>& starts = {}) {
+                                          const std::vector<Eigen::VectorX<Scalar>>& starts = {},
+                                          const Fk& fk = Fk{}) {
   using Vec = Eigen::VectorX<Scalar>;
   using Node = detail::PathNode<Scalar>;
   limits.check();
@@ -450,21 +531,30 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
   detail::require(std::isfinite(o.period + o.scrub_speed + o.approach_speed + o.travel_speed +
                                 o.tcp_accel + o.standoff + o.resolution + o.rotation_radius),
                   "time_parameterize: non-finite option");
+  (void)fk;
   const Scalar d = o.tool.tool_length;
   const Scalar brush = ToolGeometry<Scalar>::max_press_depth;
   JointTrajectory<Scalar> out;
 
-  // 1. The phases as pose polylines (key poses), in order.
-  struct Key {
-    std::vector<Node> nodes;
-    Scalar speed;
+  // 1. Pieces: runs of consecutive posed samples of a line scrubbed in one contact. At first a
+  // line is one piece; where the arm cannot follow it (step 2 finds where), it is cut.
+  struct Piece {
+    std::size_t line;
+    std::vector<std::size_t> idx;  ///< posed samples, in order
+    bool cut = false;              ///< bounded by a cut at either end (the minimum applies)
+    bool joint_travel = false;     ///< reached by a joint-space travel (a branch change)
   };
-  std::vector<Key> phases;
+  std::vector<Piece> pieces;
   std::vector<const PathSample<Scalar>*> body;
-  for (const auto& l : lines) {
-    for (const auto& s : l.samples) {
-      if (s.has_pose) body.push_back(&s);
+  for (std::size_t li = 0; li < lines.size(); ++li) {
+    Piece pc{li, {}, false, false};
+    for (std::size_t k = 0; k < lines[li].samples.size(); ++k) {
+      if (lines[li].samples[k].has_pose) {
+        body.push_back(&lines[li].samples[k]);
+        pc.idx.push_back(k);
+      }
     }
+    if (!pc.idx.empty()) pieces.push_back(std::move(pc));
   }
   if (body.empty()) {
     out.status = TimingStatus::empty;
@@ -472,82 +562,111 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
     return out;
   }
   const Pose3<Scalar> f_T_t = flange_T_tool(o.tool);
-  Scalar travel_clearance = std::numeric_limits<Scalar>::infinity();
-  const Pose3<Scalar>* last_air = nullptr;
-  Pose3<Scalar> last_air_pose;
-  std::size_t last_line = 0, last_index = 0;
-  for (std::size_t li = 0; li < lines.size(); ++li) {
-    std::vector<std::size_t> idx;
-    for (std::size_t k = 0; k < lines[li].samples.size(); ++k) {
-      if (lines[li].samples[k].has_pose) idx.push_back(k);
-    }
-    if (idx.empty()) continue;
-    const auto& first = lines[li].samples[idx.front()];
-    const auto& last = lines[li].samples[idx.back()];
-    const Pose3<Scalar> air_in = detail::at_press(first, -o.standoff, d);
-    const Pose3<Scalar> air_out = detail::at_press(last, -o.standoff, d);
-    if (last_air) {
-      // Travel, lifted until the tip keeps the standoff (checked every 2 mm).
-      Key travel{{}, o.travel_speed};
-      const Eigen::Vector3<Scalar> n_mean =
-          (last_air_pose.linear().col(2) + air_in.linear().col(2)).normalized() * Scalar(-1);
-      // The end points are `standoff` above their own samples; the clearance estimate (height
-      // over the nearest sample's tangent plane) reads a little less there on a convex back. The
-      // hop must stay at least as high as the blend of its end points' clearances (capped at
-      // the standoff): lift it by a sine bump along the mean outward normal until it does.
-      const Eigen::Vector3<Scalar> tip0 =
-          last_air_pose.translation() + d * last_air_pose.linear().col(2);
-      const Eigen::Vector3<Scalar> tip1 = air_in.translation() + d * air_in.linear().col(2);
-      const Scalar c0 = detail::clearance(tip0, body), c1 = detail::clearance(tip1, body);
-      Scalar lift = 0;
-      for (int attempt = 0; attempt < 16; ++attempt) {
-        const Scalar len = (air_in.translation() - last_air_pose.translation()).norm();
-        const int m = std::max(2, int(std::ceil(len / Scalar(0.002))) + 1);
-        travel.nodes.clear();
-        Scalar worst = std::numeric_limits<Scalar>::infinity(), shortfall = 0;
-        for (int k = 0; k <= m; ++k) {
-          const Scalar w = Scalar(k) / Scalar(m);
-          Pose3<Scalar> p = detail::interpolate_pose(last_air_pose, air_in, w);
-          p.translation() += lift * std::sin(Scalar(EIGEN_PI) * w) * n_mean;
-          travel.nodes.push_back({p, Phase::travel, last_line, last_index, -o.standoff});
-          const Eigen::Vector3<Scalar> tip = p.translation() + d * p.linear().col(2);
-          const Scalar c = detail::clearance(tip, body);
-          worst = std::min(worst, c);
-          const Scalar target = std::min(o.standoff, (1 - w) * c0 + w * c1);
-          shortfall = std::max(shortfall, target - c);
-        }
-        travel_clearance = std::min(travel_clearance, worst);
-        if (shortfall <= o.standoff * Scalar(1e-3)) break;
-        lift += shortfall * Scalar(1.5) + Scalar(0.001);
-      }
-      phases.push_back(std::move(travel));
-    }
-    Key approach{{}, o.approach_speed};
-    approach.nodes.push_back({air_in, Phase::approach, li, idx.front(), -o.standoff});
-    approach.nodes.push_back({first.base_T_flange, Phase::approach, li, idx.front(),
-                              detail::press_of(first.base_T_flange, first.point, d)});
-    phases.push_back(std::move(approach));
-    Key scrub{{}, o.scrub_speed};
-    for (std::size_t k : idx) {
-      const auto& s = lines[li].samples[k];
-      scrub.nodes.push_back(
-          {s.base_T_flange, Phase::scrub, li, k, detail::press_of(s.base_T_flange, s.point, d)});
-    }
-    if (scrub.nodes.size() >= 2) phases.push_back(std::move(scrub));
-    Key retreat{{}, o.approach_speed};
-    retreat.nodes.push_back({last.base_T_flange, Phase::retreat, li, idx.back(),
-                             detail::press_of(last.base_T_flange, last.point, d)});
-    retreat.nodes.push_back({air_out, Phase::retreat, li, idx.back(), -o.standoff});
-    phases.push_back(std::move(retreat));
-    last_air_pose = air_out;
-    last_air = &last_air_pose;
-    last_line = li;
-    last_index = idx.back();
-  }
-  // No travel: the motion starts and ends in the air, `standoff` above the skin.
-  out.min_travel_clearance = std::isfinite(travel_clearance) ? travel_clearance : o.standoff;
 
-  // Every key pose must be reachable: name the first that is not (line, index).
+  // The phases as pose polylines (key poses), in order: per piece, the travel to it (Cartesian
+  // at the standoff, or joint-space), its approach, scrub and retreat.
+  struct Key {
+    std::vector<Node> nodes;
+    Scalar speed;
+    std::size_t piece = 0;
+    bool joint = false;  ///< a joint-space travel: the nodes are its end poses only
+  };
+  std::vector<Key> phases;
+  Scalar travel_clearance = std::numeric_limits<Scalar>::infinity();
+  // Travel, lifted until the tip keeps the standoff (checked every 2 mm), from the standoff pose
+  // above (line, index) to `air_in`; the nodes and the lowest clearance seen. Memoized by its
+  // ends: a cut rebuilds the phases, and the hops it does not touch stay as they were.
+  struct Hop {
+    std::vector<Node> nodes;
+    Scalar worst;
+  };
+  std::map<std::array<std::size_t, 4>, Hop> hops;
+  const auto hop = [&](const Pose3<Scalar>& last_air_pose, std::size_t last_line,
+                       std::size_t last_index, const Pose3<Scalar>& air_in, std::size_t to_line,
+                       std::size_t to_index) -> const Hop& {
+    const std::array<std::size_t, 4> id{last_line, last_index, to_line, to_index};
+    if (const auto it = hops.find(id); it != hops.end()) return it->second;
+    Hop h{{}, std::numeric_limits<Scalar>::infinity()};
+    const Eigen::Vector3<Scalar> n_mean =
+        (last_air_pose.linear().col(2) + air_in.linear().col(2)).normalized() * Scalar(-1);
+    // The end points are `standoff` above their own samples; the clearance estimate (height
+    // over the nearest sample's tangent plane) reads a little less there on a convex back. The
+    // hop must stay at least as high as the blend of its end points' clearances (capped at
+    // the standoff): lift it by a sine bump along the mean outward normal until it does.
+    const Eigen::Vector3<Scalar> tip0 =
+        last_air_pose.translation() + d * last_air_pose.linear().col(2);
+    const Eigen::Vector3<Scalar> tip1 = air_in.translation() + d * air_in.linear().col(2);
+    const Scalar c0 = detail::clearance(tip0, body), c1 = detail::clearance(tip1, body);
+    Scalar lift = 0;
+    for (int attempt = 0; attempt < 16; ++attempt) {
+      const Scalar len = (air_in.translation() - last_air_pose.translation()).norm();
+      const int m = std::max(2, int(std::ceil(len / Scalar(0.002))) + 1);
+      h.nodes.clear();
+      Scalar worst = std::numeric_limits<Scalar>::infinity(), shortfall = 0;
+      for (int k = 0; k <= m; ++k) {
+        const Scalar w = Scalar(k) / Scalar(m);
+        Pose3<Scalar> p = detail::interpolate_pose(last_air_pose, air_in, w);
+        p.translation() += lift * std::sin(Scalar(EIGEN_PI) * w) * n_mean;
+        h.nodes.push_back({p, Phase::travel, last_line, last_index, -o.standoff});
+        const Eigen::Vector3<Scalar> tip = p.translation() + d * p.linear().col(2);
+        const Scalar c = detail::clearance(tip, body);
+        worst = std::min(worst, c);
+        const Scalar target = std::min(o.standoff, (1 - w) * c0 + w * c1);
+        shortfall = std::max(shortfall, target - c);
+      }
+      h.worst = std::min(h.worst, worst);
+      if (shortfall <= o.standoff * Scalar(1e-3)) break;
+      lift += shortfall * Scalar(1.5) + Scalar(0.001);
+    }
+    return hops.emplace(id, std::move(h)).first->second;
+  };
+  const auto build = [&]() {
+    phases.clear();
+    travel_clearance = std::numeric_limits<Scalar>::infinity();
+    for (std::size_t pi = 0; pi < pieces.size(); ++pi) {
+      const Piece& pc = pieces[pi];
+      const auto& smp = lines[pc.line].samples;
+      const auto& first = smp[pc.idx.front()];
+      const auto& last = smp[pc.idx.back()];
+      const Pose3<Scalar> air_in = detail::at_press(first, -o.standoff, d);
+      const Pose3<Scalar> air_out = detail::at_press(last, -o.standoff, d);
+      if (pi > 0) {
+        const Piece& from = pieces[pi - 1];
+        const std::size_t fl = from.line, fi = from.idx.back();
+        const Pose3<Scalar> last_air_pose = detail::at_press(lines[fl].samples[fi], -o.standoff, d);
+        Key travel{{}, o.travel_speed, pi, pc.joint_travel};
+        if (pc.joint_travel) {
+          travel.nodes.push_back({last_air_pose, Phase::travel, fl, fi, -o.standoff});
+          travel.nodes.push_back({air_in, Phase::travel, fl, fi, -o.standoff});
+        } else {
+          const Hop& h = hop(last_air_pose, fl, fi, air_in, pc.line, pc.idx.front());
+          travel.nodes = h.nodes;
+          travel_clearance = std::min(travel_clearance, h.worst);
+        }
+        phases.push_back(std::move(travel));
+      }
+      Key approach{{}, o.approach_speed, pi, false};
+      approach.nodes.push_back({air_in, Phase::approach, pc.line, pc.idx.front(), -o.standoff});
+      approach.nodes.push_back({first.base_T_flange, Phase::approach, pc.line, pc.idx.front(),
+                                detail::press_of(first.base_T_flange, first.point, d)});
+      phases.push_back(std::move(approach));
+      Key scrub{{}, o.scrub_speed, pi, false};
+      for (std::size_t k : pc.idx) {
+        const auto& s = smp[k];
+        scrub.nodes.push_back({s.base_T_flange, Phase::scrub, pc.line, k,
+                               detail::press_of(s.base_T_flange, s.point, d)});
+      }
+      if (scrub.nodes.size() >= 2) phases.push_back(std::move(scrub));
+      Key retreat{{}, o.approach_speed, pi, false};
+      retreat.nodes.push_back({last.base_T_flange, Phase::retreat, pc.line, pc.idx.back(),
+                               detail::press_of(last.base_T_flange, last.point, d)});
+      retreat.nodes.push_back({air_out, Phase::retreat, pc.line, pc.idx.back(), -o.standoff});
+      phases.push_back(std::move(retreat));
+    }
+  };
+  build();
+
+  // The start: the first key pose's joints, judged over every key pose.
   std::optional<Vec> prev;
   const auto fail = [&](TimingStatus st, const Node& n, const std::string& what) {
     out.status = st;
@@ -561,6 +680,7 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
     out.message = what + " at line " + std::to_string(n.line) + ", sample " +
                   std::to_string(n.index) + " (" + to_string(n.phase) + ")" + where;
     out.setpoints.clear();
+    out.skipped.clear();
     return out;
   };
   // The key-pose pass from a start (nullopt: the solver's own choice): the largest single-joint
@@ -591,7 +711,7 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
     }
     return r;
   };
-  std::optional<Vec> start;
+  std::optional<Vec> chosen;
   Pass best = key_pass(std::nullopt);
   for (const auto& cand : starts) {
     detail::require(cand.size() == limits.dof(), "time_parameterize: a start has ", cand.size(),
@@ -601,106 +721,313 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
                                     : (!r.failed && r.max_step < best.max_step);
     if (better) {
       best = r;
-      start = cand;
+      chosen = cand;
     }
   }
-  if (best.failed) return fail(TimingStatus::unreachable, *best.failed, "unreachable pose");
+  // The start holds while the motion still begins at the first pose it was chosen for.
+  const std::size_t start_line = pieces.front().line, start_index = pieces.front().idx.front();
+  std::optional<Vec> start;
 
-  // 2. Fine nodes per phase, IK, speed profile.
+  // 2. Fine nodes per phase, IK, speed profile. Where the IK cannot follow a piece (no
+  // solution, or a step > max_node_step), the piece is cut there and the phases rebuilt
+  // (a handful of rounds: each cut removes samples or switches a travel to joint space).
   struct Fine {
     Pose3<Scalar> pose;
     Vec q;
     Scalar sigma, v, press;
     const Node* key;
-    Scalar u;          ///< on the phase's pose curve
-    Scalar du_dsigma;  ///< its rate along σ (0: unknown, the interval's secant)
+    Scalar u;                 ///< on the phase's pose curve
+    Scalar du_dsigma;         ///< its rate along σ (0: unknown, the interval's secant)
+    std::size_t key_pos = 0;  ///< the key's position in its phase
+    bool on_key = false;      ///< the node is the key pose itself
   };
   const Vec qd = limits.max_speed * o.speed_margin;
   const Vec qdd = limits.max_accel * o.speed_margin;
-  prev.reset();
-  std::vector<std::vector<Fine>> fine(phases.size());
-  std::vector<detail::PoseCurve<Scalar>> curves(phases.size());
-  std::vector<std::vector<Scalar>> caps(phases.size()), accs(phases.size());
-  Scalar sigma0 = 0;
-  for (std::size_t p = 0; p < phases.size(); ++p) {
-    const auto& keys = phases[p].nodes;
-    auto& f = fine[p];
-    std::vector<Pose3<Scalar>> key_poses;
-    key_poses.reserve(keys.size());
-    for (const auto& kn : keys) key_poses.push_back(kn.base_T_flange);
-    curves[p] = detail::pose_curve(key_poses, f_T_t, o.rotation_radius);
-    const auto& cu = curves[p].u;
-    for (std::size_t k = 0; k + 1 < keys.size(); ++k) {
-      const Scalar len = detail::sigma_distance(keys[k].base_T_flange, keys[k + 1].base_T_flange,
-                                                f_T_t, o.rotation_radius);
-      const int m = std::max(1, int(std::ceil(len / o.resolution)));
-      for (int j = 0; j < m; ++j) {
-        const Scalar w = Scalar(j) / Scalar(m);
-        const Scalar u = (1 - w) * cu[k] + w * cu[k + 1];
-        f.push_back({j == 0 ? keys[k].base_T_flange : curves[p](u), Vec(), Scalar(0), Scalar(0),
-                     (1 - w) * keys[k].press + w * keys[k + 1].press, &keys[k], u, Scalar(0)});
-      }
+  std::vector<std::vector<Fine>> fine;
+  std::vector<detail::PoseCurve<Scalar>> curves;
+  std::vector<std::vector<Scalar>> caps, accs;
+  constexpr bool has_fk = detail::has_forward<Fk>;
+  // σ per rad of a joint-space travel (its largest joint change).
+  const Scalar joint_radius = o.rotation_radius > 0 ? o.rotation_radius : Scalar(0.1);
+
+  // Pieces: what a cut does to them, and what it skips (out.skipped).
+  const auto posed_in = [&](std::size_t line, std::size_t a, std::size_t b) {
+    std::size_t n = 0;
+    for (std::size_t k = a; k < b && k < lines[line].samples.size(); ++k) {
+      n += lines[line].samples[k].has_pose ? 1 : 0;
     }
-    f.push_back({keys.back().base_T_flange, Vec(), Scalar(0), Scalar(0), keys.back().press,
-                 &keys.back(), cu.back(), Scalar(0)});
-    for (std::size_t k = 0; k < f.size(); ++k) {
-      f[k].sigma = k == 0 ? sigma0
-                          : f[k - 1].sigma + detail::sigma_distance(f[k - 1].pose, f[k].pose, f_T_t,
-                                                                    o.rotation_radius);
-      auto q =
-          (!prev && start) ? std::optional<Vec>(*start) : ik(f[k].pose, prev ? &*prev : nullptr);
-      ++out.ik_calls;
-      if (!q) return fail(TimingStatus::unreachable, *f[k].key, "unreachable pose");
-      if (prev && ((*q - *prev).cwiseAbs().maxCoeff() > o.max_node_step)) {
-        return fail(TimingStatus::discontinuous, *f[k].key,
-                    "IK jumps by " + std::to_string(double((*q - *prev).cwiseAbs().maxCoeff())) +
-                        " rad between neighbouring path nodes");
+    return n;
+  };
+  const auto report = [&](std::size_t line, std::size_t a, std::size_t b, SkipReason why) {
+    out.skipped.push_back({line, a, b, posed_in(line, a, b), why});
+  };
+  const auto reachable = [&](const PathSample<Scalar>& s) {
+    out.ik_calls += 2;
+    return ik(s.base_T_flange, nullptr) && ik(detail::at_press(s, -o.standoff, d), nullptr);
+  };
+  // Erases piece pi if it is empty, or cut and shorter than the minimum (reported).
+  const auto keep_or_drop = [&](std::size_t pi) {
+    const Piece& pc = pieces[pi];
+    bool drop = pc.idx.empty();
+    if (!drop && pc.cut) {
+      Scalar len = 0;
+      const auto& smp = lines[pc.line].samples;
+      for (std::size_t k = 1; k < pc.idx.size(); ++k) {
+        len += (smp[pc.idx[k]].point - smp[pc.idx[k - 1]].point).norm();
       }
-      f[k].q = *q;
-      prev = std::move(q);
-      const Scalar rate = curves[p].sigma_rate(f[k].u, o.rotation_radius);
-      f[k].du_dsigma = rate > 0 ? Scalar(1) / rate : Scalar(0);
+      drop =
+          pc.idx.size() < std::max<std::size_t>(o.min_piece_samples, 1) || len < o.min_piece_length;
+      if (drop) report(pc.line, pc.idx.front(), pc.idx.back() + 1, SkipReason::too_short);
     }
-    sigma0 = f.back().sigma;
-    // Caps.
-    const std::size_t n = f.size();
-    std::vector<Scalar> cap(n, phases[p].speed), acc(n, o.tcp_accel);
-    for (std::size_t k = 0; k < n; ++k) {
-      const std::size_t a = k > 0 ? k - 1 : k, b = k + 1 < n ? k + 1 : k;
-      const Scalar ds = f[b].sigma - f[a].sigma;
-      if (!(ds > 0)) continue;
-      // The phase speed bounds the TCP (tool-origin) speed, and the rotation rate by
-      // speed / rotation_radius: σ̇ ≤ v·Δσ/Δp and σ̇ ≤ (v/ρ)·Δσ/Δθ.
-      const Scalar dp =
-          ((f[b].pose * f_T_t).translation() - (f[a].pose * f_T_t).translation()).norm();
-      const Scalar dth = Eigen::Quaternion<Scalar>(f[a].pose.linear())
-                             .angularDistance(Eigen::Quaternion<Scalar>(f[b].pose.linear()));
-      const Scalar v = phases[p].speed;
-      cap[k] = std::numeric_limits<Scalar>::infinity();
-      if (dp > 0) cap[k] = std::min(cap[k], v * ds / dp);
-      if (dth > 0 && o.rotation_radius > 0)
-        cap[k] = std::min(cap[k], v / o.rotation_radius * ds / dth);
-      if (!std::isfinite(cap[k])) cap[k] = v;
-      const Vec q1 = (f[b].q - f[a].q) / ds;
-      Vec q2 = Vec::Zero(q1.size());
-      if (k > 0 && k + 1 < n) {
-        const Scalar h1 = f[k].sigma - f[k - 1].sigma, h2 = f[k + 1].sigma - f[k].sigma;
-        if (h1 > 0 && h2 > 0) {
-          q2 = Scalar(2) * ((f[k + 1].q - f[k].q) / h2 - (f[k].q - f[k - 1].q) / h1) / (h1 + h2);
+    if (drop) {
+      // Whatever reached the dropped piece in joint space reaches the next one so.
+      if (pi + 1 < pieces.size() && pc.joint_travel && pieces[pi + 1].line == pc.line) {
+        pieces[pi + 1].joint_travel = true;
+      }
+      pieces.erase(pieces.begin() + std::ptrdiff_t(pi));
+    }
+  };
+  // Piece pi starts at its sample at position `pos` or the first reachable one after it; the
+  // samples from `gap_first` (a sample index) to there are skipped for `why`.
+  const auto start_at = [&](std::size_t pi, std::size_t pos, std::size_t gap_first,
+                            SkipReason why) {
+    Piece& pc = pieces[pi];
+    const std::size_t pos0 = pos;
+    while (pos < pc.idx.size() && !reachable(lines[pc.line].samples[pc.idx[pos]])) ++pos;
+    if (pos > pos0) why = SkipReason::unreachable;
+    const std::size_t gap_end = pos < pc.idx.size() ? pc.idx[pos] : pc.idx.back() + 1;
+    report(pc.line, gap_first, gap_end, why);
+    pc.idx.erase(pc.idx.begin(), pc.idx.begin() + std::ptrdiff_t(pos));
+    pc.cut = true;
+    keep_or_drop(pi);
+  };
+  std::optional<std::pair<Node, std::string>> first_failure;
+  // A failure at fine node k of phase p: cuts the pieces (true) or cannot (false: the motion
+  // fails as it did before pieces, e.g. a branch flip without forward kinematics).
+  const auto cut = [&](std::size_t p, const Fine& at, bool flip) {
+    const Key& ph = phases[p];
+    const std::size_t pi = ph.piece;
+    Piece& pc = pieces[pi];
+    const SkipReason why = flip ? SkipReason::branch_flip : SkipReason::unreachable;
+    const Phase kind = ph.nodes.front().phase;
+    if (kind == Phase::travel) {
+      // The next piece's first sample out of reach: it starts at the first within.
+      if (!reachable(lines[pc.line].samples[pc.idx.front()])) {
+        start_at(pi, 0, pc.idx.front(), SkipReason::unreachable);
+        return true;
+      }
+      // A Cartesian hop the arm cannot follow: joint space (a joint-space travel calls no IK
+      // between its ends).
+      if (!has_fk || ph.joint) return false;
+      pc.joint_travel = true;
+      return true;
+    }
+    if (kind == Phase::approach) {
+      if (flip && pi > 0) {
+        if (!has_fk) return false;
+        if (!pc.joint_travel) {
+          pc.joint_travel = true;
+          return true;
         }
       }
-      for (Eigen::Index j = 0; j < q1.size(); ++j) {
-        const Scalar a1 = std::abs(q1[j]), a2 = std::abs(q2[j]);
-        if (a1 > 0) {
-          cap[k] = std::min(cap[k], qd[j] / a1);
-          acc[k] = std::min(acc[k], qdd[j] / (Scalar(2) * a1));
-        }
-        if (a2 > 0) cap[k] = std::min(cap[k], std::sqrt(qdd[j] / (Scalar(2) * a2)));
-      }
+      start_at(pi, 1, pc.idx.front(), why);
+      return true;
     }
-    caps[p] = std::move(cap);
-    accs[p] = std::move(acc);
+    if (kind == Phase::retreat) {
+      const std::size_t last = pc.idx.back();
+      pc.idx.pop_back();
+      pc.cut = true;
+      report(pc.line, last, last + 1, why);
+      keep_or_drop(pi);
+      return true;
+    }
+    // Scrub: the piece ends at the last key solved; the next starts after it.
+    if (flip && !has_fk) return false;
+    const std::size_t m = at.key_pos;
+    if (at.on_key && m == 0) {
+      start_at(pi, 1, pc.idx.front(), why);
+      return true;
+    }
+    const std::size_t e = at.on_key ? m - 1 : m;  // last position kept
+    Piece next{pc.line,
+               std::vector<std::size_t>(pc.idx.begin() + std::ptrdiff_t(e + 1), pc.idx.end()), true,
+               flip && has_fk};
+    const std::size_t gap_first = pc.idx[e] + 1;
+    pc.idx.resize(e + 1);
+    pc.cut = true;
+    if (!next.idx.empty()) {
+      pieces.insert(pieces.begin() + std::ptrdiff_t(pi + 1), std::move(next));
+      start_at(pi + 1, 0, gap_first, why);
+    } else {
+      report(pieces[pi].line, gap_first, gap_first, why);
+    }
+    keep_or_drop(pi);
+    return true;
+  };
+
+  for (;;) {
+    if (pieces.empty()) {
+      const auto ff = *first_failure;
+      fail(TimingStatus::unreachable, ff.first,
+           "no piece of any line within the arm's reach; first: " + ff.second);
+      return out;
+    }
+    start = (pieces.front().line == start_line && pieces.front().idx.front() == start_index)
+                ? chosen
+                : std::nullopt;
+    prev.reset();
+    fine.assign(phases.size(), {});
+    curves.assign(phases.size(), {});
+    caps.assign(phases.size(), {});
+    accs.assign(phases.size(), {});
+    Scalar sigma0 = 0;
+    bool again = false;
+    const auto failed = [&](std::size_t p, const Fine& at, bool flip, const std::string& what) {
+      if (!first_failure) first_failure.emplace(*at.key, what);
+      if (!cut(p, at, flip)) {
+        fail(flip ? TimingStatus::discontinuous : TimingStatus::unreachable, *at.key, what);
+        return false;
+      }
+      again = true;
+      return true;
+    };
+    for (std::size_t p = 0; p < phases.size() && !again; ++p) {
+      const auto& keys = phases[p].nodes;
+      auto& f = fine[p];
+      if (phases[p].joint) {
+        // Joint space, from where the arm is (the previous piece's retreat) to the branch that
+        // continues into the next piece's first contact pose (nearest the current joints),
+        // taken back to its standoff pose. A straight line in joint space: within the limits,
+        // q″ = 0; the poses on the way are the forward kinematics'.
+        if constexpr (has_fk) {
+          const Key& next = phases[p + 1];  // its approach
+          const Vec from = *prev;
+          auto qc = ik(next.nodes.back().base_T_flange, &from);
+          ++out.ik_calls;
+          std::optional<Vec> to;
+          if (qc) {
+            to = ik(next.nodes.front().base_T_flange, &*qc);
+            ++out.ik_calls;
+          }
+          if (!to) {
+            Fine at{keys.back().base_T_flange, Vec(), 0, 0, 0, &next.nodes.front(), 0, 0, 0, true};
+            if (!failed(p + 1, at, false, "unreachable pose")) return out;
+            break;
+          }
+          const Scalar span = (*to - from).cwiseAbs().maxCoeff();
+          const Scalar len = std::max(span * joint_radius, o.resolution);
+          const int m = std::max(1, int(std::ceil(len / o.resolution)));
+          for (int j = 0; j <= m; ++j) {
+            const Scalar w = Scalar(j) / Scalar(m);
+            Vec q = j == m ? *to : Vec(from + w * (*to - from));
+            Pose3<Scalar> pose = fk(q);
+            const Eigen::Vector3<Scalar> tip = pose.translation() + d * pose.linear().col(2);
+            travel_clearance = std::min(travel_clearance, detail::clearance(tip, body));
+            f.push_back({pose, std::move(q), sigma0 + w * len, Scalar(0), -o.standoff,
+                         &keys[j == m ? 1 : 0], w, Scalar(0), std::size_t(j == m ? 1 : 0),
+                         j == 0 || j == m});
+          }
+          prev = *to;
+          curves[p] = detail::pose_curve(std::vector<Pose3<Scalar>>{f.front().pose, f.back().pose},
+                                         f_T_t, o.rotation_radius);
+        }
+      } else {
+        std::vector<Pose3<Scalar>> key_poses;
+        key_poses.reserve(keys.size());
+        for (const auto& kn : keys) key_poses.push_back(kn.base_T_flange);
+        curves[p] = detail::pose_curve(key_poses, f_T_t, o.rotation_radius);
+        const auto& cu = curves[p].u;
+        for (std::size_t k = 0; k + 1 < keys.size(); ++k) {
+          const Scalar len = detail::sigma_distance(
+              keys[k].base_T_flange, keys[k + 1].base_T_flange, f_T_t, o.rotation_radius);
+          const int m = std::max(1, int(std::ceil(len / o.resolution)));
+          for (int j = 0; j < m; ++j) {
+            const Scalar w = Scalar(j) / Scalar(m);
+            const Scalar u = (1 - w) * cu[k] + w * cu[k + 1];
+            f.push_back({j == 0 ? keys[k].base_T_flange : curves[p](u), Vec(), Scalar(0), Scalar(0),
+                         (1 - w) * keys[k].press + w * keys[k + 1].press, &keys[k], u, Scalar(0), k,
+                         j == 0});
+          }
+        }
+        f.push_back({keys.back().base_T_flange, Vec(), Scalar(0), Scalar(0), keys.back().press,
+                     &keys.back(), cu.back(), Scalar(0), keys.size() - 1, true});
+        for (std::size_t k = 0; k < f.size(); ++k) {
+          f[k].sigma = k == 0 ? sigma0
+                              : f[k - 1].sigma + detail::sigma_distance(f[k - 1].pose, f[k].pose,
+                                                                        f_T_t, o.rotation_radius);
+          auto q = (!prev && start) ? std::optional<Vec>(*start)
+                                    : ik(f[k].pose, prev ? &*prev : nullptr);
+          ++out.ik_calls;
+          if (!q) {
+            if (!failed(p, f[k], false, "unreachable pose")) return out;
+            break;
+          }
+          if (prev && ((*q - *prev).cwiseAbs().maxCoeff() > o.max_node_step)) {
+            if (!failed(p, f[k], true,
+                        "IK jumps by " +
+                            std::to_string(double((*q - *prev).cwiseAbs().maxCoeff())) +
+                            " rad between neighbouring path nodes")) {
+              return out;
+            }
+            break;
+          }
+          f[k].q = *q;
+          prev = std::move(q);
+          const Scalar rate = curves[p].sigma_rate(f[k].u, o.rotation_radius);
+          f[k].du_dsigma = rate > 0 ? Scalar(1) / rate : Scalar(0);
+        }
+        if (again) break;
+      }
+      sigma0 = f.back().sigma;
+      // Caps.
+      const std::size_t n = f.size();
+      std::vector<Scalar> cap(n, phases[p].speed), acc(n, o.tcp_accel);
+      for (std::size_t k = 0; k < n; ++k) {
+        const std::size_t a = k > 0 ? k - 1 : k, b = k + 1 < n ? k + 1 : k;
+        const Scalar ds = f[b].sigma - f[a].sigma;
+        if (!(ds > 0)) continue;
+        // The phase speed bounds the TCP (tool-origin) speed, and the rotation rate by
+        // speed / rotation_radius: σ̇ ≤ v·Δσ/Δp and σ̇ ≤ (v/ρ)·Δσ/Δθ.
+        const Scalar dp =
+            ((f[b].pose * f_T_t).translation() - (f[a].pose * f_T_t).translation()).norm();
+        const Scalar dth = Eigen::Quaternion<Scalar>(f[a].pose.linear())
+                               .angularDistance(Eigen::Quaternion<Scalar>(f[b].pose.linear()));
+        const Scalar v = phases[p].speed;
+        cap[k] = std::numeric_limits<Scalar>::infinity();
+        if (dp > 0) cap[k] = std::min(cap[k], v * ds / dp);
+        if (dth > 0 && o.rotation_radius > 0)
+          cap[k] = std::min(cap[k], v / o.rotation_radius * ds / dth);
+        if (!std::isfinite(cap[k])) cap[k] = v;
+        const Vec q1 = (f[b].q - f[a].q) / ds;
+        Vec q2 = Vec::Zero(q1.size());
+        if (k > 0 && k + 1 < n) {
+          const Scalar h1 = f[k].sigma - f[k - 1].sigma, h2 = f[k + 1].sigma - f[k].sigma;
+          if (h1 > 0 && h2 > 0) {
+            q2 = Scalar(2) * ((f[k + 1].q - f[k].q) / h2 - (f[k].q - f[k - 1].q) / h1) / (h1 + h2);
+          }
+        }
+        for (Eigen::Index j = 0; j < q1.size(); ++j) {
+          const Scalar a1 = std::abs(q1[j]), a2 = std::abs(q2[j]);
+          if (a1 > 0) {
+            cap[k] = std::min(cap[k], qd[j] / a1);
+            acc[k] = std::min(acc[k], qdd[j] / (Scalar(2) * a1));
+          }
+          if (a2 > 0) cap[k] = std::min(cap[k], std::sqrt(qdd[j] / (Scalar(2) * a2)));
+        }
+      }
+      caps[p] = std::move(cap);
+      accs[p] = std::move(acc);
+    }
+    if (!again) break;
+    build();
   }
+  // No travel: the motion starts and ends in the air, `standoff` above the skin.
+  out.min_travel_clearance = std::isfinite(travel_clearance) ? travel_clearance : o.standoff;
+  out.pieces = pieces.size();
+  std::sort(out.skipped.begin(), out.skipped.end(),
+            [](const SkippedRange& a, const SkippedRange& b) {
+              return a.line != b.line ? a.line < b.line : a.first < b.first;
+            });
   // Rest to rest, forward and backward passes on σ̇².
   const auto profile = [&](std::size_t p) {
     auto& f = fine[p];
@@ -782,19 +1109,28 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
           w = std::clamp((A.v * tau + Scalar(0.5) * a * tau * tau) / ds, Scalar(0), Scalar(1));
         }
       }
-      sp.base_T_flange = w > 0 ? curves[clock[c].phase](detail::hermite_u(A, B, w)) : A.pose;
       sp.sigma = A.sigma + w * (B.sigma - A.sigma);
       sp.press = (1 - w) * A.press + w * B.press;
       sp.phase = A.key->phase;
       sp.line = A.key->line;
       sp.index = A.key->index;
-      auto q = (!prev && start)
-                   ? std::optional<Vec>(*start)
-                   : ik(sp.base_T_flange, prev ? &*prev : (A.q.size() ? &A.q : nullptr));
-      ++out.ik_calls;
-      if (!q) return fail(TimingStatus::unreachable, *A.key, "unreachable setpoint");
-      sp.q = *q;
-      prev = std::move(q);
+      if (phases[clock[c].phase].joint) {
+        // Joint space: the joints on the straight line, the pose theirs.
+        if constexpr (has_fk) {
+          sp.q = w > 0 ? Vec(A.q + w * (B.q - A.q)) : A.q;
+          sp.base_T_flange = fk(sp.q);
+          prev = sp.q;
+        }
+      } else {
+        sp.base_T_flange = w > 0 ? curves[clock[c].phase](detail::hermite_u(A, B, w)) : A.pose;
+        auto q = (!prev && start)
+                     ? std::optional<Vec>(*start)
+                     : ik(sp.base_T_flange, prev ? &*prev : (A.q.size() ? &A.q : nullptr));
+        ++out.ik_calls;
+        if (!q) return fail(TimingStatus::unreachable, *A.key, "unreachable setpoint");
+        sp.q = *q;
+        prev = std::move(q);
+      }
       out.setpoints.push_back(std::move(sp));
       origin.push_back(c);
     }
