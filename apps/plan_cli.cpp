@@ -322,6 +322,22 @@ std::vector<Eigen::VectorXd> start_candidates(const Arm<double>& arm,
   return {};
 }
 
+void print_skipped(const std::vector<SkippedRange>& skipped, std::size_t pieces, int width) {
+  if (skipped.empty()) return;
+  const SkipSummary s = summarize(skipped);
+  std::printf(
+      "  %-*s%zu samples in %zu ranges left out inside lines, scrubbed in %zu pieces (%zu "
+      "unreachable, %zu branch flips, %zu pieces too short)\n",
+      width - 2, "skipped", s.samples, s.ranges, pieces, s.unreachable, s.branch_flip, s.too_short);
+  const std::size_t shown = std::min<std::size_t>(skipped.size(), 12);
+  for (std::size_t k = 0; k < shown; ++k) {
+    std::printf("  %-*s%s\n", width - 2, "", to_string(skipped[k]).c_str());
+  }
+  if (shown < skipped.size()) {
+    std::printf("  %-*s... and %zu more\n", width - 2, "", skipped.size() - shown);
+  }
+}
+
 int guarded_main(const char* name, int (*run)(int, char**), int argc, char** argv) {
   try {
     return run(argc, argv);

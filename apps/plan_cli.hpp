@@ -121,6 +121,10 @@ TimingOptions<double> timing_options(const PlanCli& c);
 std::vector<Eigen::VectorXd> start_candidates(const Arm<double>& arm,
                                               const std::vector<PathFrames<double>>& frames,
                                               const TimingOptions<double>& to);
+/// Prints what the motion left out inside the lines (time_parameterize's pieces): a summary
+/// line labelled "skipped" in a label column `width` wide, then one line per range (at most
+/// 12, then how many more). Nothing when nothing was skipped.
+void print_skipped(const std::vector<SkippedRange>& skipped, std::size_t pieces, int width);
 /// The shared main(): runs `run`, maps BadInput / Unreachable / scrubplan::Error / other
 /// exceptions to exit codes 2 / 3 / 2 / 1 with one line on stderr prefixed by `name`.
 int guarded_main(const char* name, int (*run)(int, char**), int argc, char** argv);

@@ -79,7 +79,12 @@ int run(int argc, char** argv) {
     // Every IK branch of the first pose is a start candidate: the one that follows the whole
     // back with the smallest largest joint step is kept.
     const auto starts = start_candidates(*arm, plan.frames, to);
-    joints = scrubplan::time_parameterize(plan.frames, arm->ik(), arm->limits(), to, starts);
+    // Where the arm cannot follow a line (an unreachable stretch, a branch flip) it is cut into
+    // pieces, joined in the air (reported below); the forward kinematics time the joint-space
+    // travels where the branch changes.
+    const auto forward = [&arm](const Eigen::VectorXd& q) { return arm->forward(q); };
+    joints =
+        scrubplan::time_parameterize(plan.frames, arm->ik(), arm->limits(), to, starts, forward);
     timing_seconds = seconds_since(t_timing);
     if (!joints->ok()) {
       throw Unreachable{arm->name() + ": " + joints->message +
@@ -241,6 +246,7 @@ int run(int argc, char** argv) {
       std::printf("  out of reach      %zu samples trimmed off the ends of %zu lines\n",
                   trimmed.samples, trimmed.lines);
     }
+    print_skipped(j.skipped, j.pieces, 20);
     std::printf(
         "  setpoints         %zu at %.3g ms (%zu scrubbing); motion %.2f s, scrubbing %.2f s at "
         "%.3g m/s (%.1f%% of it slowed for joint limits or line ends)\n",

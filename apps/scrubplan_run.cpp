@@ -86,7 +86,9 @@ Baseline plan_everything_first(const PlanCli& c, const Frame& frame,
   const auto t1 = std::chrono::steady_clock::now();
   scrubplan::trim_to_reach(plan.frames, arm.ik(), to);
   const auto starts = start_candidates(arm, plan.frames, to);
-  const auto j = scrubplan::time_parameterize(plan.frames, arm.ik(), arm.limits(), to, starts);
+  const auto forward = [&arm](const Eigen::VectorXd& q) { return arm.forward(q); };
+  const auto j =
+      scrubplan::time_parameterize(plan.frames, arm.ik(), arm.limits(), to, starts, forward);
   b.timing_s = seconds_since(t1);
   b.ok = j.ok();
   b.message = j.message;
@@ -299,6 +301,7 @@ int run(int argc, char** argv) {
     std::printf("  out of reach        %zu samples trimmed off the ends of %zu lines\n",
                 planner.trimmed_samples(), planner.trimmed_lines());
   }
+  print_skipped(planner.skipped(), planner.pieces(), 22);
   std::printf(
       "  time to first command %.3f ms (first chunk planned at %.3f ms: region + line 0 %.3f "
       "ms, start joints %.3f ms)\n",

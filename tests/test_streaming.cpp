@@ -469,6 +469,96 @@ TEST_CASE("SegmentedPlanner: segments of 8 data points follow the whole-line pla
   CHECK(ar <= 1.0);
 }
 
+TEST_CASE("SegmentedPlanner: base placements with branch flips are planned in pieces",
+          "[streaming][segments][planner]") {
+  // The camera 0.35–0.55 m above the base: following one IK branch along some lines needs a
+  // wrist flip (a jump by π), which used to end the planning (discontinuous). The arm retreats,
+  // changes the branch in the air and approaches again; the flips are reported, the motion is
+  // continuous and within the limits, and the plan-everything-first timing succeeds too.
+  const auto arm = Arm<double>::from_rm65(rm65::rm65_b());
+  std::size_t flips = 0, split_lines = 0;
+  double widest = 0;
+  for (const double height : {0.35, 0.40, 0.45, 0.50, 0.55}) {
+    CAPTURE(height);
+    auto sc = robot_scene(6);
+    sc.plan.base_T_camera = default_base_T_camera(0.7, 0.50, height, -0.5);
+    SegmentOptions whole;
+    whole.points = 1000;  // one segment per line: the geometry equals plan_frame's
+    SegmentedPlanner<double> planner(sc.cloud, sc.plan, arm, sc.timing, whole);
+    REQUIRE(planner.prepare());
+    std::vector<Setpoint<double>> sp;
+    std::vector<std::size_t> chunk_start;
+    while (const auto c = planner.next()) {
+      chunk_start.push_back(sp.size());
+      std::size_t scrub_runs = 0;
+      for (std::size_t k = 0; k < c->setpoints.size(); ++k) {
+        const auto& s = c->setpoints[k];
+        if (s.phase == Phase::scrub && (k == 0 || c->setpoints[k - 1].phase != Phase::scrub)) {
+          ++scrub_runs;
+        }
+        sp.push_back(s);
+      }
+      split_lines += scrub_runs >= 2 ? 1 : 0;
+    }
+    INFO(planner.message());
+    REQUIRE(planner.status() == SegmentedStatus::ok);
+    for (const auto& r : planner.skipped()) {
+      flips += r.reason == SkipReason::branch_flip ? 1 : 0;
+      CHECK(r.line < planner.line_count());
+      CHECK(r.first <= r.end);
+    }
+    CHECK(planner.pieces() >= planner.line_count() - planner.dropped().size());
+    // Uniform in time, within the joint limits (positions, and speed and acceleration by
+    // finite differences), joined at rest.
+    std::vector<Eigen::VectorXd> q;
+    for (std::size_t k = 0; k < sp.size(); ++k) {
+      CHECK(sp[k].t == Approx(double(k) * sc.timing.period));
+      CHECK((sp[k].q.array() >= arm.limits().lower.array() - 1e-12).all());
+      CHECK((sp[k].q.array() <= arm.limits().upper.array() + 1e-12).all());
+      q.push_back(sp[k].q);
+    }
+    const auto [sr, ar] = limit_ratios(q, sc.timing.period, arm.limits());
+    CHECK(sr <= 1.0);
+    CHECK(ar <= 1.0);
+    for (std::size_t i = 1; i < chunk_start.size(); ++i) {
+      const std::size_t k = chunk_start[i];
+      if (k > 0 && k < q.size()) CHECK((q[k] - q[k - 1]).cwiseAbs().maxCoeff() <= 1e-3);
+    }
+    // Every setpoint's pose is its joints' (the IK's on the path, the forward kinematics' in a
+    // joint-space travel); the widest joint change within one travel.
+    for (std::size_t k = 0; k < sp.size();) {
+      std::size_t e = k;
+      while (e < sp.size() && sp[e].phase == sp[k].phase) ++e;
+      Eigen::VectorXd lo = sp[k].q, hi = sp[k].q;
+      for (std::size_t m = k; m < e; ++m) {
+        lo = lo.cwiseMin(sp[m].q);
+        hi = hi.cwiseMax(sp[m].q);
+        CHECK((arm.forward(sp[m].q).matrix() - sp[m].base_T_flange.matrix()).norm() <= 1e-6);
+      }
+      if (sp[k].phase == Phase::travel) widest = std::max(widest, (hi - lo).maxCoeff());
+      k = e;
+    }
+    // Plan everything first on the same placement: it no longer fails either.
+    auto plan = plan_frame(sc.cloud, sc.plan);
+    REQUIRE(plan.ok());
+    trim_to_reach(plan.frames, arm.ik(), sc.timing);
+    const auto& s0 = *std::find_if(plan.frames[0].samples.begin(), plan.frames[0].samples.end(),
+                                   [](const auto& s) { return s.has_pose; });
+    const auto starts =
+        arm.inverse_all(detail::at_press(s0, -sc.timing.standoff, sc.timing.tool.tool_length));
+    const auto forward = [&arm](const Eigen::VectorXd& x) { return arm.forward(x); };
+    const auto all =
+        time_parameterize(plan.frames, arm.ik(), arm.limits(), sc.timing, starts, forward);
+    INFO(all.message);
+    CHECK(all.ok());
+  }
+  // Across the placements: flips reported, a line scrubbed in two pieces, and a travel that
+  // changes the branch (a joint turning by more than 3 rad in the air).
+  CHECK(flips >= 1);
+  CHECK(split_lines >= 1);
+  CHECK(widest > 3.0);
+}
+
 TEST_CASE("SegmentedPlanner: failures are statuses", "[streaming][segments][planner]") {
   auto sc = robot_scene(3);
   const auto arm = Arm<double>::from_rm65(rm65::rm65_b());

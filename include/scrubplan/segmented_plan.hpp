@@ -28,10 +28,16 @@
 // Reach. Each line's ends are trimmed to the arm's reach (trim_to_reach: posed samples whose
 // contact or standoff pose has no IK solution, from each end inward; trimmed_samples() counts
 // them), and a line the arm reaches nowhere is dropped; none within reach is `unreachable`.
+// Inside a line, time_parameterize cuts it into pieces where the arm cannot follow it (an
+// unreachable stretch, a branch flip: retreat, travel — in joint space through the arm's
+// forward kinematics where the branch changes — and approach again; timing.hpp, "Pieces"); a
+// chunk then holds every piece of its line, skipped() lists what was left out, and a line
+// whose pieces are all skipped gives a chunk without setpoints.
 //
-// A line that cannot be fitted or sampled is dropped (reported); an unreachable pose ends the
-// planning with its status and message, after the chunks already returned (which end at rest,
-// at the standoff). Units: m, rad, s.
+// A line that cannot be fitted or sampled is dropped (reported); a failure the pieces cannot
+// absorb (a press out of range, an unreachable setpoint) ends the planning with its status and
+// message, after the chunks already returned (which end at rest, at the standoff). Units: m,
+// rad, s.
 #pragma once
 
 #include <chrono>
@@ -331,7 +337,7 @@ class SegmentedPlanner {
       first_pose_.reset();
       const Vec q0 = *start_q_;
       tp = time_parameterize(std::vector<PathFrames<Scalar>>{one}, ik_from(q0), arm_.limits(),
-                             timing_, std::vector<Vec>{q0});
+                             timing_, std::vector<Vec>{q0}, fk());
       keep = Keep::approach;
       rest_of_line_ = std::move(frames);
       if (tp.status == TimingStatus::ok &&
@@ -345,7 +351,7 @@ class SegmentedPlanner {
       // Chunk 2: the rest of line 0 (its scrub and retreat), from the same start.
       const Vec q0 = *start_q_;
       tp = time_parameterize(std::vector<PathFrames<Scalar>>{frames}, ik_from(q0), arm_.limits(),
-                             timing_, std::vector<Vec>{q0});
+                             timing_, std::vector<Vec>{q0}, fk());
       keep = Keep::after_approach;
       start_q_.reset();
     } else {
@@ -355,7 +361,7 @@ class SegmentedPlanner {
       from.samples.push_back(last_sample_);
       from.report.samples = from.report.with_pose = 1;
       tp = time_parameterize(std::vector<PathFrames<Scalar>>{from, frames}, ik_from(*last_q_),
-                             arm_.limits(), timing_);
+                             arm_.limits(), timing_, {}, fk());
       keep = Keep::from_travel;
     }
     if (tp.status != TimingStatus::ok) {
@@ -382,9 +388,20 @@ class SegmentedPlanner {
         while (first < tp.setpoints.size() && phase_at(first) == Phase::approach) ++first;
         break;
       case Keep::from_travel:
+        // No travel: every piece of this line was skipped (the chunk has no setpoints).
         while (first < tp.setpoints.size() && phase_at(first) != Phase::travel) ++first;
-        if (first == tp.setpoints.size()) first = 0;
         break;
+    }
+    // What this line's timing left out, and its pieces (in {from, line}: line 1; the approach
+    // alone, chunk 1, scrubs nothing: chunk 2 reports line 0).
+    if (keep != Keep::approach) {
+      const std::size_t own = keep == Keep::from_travel ? 1 : 0;
+      for (SkippedRange r : tp.skipped) {
+        if (r.line != own) continue;
+        r.line = i;
+        skipped_.push_back(r);
+      }
+      pieces_ += tp.pieces - std::min<std::size_t>(tp.pieces, own);
     }
     max_speed_ratio_ = std::max(max_speed_ratio_, tp.max_speed_ratio);
     max_accel_ratio_ = std::max(max_accel_ratio_, tp.max_accel_ratio);
@@ -398,9 +415,10 @@ class SegmentedPlanner {
       ++emitted_;
     }
     if (!chunk.setpoints.empty()) last_q_ = chunk.setpoints.back().q;
-    for (auto it = frames.samples.rbegin(); it != frames.samples.rend(); ++it) {
-      if (it->has_pose) {
-        last_sample_ = *it;
+    // Where the arm is: the last sample the chunk retreats from (the end of its last piece).
+    for (auto it = chunk.setpoints.rbegin(); it != chunk.setpoints.rend(); ++it) {
+      if (it->phase == Phase::retreat && it->index < frames.samples.size()) {
+        last_sample_ = frames.samples[it->index];
         break;
       }
     }
@@ -430,6 +448,12 @@ class SegmentedPlanner {
   /// lines.
   std::size_t trimmed_samples() const { return trimmed_samples_; }
   std::size_t trimmed_lines() const { return trimmed_lines_; }
+  /// What the motion left out inside the lines so far (by kept-line index; see "Pieces" in
+  /// timing.hpp): unreachable stretches, branch flips, pieces too short. Lines dropped whole are
+  /// in dropped(), trimmed ends in trimmed_samples().
+  const std::vector<SkippedRange>& skipped() const { return skipped_; }
+  /// Pieces scrubbed so far (one per line the arm follows whole).
+  std::size_t pieces() const { return pieces_; }
 
  private:
   static double seconds_since(std::chrono::steady_clock::time_point t0) {
@@ -448,6 +472,11 @@ class SegmentedPlanner {
     status_ = s;
     message_ = std::move(why);
     return false;
+  }
+
+  // The arm's forward kinematics (time_parameterize's joint-space travel between pieces).
+  auto fk() const {
+    return [this](const Vec& q) { return arm_.forward(q); };
   }
 
   // The arm's IK, continuing from `q0` where time_parameterize has no reference (its first pose).
@@ -469,41 +498,48 @@ class SegmentedPlanner {
       if (frames.samples[k].has_pose) follow.push_back(k);
     }
     std::size_t failed_at = 0;
-    // Follows the line from q over `ks`; the largest step, or nullopt when a pose fails or the
-    // step reaches `bound`.
-    const auto follow_from = [&](Vec q, const std::vector<std::size_t>& ks,
-                                 Scalar bound) -> std::optional<Scalar> {
+    // Branch and bound: a candidate is judged by how many of the posed samples it follows (up to
+    // the first without a solution: a line cut into pieces is followed up to its first cut),
+    // then by its largest step. Once a candidate follows them all, each later candidate's pass
+    // stops as soon as its largest step reaches the best one's. The winner is the first
+    // candidate (in inverse_all's order) with the most samples followed and the smallest largest
+    // step, exactly as following every candidate in full — ties are common (wrist-flip twins
+    // have equal steps) and broken by that order, as time_parameterize breaks them.
+    std::optional<Vec> best;
+    std::size_t best_reached = 0;
+    Scalar best_step = std::numeric_limits<Scalar>::infinity();
+    for (const auto& cand : starts) {
+      const bool full = best && best_reached == follow.size();
+      Vec q = cand;
       Scalar worst = 0;
-      for (std::size_t k : ks) {
+      std::size_t reached = 0;
+      bool pruned = false;
+      for (std::size_t k : follow) {
         ++ik_calls_;
         const auto next = arm_.inverse(frames.samples[k].base_T_flange, &q);
         if (!next) {
           failed_at = std::max(failed_at, k);
-          return std::nullopt;
+          break;
         }
         worst = std::max(worst, (*next - q).cwiseAbs().maxCoeff());
-        if (worst >= bound) return std::nullopt;
+        if (full && worst >= best_step) {
+          pruned = true;
+          break;
+        }
         q = *next;
+        ++reached;
       }
-      return worst;
-    };
-    // Branch and bound: each candidate's pass stops as soon as its largest step reaches the best
-    // one's so far. The winner is the first candidate (in inverse_all's order) with the smallest
-    // largest step, exactly as following every candidate in full — ties are common (wrist-flip
-    // twins have equal steps) and broken by that order, as time_parameterize breaks them.
-    std::optional<Vec> best;
-    Scalar best_step = std::numeric_limits<Scalar>::infinity();
-    for (const auto& cand : starts) {
-      if (const auto w = follow_from(cand, follow, best_step)) {
-        best_step = *w;
+      if (pruned) continue;
+      if (!best || reached > best_reached || (reached == best_reached && worst < best_step)) {
         best = cand;
+        best_reached = reached;
+        best_step = worst;
       }
     }
     if (!best) {
       fail(SegmentedStatus::unreachable,
            "line " + std::to_string(i) + ": unreachable pose at line " + std::to_string(i) +
-               ", sample " + std::to_string(failed_at) +
-               (starts.empty() ? " (the first pose has no IK solution)" : ""));
+               ", sample " + std::to_string(failed_at) + " (the first pose has no IK solution)");
     }
     return best;
   }
@@ -609,6 +645,8 @@ class SegmentedPlanner {
   SegmentedStatus status_ = SegmentedStatus::ok;
   std::string message_;
   std::size_t cursor_ = 0, emitted_ = 0, ik_calls_ = 0, trimmed_samples_ = 0, trimmed_lines_ = 0;
+  std::size_t pieces_ = 0;
+  std::vector<SkippedRange> skipped_;
   std::optional<Vec> last_q_;
   std::optional<Vec> start_q_;                      // chunks 1, 2 continue line 0 from here
   std::optional<PathSample<Scalar>> first_pose_;    // line 0's first pose, for chunk 1
