@@ -902,13 +902,59 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
         if constexpr (has_fk) {
           const Key& next = phases[p + 1];  // its approach
           const Vec from = *prev;
-          auto qc = ik(next.nodes.back().base_T_flange, &from);
-          ++out.ik_calls;
-          std::optional<Vec> to;
-          if (qc) {
-            to = ik(next.nodes.front().base_T_flange, &*qc);
+          const Pose3<Scalar>& air = next.nodes.front().base_T_flange;
+          const Pose3<Scalar>& contact = next.nodes.back().base_T_flange;
+          // Candidates: the branch nearest the current joints at the first contact pose, taken
+          // back to the standoff; the solver's own choice there; the branch nearest the current
+          // joints there. The first from which the approach (straight along K, at the fine
+          // resolution) and the piece's first samples follow without a jump is taken, else the
+          // first (its approach then fails and the sample is skipped).
+          std::vector<Vec> cands;
+          const auto add = [&](std::optional<Vec> c) {
             ++out.ik_calls;
+            if (!c) return;
+            for (const auto& x : cands) {
+              if ((x - *c).cwiseAbs().maxCoeff() <= Scalar(1e-9)) return;
+            }
+            cands.push_back(std::move(*c));
+          };
+          if (auto qc = ik(contact, &from)) add(ik(air, &*qc));
+          ++out.ik_calls;
+          add(ik(air, nullptr));
+          add(ik(air, &from));
+          const auto follows = [&](const Vec& q0) {
+            Vec q = q0;
+            const auto step_to = [&](const Pose3<Scalar>& T) {
+              auto qn = ik(T, &q);
+              ++out.ik_calls;
+              if (!qn || (*qn - q).cwiseAbs().maxCoeff() > o.max_node_step) return false;
+              q = std::move(*qn);
+              return true;
+            };
+            const Scalar len = detail::sigma_distance(air, contact, f_T_t, o.rotation_radius);
+            const int m = std::max(1, int(std::ceil(len / o.resolution)));
+            for (int j = 1; j <= m; ++j) {
+              if (!step_to(detail::interpolate_pose(air, contact, Scalar(j) / Scalar(m)))) {
+                return false;
+              }
+            }
+            if (p + 2 < phases.size() && phases[p + 2].piece == phases[p].piece &&
+                phases[p + 2].nodes.front().phase == Phase::scrub) {
+              const auto& sk = phases[p + 2].nodes;
+              for (std::size_t k = 1; k < std::min<std::size_t>(sk.size(), 9); ++k) {
+                if (!step_to(sk[k].base_T_flange)) return false;
+              }
+            }
+            return true;
+          };
+          std::optional<Vec> to;
+          for (const auto& c : cands) {
+            if (follows(c)) {
+              to = c;
+              break;
+            }
           }
+          if (!to && !cands.empty()) to = cands.front();
           if (!to) {
             Fine at{keys.back().base_T_flange, Vec(), 0, 0, 0, &next.nodes.front(), 0, 0, 0, true};
             if (!failed(p + 1, at, false, "unreachable pose")) return out;
