@@ -344,6 +344,10 @@ TEST_CASE("an unreachable stretch in the middle of a line: two pieces, the stret
   REQUIRE(j.ok());
   CHECK(j.pieces == 2);
   CHECK(skipped_samples(j, 0) == out);
+  // One range (the pieces of it found one cut at a time are merged).
+  REQUIRE(j.skipped.size() == 1);
+  CHECK(j.skipped[0].first == out.front());
+  CHECK(j.skipped[0].end == out.back() + 1);
   for (const auto& r : j.skipped) {
     CHECK(r.reason == scrubplan::SkipReason::unreachable);
     CHECK(r.posed == r.end - r.first);

@@ -36,8 +36,28 @@
 //   std::optional<Eigen::VectorX<Scalar>> (const Pose3<Scalar>& base_T_flange,
 //                                          const Eigen::VectorX<Scalar>* previous)
 // that returns joints within the limits (nullptr previous: the first pose, no reference), e.g.
-// rm65::inverse + rm65::select_branch. An unreachable sample is a status naming its line and
-// index; nothing is half-returned.
+// rm65::inverse + rm65::select_branch.
+//
+// Pieces. Where the IK cannot follow consecutive posed samples of a line — a fine node with no
+// solution (SkipReason::unreachable), or a step > max_node_step on the branch being followed
+// (SkipReason::branch_flip) — the line is cut: the piece before ends with its retreat from the
+// last sample solved, the next starts at the first sample after it whose contact and standoff
+// poses are reachable, and a travel joins them in the air. Where the branch carries over, the
+// travel is the lifted Cartesian hop above; where it does not (a flip, or a hop the IK cannot
+// follow), it is a straight line in joint space from the retreat's joints to the first of a few
+// candidate branches (the branch nearest at the next contact pose taken back to its standoff,
+// the solver's own choice, the nearest at the standoff) from which the approach and the piece's
+// first samples follow — within the joint limits by convexity, its poses the forward
+// kinematics' (the optional `fk(q) → base_T_flange` argument; without it a flip is
+// `discontinuous` and a hop the IK cannot follow `unreachable`, as before), timed like every
+// phase (rest to rest, the travel speed bounding the TCP, the joint speed and acceleration
+// limits). A failing approach skips its sample; a failing retreat drops the piece's last sample;
+// a piece between cuts below min_piece_samples / min_piece_length is skipped (too_short). Each
+// cut rebuilds the phases and re-times from the start (the hops memoized), so k cuts cost about
+// k + 1 fine passes; a motion without cuts is timed exactly as before. What is left out is in
+// JointTrajectory::skipped by line and sample range ([first, end), merged per reason); the
+// motion is `unreachable` only when no piece is left, naming the first failure. Nothing is
+// half-returned.
 //
 // Units: m, rad, s. Violated preconditions (a non-positive period or speed, mismatched limit
 // sizes) throw scrubplan::Error.
@@ -1070,10 +1090,24 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
   // No travel: the motion starts and ends in the air, `standoff` above the skin.
   out.min_travel_clearance = std::isfinite(travel_clearance) ? travel_clearance : o.standoff;
   out.pieces = pieces.size();
+  // By line and sample; neighbouring ranges for the same reason as one (a stretch skipped
+  // sample by sample, each approach failing in turn).
   std::sort(out.skipped.begin(), out.skipped.end(),
             [](const SkippedRange& a, const SkippedRange& b) {
               return a.line != b.line ? a.line < b.line : a.first < b.first;
             });
+  std::vector<SkippedRange> merged;
+  for (const auto& r : out.skipped) {
+    if (!merged.empty() && merged.back().line == r.line && merged.back().reason == r.reason &&
+        r.first <= merged.back().end) {
+      auto& m = merged.back();
+      m.end = std::max(m.end, r.end);
+      m.posed = posed_in(m.line, m.first, m.end);
+    } else {
+      merged.push_back(r);
+    }
+  }
+  out.skipped = std::move(merged);
   // Rest to rest, forward and backward passes on σ̇².
   const auto profile = [&](std::size_t p) {
     auto& f = fine[p];
