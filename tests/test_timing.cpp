@@ -497,6 +497,88 @@ TEST_CASE("a branch flip in a line: retreat, change the branch in the air, appro
   }
 }
 
+TEST_CASE("a joint-space travel that would take the brush near the skin is not taken") {
+  const auto lines = cylinder_lines(1, 0.1, 0.002, false);
+  const auto L = gantry_limits();
+  const double x_f = 0.0123;
+  const auto flipping = [&](const scrubplan::Pose3d& T, const Vec*) -> std::optional<Vec> {
+    auto q = Gantry{}(T, nullptr);
+    if (T.translation().x() > x_f) {
+      (*q)[3] += kPi;
+      (*q)[4] = kPi - (*q)[4];
+      (*q)[5] += kPi;
+    }
+    return q;
+  };
+  // Forward kinematics that lower the flange, against the outward normal of the nearest sample,
+  // until the brush tip is 5 mm above the skin, at every pitch the path itself never has (both
+  // branches of every sample, ± 0.3 rad): the middle of the wrist flip, where the joint-space
+  // travel turns the pitch from p to π − p.
+  std::vector<double> pitches;
+  for (const auto& smp : lines[0].samples) {
+    if (!smp.has_pose) continue;
+    const double p = (*Gantry{}(smp.base_T_flange, nullptr))[4];
+    REQUIRE(std::abs(kPi - 2 * p) > 1.0);  // the flip crosses pitches far from both
+    pitches.push_back(p);
+    pitches.push_back(kPi - p);
+  }
+  const auto sinking = [&](const Vec& q) {
+    scrubplan::Pose3d T = gantry_forward(q);
+    double nearest = 1e9;
+    for (const double p : pitches) nearest = std::min(nearest, std::abs(q[4] - p));
+    if (nearest > 0.3) {
+      const Eigen::Vector3d tip = T.translation() + kTool * T.linear().col(2);
+      const scrubplan::PathSample<double>* closest = nullptr;
+      for (const auto& smp : lines[0].samples) {
+        if (!closest || (smp.point - tip).squaredNorm() < (closest->point - tip).squaredNorm()) {
+          closest = &smp;
+        }
+      }
+      const double height = (tip - closest->point).dot(closest->normal);
+      T.translation() -= (height - 0.005) * closest->normal;
+    }
+    return T;
+  };
+  auto o = options(0.01);
+  const auto fine = scrubplan::time_parameterize(lines, flipping, L, o, {}, gantry_forward);
+  REQUIRE(fine.ok());
+  REQUIRE(fine.pieces == 2);
+  // The guard off: the sinking travel is taken, and its brush tip passes 5 mm above the skin.
+  o.joint_travel_clearance = 0;
+  const auto unguarded = scrubplan::time_parameterize(lines, flipping, L, o, {}, sinking);
+  REQUIRE(unguarded.ok());
+  CHECK(unguarded.pieces == 2);
+  CHECK(unguarded.min_travel_clearance == Approx(0.005).margin(1e-4));
+  // The default (half the standoff): no such travel; the rest of the line is skipped instead.
+  o = options(0.01);
+  const auto guarded = scrubplan::time_parameterize(lines, flipping, L, o, {}, sinking);
+  INFO(guarded.message);
+  REQUIRE(guarded.ok());
+  CHECK(guarded.pieces == 1);
+  using P = scrubplan::Phase;
+  CHECK(phase_order(guarded.setpoints) == std::vector<P>{P::approach, P::scrub, P::retreat});
+  const auto skipped = skipped_samples(guarded, 0);
+  REQUIRE(!skipped.empty());
+  // Everything after the first piece, and nothing of it.
+  const std::size_t n = lines[0].samples.size();
+  std::size_t last_scrubbed = 0;  // the retreat leaves from the piece's last sample
+  for (const auto& sp : guarded.setpoints) {
+    if (sp.phase == P::retreat) last_scrubbed = sp.index;
+  }
+  CHECK(skipped.front() == last_scrubbed + 1);
+  CHECK(skipped.back() == n - 1);
+  CHECK(skipped.size() == n - 1 - last_scrubbed);
+  bool unreachable = false;
+  for (const auto& r : guarded.skipped)
+    unreachable |= r.reason == scrubplan::SkipReason::unreachable;
+  CHECK(unreachable);
+  CHECK(guarded.min_travel_clearance >= 0.5 * o.standoff);
+  // Misuse: a fraction outside [0, 1].
+  o.joint_travel_clearance = 1.5;
+  CHECK_THROWS_AS(scrubplan::time_parameterize(lines, flipping, L, o, {}, sinking),
+                  scrubplan::Error);
+}
+
 TEST_CASE("an unreachable line end is skipped and reported; nothing reachable is unreachable") {
   const auto lines = cylinder_lines(3, 0.1, 0.002, true);
   const auto o = options(0.01);

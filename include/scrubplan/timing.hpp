@@ -148,6 +148,12 @@ struct TimingOptions {
   /// few millimetres of skin. A line that is not cut is never dropped by these.
   std::size_t min_piece_samples = 2;
   Scalar min_piece_length = Scalar(0.01);
+  /// A joint-space travel (a branch change between pieces) is a straight line in joint space,
+  /// so its tool path is not planned: it is taken only if the brush tip stays at least this
+  /// fraction of `standoff` above the skin along the whole move (the forward kinematics at every
+  /// fine node, against the nearest contact sample's normal); otherwise the next piece's first
+  /// sample is skipped (SkipReason::unreachable) and the travel tried to the one after.
+  Scalar joint_travel_clearance = Scalar(0.5);
 };
 
 /// One joint setpoint at the controller period.
@@ -551,6 +557,10 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
   detail::require(std::isfinite(o.period + o.scrub_speed + o.approach_speed + o.travel_speed +
                                 o.tcp_accel + o.standoff + o.resolution + o.rotation_radius),
                   "time_parameterize: non-finite option");
+  detail::require(o.joint_travel_clearance >= 0 && o.joint_travel_clearance <= 1,
+                  "time_parameterize: joint_travel_clearance must be in [0, 1] (a fraction of the "
+                  "standoff), got ",
+                  o.joint_travel_clearance);
   (void)fk;
   const Scalar d = o.tool.tool_length;
   const Scalar brush = ToolGeometry<Scalar>::max_press_depth;
@@ -983,15 +993,28 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
           const Scalar span = (*to - from).cwiseAbs().maxCoeff();
           const Scalar len = std::max(span * joint_radius, o.resolution);
           const int m = std::max(1, int(std::ceil(len / o.resolution)));
+          Scalar lowest = std::numeric_limits<Scalar>::infinity();
           for (int j = 0; j <= m; ++j) {
             const Scalar w = Scalar(j) / Scalar(m);
             Vec q = j == m ? *to : Vec(from + w * (*to - from));
             Pose3<Scalar> pose = fk(q);
             const Eigen::Vector3<Scalar> tip = pose.translation() + d * pose.linear().col(2);
-            travel_clearance = std::min(travel_clearance, detail::clearance(tip, body));
+            lowest = std::min(lowest, detail::clearance(tip, body));
+            travel_clearance = std::min(travel_clearance, lowest);
             f.push_back({pose, std::move(q), sigma0 + w * len, Scalar(0), -o.standoff,
                          &keys[j == m ? 1 : 0], w, Scalar(0), std::size_t(j == m ? 1 : 0),
                          j == 0 || j == m});
+          }
+          if (lowest < o.joint_travel_clearance * o.standoff) {
+            char why[160];
+            std::snprintf(why, sizeof why,
+                          "a joint-space travel (branch change) would take the brush tip %.1f mm "
+                          "above the skin (below %.1f mm)",
+                          double(lowest) * 1e3,
+                          double(o.joint_travel_clearance * o.standoff) * 1e3);
+            Fine at{keys.back().base_T_flange, Vec(), 0, 0, 0, &next.nodes.front(), 0, 0, 0, true};
+            if (!failed(p + 1, at, false, why)) return out;
+            break;
           }
           prev = *to;
           curves[p] = detail::pose_curve(std::vector<Pose3<Scalar>>{f.front().pose, f.back().pose},
