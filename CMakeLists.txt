@@ -38,7 +38,11 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 add_library(scrubplan_warnings INTERFACE)
 target_compile_options(scrubplan_warnings INTERFACE
   $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic -Wshadow -Wconversion
-    -Wno-sign-conversion -Wnon-virtual-dtor -Wold-style-cast -Werror>)
+    -Wno-sign-conversion -Wnon-virtual-dtor -Wold-style-cast -Werror>
+  # GCC 12 at -O3 (bench/run.sh's Release build) reports a use after free inside Eigen's
+  # aligned_free once the moves of std::vector<Eigen::VectorXd> are inlined (bench_streaming.cpp
+  # through timing.hpp): a diagnostic inside Eigen's header (ASan finds no such use in the suite).
+  $<$<AND:$<CXX_COMPILER_ID:GNU>,$<VERSION_GREATER_EQUAL:$<CXX_COMPILER_VERSION>,12>>:-Wno-use-after-free>)
 
 # ---- scrubplan::core: the header-only templated core (Eigen only) -----------------------------
 add_library(scrubplan_core INTERFACE)
