@@ -75,8 +75,10 @@ void BM_dense_dual(benchmark::State& state, int radius, int smoothing) {
 
 // The same with one workspace and output kept across frames (a camera stream): no allocation.
 // Out = float: from the double cloud into float normals (DenseNormals<float>: 12 B a pixel out,
-// as PCL's pcl::Normal holds float normals; PCL writes 32 B a pixel).
-template <typename Out>
+// as PCL's pcl::Normal holds float normals; PCL writes 32 B a pixel). Sse2: the smoothed path's
+// SSE2 kernels forced (what a CPU without AVX2 runs; the default picks AVX2 where the CPU has it,
+// with identical results).
+template <typename Out, bool Sse2 = false>
 void BM_dense_dual_ws_out(benchmark::State& state, int radius, int smoothing) {
   const auto& c = five_people();
   scrubplan::DenseNormalOptions<double> o;
@@ -84,8 +86,13 @@ void BM_dense_dual_ws_out(benchmark::State& state, int radius, int smoothing) {
   o.smoothing = smoothing;
   scrubplan::DenseNormalWorkspace<double> ws;
   scrubplan::DenseNormals<Out> n;
+  if constexpr (Sse2) scrubplan::detail::prepare_dense_output(n, c.width, c.height);
   for (auto _ : state) {
-    scrubplan::dense_dual_triangulation_normals(c, o, ws, n);
+    if constexpr (Sse2) {
+      scrubplan::detail::dense_dual_smoothed(c, o, ws.rows, n, scrubplan::detail::DenseSimd::sse2);
+    } else {
+      scrubplan::dense_dual_triangulation_normals(c, o, ws, n);
+    }
     benchmark::DoNotOptimize(n.normals.data());
   }
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * c.size()));
@@ -96,29 +103,11 @@ void BM_dense_dual_ws(benchmark::State& state, int radius, int smoothing) {
 void BM_dense_dual_ws_out_float(benchmark::State& state, int radius, int smoothing) {
   BM_dense_dual_ws_out<float>(state, radius, smoothing);
 }
-
-// The workspace variants with the smoothed path's SSE2 kernels forced (what a CPU without AVX2
-// runs; the default picks AVX2 where the CPU has it, with identical results).
-template <typename Out>
-void BM_dense_dual_ws_sse2_out(benchmark::State& state, int radius, int smoothing) {
-  const auto& c = five_people();
-  scrubplan::DenseNormalOptions<double> o;
-  o.radius = radius;
-  o.smoothing = smoothing;
-  scrubplan::DenseNormalWorkspace<double> ws;
-  scrubplan::DenseNormals<Out> n;
-  scrubplan::detail::prepare_dense_output(n, c.width, c.height);
-  for (auto _ : state) {
-    scrubplan::detail::dense_dual_smoothed(c, o, ws.rows, n, scrubplan::detail::DenseSimd::sse2);
-    benchmark::DoNotOptimize(n.normals.data());
-  }
-  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * c.size()));
-}
 void BM_dense_dual_ws_sse2(benchmark::State& state, int radius, int smoothing) {
-  BM_dense_dual_ws_sse2_out<double>(state, radius, smoothing);
+  BM_dense_dual_ws_out<double, true>(state, radius, smoothing);
 }
 void BM_dense_dual_ws_out_float_sse2(benchmark::State& state, int radius, int smoothing) {
-  BM_dense_dual_ws_sse2_out<float>(state, radius, smoothing);
+  BM_dense_dual_ws_out<float, true>(state, radius, smoothing);
 }
 
 // The same on the cloud in single precision (PointCloud<float>, the points PCL is given): half

@@ -255,6 +255,21 @@ scrubplan::Pose3d gantry_forward(const Vec& q) {
   return T;
 }
 
+// The gantry's IK that, past flange x = x_f, answers with the other wrist branch of the same
+// rotation, (roll + π, π − pitch, yaw + π): 3 joints jump by about π there.
+struct FlippingGantry {
+  double x_f;
+  std::optional<Vec> operator()(const scrubplan::Pose3d& T, const Vec*) const {
+    auto q = Gantry{}(T, nullptr);
+    if (T.translation().x() > x_f) {
+      (*q)[3] += kPi;
+      (*q)[4] = kPi - (*q)[4];
+      (*q)[5] += kPi;
+    }
+    return q;
+  }
+};
+
 namespace {
 
 // Flange x of sample k's contact and standoff poses.
@@ -417,15 +432,7 @@ TEST_CASE("a branch flip in a line: retreat, change the branch in the air, appro
   // Past flange x = x_f the solver answers with the other wrist branch of the same rotation,
   // (roll + π, π − pitch, yaw + π): 3 joints jump by about π.
   const double x_f = 0.0123;
-  const auto flipping = [&](const scrubplan::Pose3d& T, const Vec*) -> std::optional<Vec> {
-    auto q = Gantry{}(T, nullptr);
-    if (T.translation().x() > x_f) {
-      (*q)[3] += kPi;
-      (*q)[4] = kPi - (*q)[4];
-      (*q)[5] += kPi;
-    }
-    return q;
-  };
+  const FlippingGantry flipping{x_f};
   // The twin is the same pose.
   {
     const auto& T = lines[0].samples.back().base_T_flange;
@@ -501,15 +508,7 @@ TEST_CASE("a joint-space travel that would take the brush near the skin is not t
   const auto lines = cylinder_lines(1, 0.1, 0.002, false);
   const auto L = gantry_limits();
   const double x_f = 0.0123;
-  const auto flipping = [&](const scrubplan::Pose3d& T, const Vec*) -> std::optional<Vec> {
-    auto q = Gantry{}(T, nullptr);
-    if (T.translation().x() > x_f) {
-      (*q)[3] += kPi;
-      (*q)[4] = kPi - (*q)[4];
-      (*q)[5] += kPi;
-    }
-    return q;
-  };
+  const FlippingGantry flipping{x_f};
   // Forward kinematics that lower the flange, against the outward normal of the nearest sample,
   // until the brush tip is 5 mm above the skin, at every pitch the path itself never has (both
   // branches of every sample, ± 0.3 rad): the middle of the wrist flip, where the joint-space
