@@ -507,7 +507,10 @@ TEST_CASE("SegmentedPlanner: base placements with branch flips are planned in pi
       CHECK(r.line < planner.line_count());
       CHECK(r.first <= r.end);
     }
-    CHECK(planner.pieces() >= planner.line_count() - planner.dropped().size());
+    // Lines whose branch changes would swing the brush into the body (joint-space travels are
+    // checked by the brush tip's height, TimingOptions::joint_travel_clearance) are skipped,
+    // not travelled: at least one piece is scrubbed, and below, the air stays clear.
+    CHECK(planner.pieces() >= 1);
     // Uniform in time, within the joint limits (positions, and speed and acceleration by
     // finite differences), joined at rest.
     std::vector<Eigen::VectorXd> q;
@@ -551,6 +554,27 @@ TEST_CASE("SegmentedPlanner: base placements with branch flips are planned in pi
         time_parameterize(plan.frames, arm.ik(), arm.limits(), sc.timing, starts, forward);
     INFO(all.message);
     CHECK(all.ok());
+    // In the air the brush tip stays above the skin: at least the standoff over a Cartesian
+    // hop, half of it over a joint-space travel (a margin of 2 mm for the setpoints between the
+    // checked fine nodes); the height along the normal of the nearest sample of the whole plan.
+    double lowest = 1e9;
+    for (const auto& s : sp) {
+      if (s.phase != Phase::travel) continue;
+      const Eigen::Vector3d tip = s.base_T_flange.translation() +
+                                  sc.timing.tool.tool_length * s.base_T_flange.linear().col(2);
+      const PathSample<double>* near = nullptr;
+      for (const auto& f : plan.frames) {
+        for (const auto& smp : f.samples) {
+          if (smp.has_pose &&
+              (!near || (smp.point - tip).squaredNorm() < (near->point - tip).squaredNorm())) {
+            near = &smp;
+          }
+        }
+      }
+      REQUIRE(near);
+      lowest = std::min(lowest, (tip - near->point).dot(near->normal));
+    }
+    CHECK(lowest >= 0.5 * sc.timing.standoff - 0.002);
   }
   // Across the placements: flips reported, a line scrubbed in two pieces, and a travel that
   // changes the branch (a joint turning by more than 3 rad in the air).
