@@ -263,19 +263,17 @@ class AutoRegionRows {
                 box_hi = o.box ? o.box->max() : Point::Zero();
     const bool has_box = o.box.has_value();
     const bool box_in_camera = o.box_frame_T_camera.matrix().isIdentity(Scalar(0));
-    const auto in_box = [&box_T, &box_lo, &box_hi, box_in_camera](const Point& p) {
-      if (box_in_camera) {
-        return p.x() >= box_lo.x() && p.x() <= box_hi.x() && p.y() >= box_lo.y() &&
-               p.y() <= box_hi.y() && p.z() >= box_lo.z() && p.z() <= box_hi.z();
-      }
-      for (int k = 0; k < 3; ++k) {
-        const Scalar c =
-            box_T(k, 0) * p.x() + box_T(k, 1) * p.y() + box_T(k, 2) * p.z() + box_T(k, 3);
-        if (!(c >= box_lo[k] && c <= box_hi[k])) return false;
-      }
-      return true;
-    };
-    const auto cheap = [&](const Point& p) { return in_range(p) && (!has_box || in_box(p)); };
+    // The box, depth range and jump as members first: pass 1 and the fill share passes().
+    near_ = near;
+    far_ = far;
+    jump_abs_ = o.max_depth_jump_abs;
+    jump_rel_ = o.max_depth_jump_rel;
+    has_box_ = has_box;
+    box_in_camera_ = box_in_camera;
+    box_T_ = box_T;
+    box_lo_ = box_lo;
+    box_hi_ = box_hi;
+    const auto cheap = [this](const Point& p) { return passes(p); };
     const auto jump = [&](Scalar z) { return o.max_depth_jump_abs + o.max_depth_jump_rel * z; };
     // Pass 1 over the nodes (u = s·a, v = s·b): the cheap tests and their bounding box of nodes;
     // the rest works on that window only.
@@ -298,11 +296,6 @@ class AutoRegionRows {
       return;
     }
     const std::size_t bw = ba1 - ba0, bh = bb1 - bb0;
-    // Node a's cell: the pixels [s·a − h, s·a − h + s), h = ⌊(s − 1)/2⌋, the first from 0 and the
-    // last to the image border, so that the cells tile the image.
-    const auto cell = [this](std::size_t a, std::size_t nodes, std::size_t size) {
-      return cell_of(a, nodes, size);
-    };
     // Incidence at the nodes: angle between the normal and the direction back to the camera (−p);
     // cos(incidence) = |p·n| / (|p| |n|) ≥ cos_max, squared: no square roots, and the orientation
     // of n does not matter. `depth` keeps the window's z contiguous.
@@ -370,7 +363,7 @@ class AutoRegionRows {
       if (s > 1) {
         area = 0;
         for (std::size_t k : queue) {
-          const auto cu = cell(ba0 + k % bw, A, W), cv = cell(bb0 + k / bw, B, H);
+          const auto cu = cell_of(ba0 + k % bw, A, W), cv = cell_of(bb0 + k / bw, B, H);
           area += (cu.second - cu.first) * (cv.second - cv.first);
         }
       }
@@ -410,15 +403,6 @@ class AutoRegionRows {
     bb0_ = bb0;
     bw_ = bw;
     bh_ = bh;
-    near_ = near;
-    far_ = far;
-    jump_abs_ = o.max_depth_jump_abs;
-    jump_rel_ = o.max_depth_jump_rel;
-    has_box_ = has_box;
-    box_in_camera_ = box_in_camera;
-    box_T_ = box_T;
-    box_lo_ = box_lo;
-    box_hi_ = box_hi;
 #if defined(__SSE2__)
     if constexpr (std::is_same_v<Scalar, double>) {
       pair_.near = _mm_set1_pd(near);
