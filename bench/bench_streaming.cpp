@@ -20,16 +20,23 @@
 //                             back (counters: the two parts)
 //      segmented_total        prepare() + every next() (the whole back, chunk by chunk)
 //      prepare_stages/stride:S  auto_region and every line's extract_scan_lines
-//  * BM_Jitter/...        a Stream over a null sink for a fixed number of periods with a busy-loop
-//                         thread keeping another core busy; one iteration each:
-//      stream/period_us:T/periods:N/rt:R/spin_us:S   R = 1: SCHED_FIFO (priority 80)
-//      planner/period_us:T/periods:N/rt:R            the same fed by the segmented planner of the
-//                                                    default scene (spin 100 µs): real underruns
-//      sleep_until/period_us:T/periods:N/rt:R        raw baseline: sleep_until absolute deadlines
+//  * BM_Jitter/...        a Stream over a null sink for a fixed number of periods with busy-loop
+//                         threads (floating-point arithmetic, no system calls); one iteration
+//                         each. Scheduling S: 0 = the kernel's defaults (no slice request, 50 µs
+//                         timer slack), 1 = StreamOptions' defaults at normal priority (a 0.1 ms
+//                         scheduler slice, 1 ns timer slack), 2 = SCHED_FIFO (priority 80).
+//      stream/period_us:T/periods:N/sched:S/spin_us:P/busy:B
+//                             B busy threads: 1 keeps the other core busy, 2 both cores
+//      planner/period_us:T/periods:N/sched:S      the same fed by the segmented planner of the
+//                                                 default scene (spin 100 µs, 1 busy thread):
+//                                                 real underruns
+//      sleep_until/period_us:T/periods:N/sched:S  raw baseline on a thread of its own:
+//                                                 sleep_until absolute deadlines (1 busy thread)
 //                         Counters: lateness p50/p99/max (µs after the deadline), slips,
-//                         underruns, periods, realtime (1 when SCHED_FIFO was granted). The
-//                         period counts can be raised for a long run by hand with
-//                         SCRUBPLAN_BENCH_JITTER_PERIODS (e.g. 100000: 200 s at 2 ms).
+//                         underruns, periods, realtime (1 when SCHED_FIFO was granted),
+//                         short_slice / timer_slack (1 when granted). The period counts can be
+//                         raised for a long run by hand with SCRUBPLAN_BENCH_JITTER_PERIODS
+//                         (e.g. 100000: 200 s at 2 ms).
 #include <benchmark/benchmark.h>
 
 #include <Eigen/Core>
@@ -43,6 +50,7 @@
 #include <stdexcept>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #if defined(__unix__)
@@ -472,37 +480,46 @@ BENCHMARK(prepare_stages)
 using NullSink = scrubplan::NullSink<Joints6>;
 
 // Keeps a core busy with floating-point arithmetic until destroyed.
-class BusyCore {
+class BusyCores {
  public:
-  BusyCore()
-      : thread_([this] {
-          double x = 1.0;
-          std::uint64_t n = 0;
-          while (!stop_.load(std::memory_order_relaxed)) {
-            for (int i = 0; i < 4096; ++i) x = x * 1.0000001 + 1e-9;
-            n += 4096;
-          }
-          loops_.store(n);
-          sink_.store(x);
-        }) {}
-  BusyCore(const BusyCore&) = delete;
-  BusyCore& operator=(const BusyCore&) = delete;
-  ~BusyCore() {
+  explicit BusyCores(int n) {
+    for (int i = 0; i < n; ++i) {
+      threads_.emplace_back([this] {
+        double x = 1.0;
+        while (!stop_.load(std::memory_order_relaxed)) {
+          for (int k = 0; k < 4096; ++k) x = x * 1.0000001 + 1e-9;
+        }
+        sink_.store(x);
+      });
+    }
+  }
+  BusyCores(const BusyCores&) = delete;
+  BusyCores& operator=(const BusyCores&) = delete;
+  ~BusyCores() {
     stop_.store(true);
-    thread_.join();
+    for (auto& t : threads_) t.join();
   }
 
  private:
   std::atomic<bool> stop_{false};
-  std::atomic<std::uint64_t> loops_{0};
   std::atomic<double> sink_{0};
-  std::thread thread_;
+  std::vector<std::thread> threads_;
 };
 
 constexpr int kRealtimePriority = 80;
 
+// Scheduling argument → StreamOptions (0: kernel defaults, 1: the library's, 2: SCHED_FIFO).
+void apply_scheduling(scrubplan::StreamOptions& so, std::int64_t sched) {
+  so.realtime_priority = sched == 2 ? kRealtimePriority : 0;
+  if (sched == 0) {
+    so.scheduler_slice = 0;
+    so.fine_timer_slack = false;
+  }
+}
+
 void jitter_counters(benchmark::State& state, const scrubplan::DurationStats& late,
-                     std::size_t slips, std::size_t underruns, std::size_t periods, bool rt) {
+                     std::size_t slips, std::size_t underruns, std::size_t periods, bool rt,
+                     bool slice, bool slack) {
   state.counters["p50_us"] = late.p50 * 1e6;
   state.counters["p99_us"] = late.p99 * 1e6;
   state.counters["max_us"] = late.max * 1e6;
@@ -510,6 +527,8 @@ void jitter_counters(benchmark::State& state, const scrubplan::DurationStats& la
   state.counters["underruns"] = double(underruns);
   state.counters["periods"] = double(periods);
   state.counters["realtime"] = rt ? 1.0 : 0.0;
+  state.counters["short_slice"] = slice ? 1.0 : 0.0;
+  state.counters["timer_slack"] = slack ? 1.0 : 0.0;
 }
 
 // Args: period (µs), periods, SCHED_FIFO (0/1), spin (µs).
@@ -520,12 +539,12 @@ void jitter_stream(benchmark::State& state) {
   so.period = period;
   so.queue_capacity = n;  // the producer pushes everything at once, never waits
   so.spin = double(state.range(3)) * 1e-6;
-  so.realtime_priority = state.range(2) ? kRealtimePriority : 0;
+  apply_scheduling(so, state.range(2));
   scrubplan::StreamReport r;
   for (auto _ : state) {
     NullSink sink;
     scrubplan::Stream<NullSink> stream(sink, so);
-    BusyCore busy;
+    BusyCores busy(int(state.range(4)));
     r = stream.run([&](auto push) {
       Joints6 q = Joints6::Zero();
       for (std::size_t k = 0; k < n; ++k) {
@@ -538,12 +557,13 @@ void jitter_stream(benchmark::State& state) {
     state.SkipWithError(("stream: " + r.message).c_str());
     return;
   }
-  jitter_counters(state, r.lateness, r.slips, r.underruns, r.periods, r.realtime);
+  jitter_counters(state, r.lateness, r.slips, r.underruns, r.periods, r.realtime, r.short_slice,
+                  r.fine_timer_slack);
 }
 
 // The same with the real producer: the segmented planner of the default scene (timed at the
 // stream's period) pushes its chunks as it plans them, until N setpoints. Args: period (µs),
-// periods, SCHED_FIFO (0/1); spin 100 µs.
+// periods, scheduling (0/1/2, as above); spin 100 µs; 1 busy thread.
 void jitter_planner(benchmark::State& state) {
   const double period = double(state.range(0)) * 1e-6;
   const auto n = static_cast<std::size_t>(state.range(1));
@@ -553,12 +573,12 @@ void jitter_planner(benchmark::State& state) {
   to.period = period;
   scrubplan::StreamOptions so;
   so.period = period;
-  so.realtime_priority = state.range(2) ? kRealtimePriority : 0;
+  apply_scheduling(so, state.range(2));
   scrubplan::StreamReport r;
   for (auto _ : state) {
     NullSink sink;
     scrubplan::Stream<NullSink> stream(sink, so);
-    BusyCore busy;
+    BusyCores busy(1);
     r = stream.run([&](auto push) {
       scrubplan::SegmentedPlanner<double> planner(cloud, o, rm65_b(), to);
       if (!planner.prepare()) return;
@@ -574,40 +594,45 @@ void jitter_planner(benchmark::State& state) {
     state.SkipWithError(("stream: " + r.message + ", " + std::to_string(r.sent) + " sent").c_str());
     return;
   }
-  jitter_counters(state, r.lateness, r.slips, r.underruns, r.periods, r.realtime);
+  jitter_counters(state, r.lateness, r.slips, r.underruns, r.periods, r.realtime, r.short_slice,
+                  r.fine_timer_slack);
   state.counters["first_command_ms"] = r.time_to_first_command * 1e3;
   state.counters["planning_ms"] = r.producer_busy * 1e3;
 }
 
-// The raw baseline: sleep_until absolute deadlines k·T from the first (no spin, no queue).
+// The raw baseline: sleep_until absolute deadlines k·T from the first (no spin, no queue), on a
+// thread of its own scheduled as the stream's would be.
 void jitter_sleep_until(benchmark::State& state) {
   const auto period = std::chrono::duration_cast<clock_type::duration>(
       std::chrono::duration<double>(double(state.range(0)) * 1e-6));
   const auto n = static_cast<std::size_t>(state.range(1));
+  const auto sched = state.range(2);
   std::vector<double> late;
   late.reserve(n);
-  bool rt = false;
+  bool rt = false, slice = false, slack = false;
   for (auto _ : state) {
     late.clear();
-    BusyCore busy;
+    BusyCores busy(1);
+    std::thread t([&] {
 #if defined(__unix__)
-    int old_policy = 0;
-    sched_param old_param{};
-    if (state.range(2) && pthread_getschedparam(pthread_self(), &old_policy, &old_param) == 0) {
-      sched_param p{};
-      p.sched_priority = kRealtimePriority;
-      rt = pthread_setschedparam(pthread_self(), SCHED_FIFO, &p) == 0;
-    }
+      if (sched == 2) {
+        sched_param p{};
+        p.sched_priority = kRealtimePriority;
+        rt = pthread_setschedparam(pthread_self(), SCHED_FIFO, &p) == 0;
+      }
 #endif
-    auto deadline = clock_type::now();
-    for (std::size_t k = 0; k < n; ++k) {
-      deadline += period;
-      std::this_thread::sleep_until(deadline);
-      late.push_back(std::chrono::duration<double>(clock_type::now() - deadline).count());
-    }
-#if defined(__unix__)
-    if (rt) pthread_setschedparam(pthread_self(), old_policy, &old_param);
-#endif
+      if (sched == 1 || (sched == 2 && !rt)) {
+        slice = scrubplan::detail::request_scheduler_slice(100e-6);
+        slack = scrubplan::detail::set_fine_timer_slack();
+      }
+      auto deadline = clock_type::now();
+      for (std::size_t k = 0; k < n; ++k) {
+        deadline += period;
+        std::this_thread::sleep_until(deadline);
+        late.push_back(std::chrono::duration<double>(clock_type::now() - deadline).count());
+      }
+    });
+    t.join();
   }
   // Its "slips": wake-ups later than half a period (it does not re-anchor; later deadlines are
   // then already past, a burst).
@@ -615,7 +640,7 @@ void jitter_sleep_until(benchmark::State& state) {
   const auto slips = static_cast<std::size_t>(
       std::count_if(late.begin(), late.end(), [&](double x) { return x > half; }));
   const auto d = scrubplan::duration_stats(late);
-  jitter_counters(state, d, slips, 0, n, rt);
+  jitter_counters(state, d, slips, 0, n, rt, slice, slack);
 }
 
 std::int64_t jitter_periods(std::int64_t fallback) {
@@ -629,28 +654,23 @@ std::int64_t jitter_periods(std::int64_t fallback) {
 [[maybe_unused]] const bool jitter_registered = [] {
   // 10 ms (the default controller period) and 2 ms; 500 and 2000 periods: 5 s and 4 s a run.
   const std::int64_t configs[][2] = {{10000, jitter_periods(500)}, {2000, jitter_periods(2000)}};
+  const auto one_run = [](benchmark::internal::Benchmark* b) {
+    b->Iterations(1)->UseRealTime()->Unit(benchmark::kMillisecond);
+  };
   for (const auto& c : configs) {
-    for (const std::int64_t rt : {0, 1}) {
-      for (const std::int64_t spin : {100, 0}) {
-        benchmark::RegisterBenchmark("BM_Jitter/stream", jitter_stream)
-            ->ArgNames({"period_us", "periods", "rt", "spin_us"})
-            ->Args({c[0], c[1], rt, spin})
-            ->Iterations(1)
-            ->UseRealTime()
-            ->Unit(benchmark::kMillisecond);
+    for (const std::int64_t sched : {0, 1, 2}) {
+      for (const auto& [spin, busy] :
+           {std::pair<std::int64_t, std::int64_t>{100, 1}, {0, 1}, {100, 2}}) {
+        one_run(benchmark::RegisterBenchmark("BM_Jitter/stream", jitter_stream)
+                    ->ArgNames({"period_us", "periods", "sched", "spin_us", "busy"})
+                    ->Args({c[0], c[1], sched, spin, busy}));
       }
-      benchmark::RegisterBenchmark("BM_Jitter/planner", jitter_planner)
-          ->ArgNames({"period_us", "periods", "rt"})
-          ->Args({c[0], c[1], rt})
-          ->Iterations(1)
-          ->UseRealTime()
-          ->Unit(benchmark::kMillisecond);
-      benchmark::RegisterBenchmark("BM_Jitter/sleep_until", jitter_sleep_until)
-          ->ArgNames({"period_us", "periods", "rt"})
-          ->Args({c[0], c[1], rt})
-          ->Iterations(1)
-          ->UseRealTime()
-          ->Unit(benchmark::kMillisecond);
+      one_run(benchmark::RegisterBenchmark("BM_Jitter/planner", jitter_planner)
+                  ->ArgNames({"period_us", "periods", "sched"})
+                  ->Args({c[0], c[1], sched}));
+      one_run(benchmark::RegisterBenchmark("BM_Jitter/sleep_until", jitter_sleep_until)
+                  ->ArgNames({"period_us", "periods", "sched"})
+                  ->Args({c[0], c[1], sched}));
     }
   }
   return true;

@@ -146,23 +146,30 @@ def main():
               f"{rng(per_run_ratio(f + 'plan_everything_first', n), '{:.1f}')}×")
 
     print("\n#### Period jitter (null sink, busy-loop thread; lateness after the deadline)\n")
-    print("| period | periods | SCHED_FIFO | spin | p50 (µs) | p99 (µs) | max (ms) | slips | "
-          "underruns |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| period | periods | scheduling | spin | busy threads | p50 (µs) | p99 (µs) | max (ms) | "
+          "slips | underruns |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     names = sorted({n for r in runs for n in r if n.startswith("BM_Jitter/")},
                    key=lambda n: (-int(n.split("period_us:")[1].split("/")[0]),
-                                  "sleep_until" in n, "/planner/" in n, n))
+                                  "sleep_until" in n, "/planner/" in n, "busy:2" in n, n))
     for n in names:
         fields = dict(p.split(":") for p in n.split("/") if ":" in p)
         kind = "sleep_until baseline" if "sleep_until" in n else "planner-fed, 100 µs" if (
             "/planner/" in n) else (
             f"{fields.get('spin_us')} µs" if fields.get("spin_us") != "0" else "0")
         period = f"{int(fields['period_us']) / 1000:g} ms"
-        rt = "yes" if fields.get("rt") == "1" else "no"
-        granted = values(n, "realtime")
-        if rt == "yes" and granted and min(granted) < 1:
-            rt = "asked, not granted"
-        print(f"| {period} | {fields['periods']} | {rt} | {kind} | "
+        sched = fields.get("sched", "0")
+        if sched == "2":
+            granted = values(n, "realtime")
+            rt = "SCHED_FIFO" if granted and min(granted) >= 1 else "SCHED_FIFO asked, not granted"
+        elif sched == "1":
+            granted = values(n, "short_slice")
+            rt = ("normal, 0.1 ms slice + 1 ns slack" if granted and min(granted) >= 1
+                  else "normal, 1 ns slack (slice not granted)")
+        else:
+            rt = "normal, kernel defaults"
+        busy = fields.get("busy", "1")
+        print(f"| {period} | {fields['periods']} | {rt} | {kind} | {busy} | "
               f"{rng(values(n, 'p50_us'))} | {rng(values(n, 'p99_us'))} | "
               f"{rng(values(n, 'max_us', 1e-3))} | {rng(values(n, 'slips'), '{:.0f}')} | "
               f"{'—' if 'sleep_until' in n else rng(values(n, 'underruns'), '{:.0f}')} |")

@@ -11,6 +11,16 @@
 #include <thread>
 #include <vector>
 
+#if defined(__linux__)
+#include <sys/prctl.h>
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdint>
+#endif
+
 #include "scrubplan/depth_noise.hpp"
 #include "scrubplan/robot/client.hpp"
 #include "scrubplan/robot/simulator.hpp"
@@ -144,6 +154,97 @@ TEST_CASE("Stream: every setpoint sent once, in order, at the period", "[streami
   // 300 sends at 1 ms cannot take less than 299 periods.
   CHECK(r.stream_time >= 0.299);
 }
+
+#if defined(__linux__)
+namespace {
+// The streaming thread's scheduling, read from inside it (independently of the library's code).
+struct SchedulingProbe {
+  std::size_t sent = 0;
+  long timer_slack_ns = -1;
+  long long slice_ns = -1;
+  int nice = 100;
+  std::optional<scrubplan::SinkError> send(std::size_t, const Eigen::Matrix<double, 6, 1>&) {
+    if (sent++ == 0) {
+      timer_slack_ns = static_cast<long>(prctl(PR_GET_TIMERSLACK, 0, 0, 0, 0));
+      struct {
+        std::uint32_t size, policy;
+        std::uint64_t flags;
+        std::int32_t nice;
+        std::uint32_t priority;
+        std::uint64_t runtime, deadline, period;
+      } a{};
+      if (syscall(SYS_sched_getattr, 0, &a, static_cast<unsigned>(sizeof a), 0u) == 0)
+        slice_ns = static_cast<long long>(a.runtime);
+      errno = 0;
+      nice = getpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)));
+    }
+    return std::nullopt;
+  }
+  std::optional<scrubplan::SinkError> poll() { return std::nullopt; }
+  std::optional<scrubplan::SinkError> finish(double) { return std::nullopt; }
+  std::size_t acknowledged() const { return sent; }
+  bool stop() { return true; }
+};
+
+StreamReport probe_run(SchedulingProbe& probe, const StreamOptions& so) {
+  Stream<SchedulingProbe> stream(probe, so);
+  return stream.run([](auto push) {
+    for (std::size_t k = 0; k < 3; ++k) {
+      if (!push(ramp(k))) return;
+    }
+  });
+}
+}  // namespace
+
+TEST_CASE("Stream: at normal priority, a short scheduler slice and 1 ns timer slack, nice kept",
+          "[streaming][threads]") {
+  StreamOptions so;
+  so.period = 0.001;
+  SECTION("the defaults: 0.1 ms slice where the kernel has custom slices (Linux >= 6.12)") {
+    SchedulingProbe probe;
+    const auto r = probe_run(probe, so);
+    REQUIRE(r.status == StreamStatus::ok);
+    CHECK_FALSE(r.realtime);
+    CHECK(r.fine_timer_slack);
+    CHECK(probe.timer_slack_ns == 1);
+    // Granted exactly when the thread itself reads the requested slice back.
+    CHECK(r.short_slice == (probe.slice_ns == 100000));
+    CHECK(probe.nice == 0);
+    INFO("slice read back: " << probe.slice_ns << " ns");
+    CHECK(probe.slice_ns >= 0);
+  }
+  SECTION("a request below the kernel's 0.1 ms floor is clamped, and still reported") {
+    so.scheduler_slice = 10e-6;
+    SchedulingProbe probe;
+    const auto r = probe_run(probe, so);
+    CHECK(r.short_slice == (probe.slice_ns == 100000));
+  }
+  SECTION("a niced caller's nice value is kept (new threads inherit it)") {
+    SchedulingProbe probe;
+    StreamReport r;
+    bool niced = false;
+    std::thread caller([&] {  // no assertions off the test's thread
+      niced = setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 7) == 0;
+      if (niced) r = probe_run(probe, so);
+    });
+    caller.join();
+    REQUIRE(niced);
+    CHECK(r.status == StreamStatus::ok);
+    CHECK(probe.nice == 7);
+    CHECK(r.short_slice == (probe.slice_ns == 100000));
+  }
+  SECTION("off: the kernel's defaults stay") {
+    so.scheduler_slice = 0;
+    so.fine_timer_slack = false;
+    SchedulingProbe probe;
+    const auto r = probe_run(probe, so);
+    CHECK_FALSE(r.short_slice);
+    CHECK_FALSE(r.fine_timer_slack);
+    CHECK(probe.timer_slack_ns > 1);  // inherited (50 µs by default)
+    CHECK(probe.slice_ns != 100000);
+  }
+}
+#endif
 
 TEST_CASE("Stream: a slow producer underruns; the arm holds and nothing is lost",
           "[streaming][threads][fault]") {

@@ -25,8 +25,10 @@
 // Lateness. A send that leaves more than half a period after its deadline re-anchors the
 // deadlines at its own time (a slip): the arm then gets the next setpoint a period later, as
 // planned, instead of a burst of late ones (which would move it faster than the plan). Each
-// wait sleeps until `spin` before the deadline and spins the rest; optionally the streaming
-// thread runs under SCHED_FIFO.
+// wait sleeps until `spin` before the deadline and spins the rest. The streaming thread runs under
+// SCHED_FIFO when asked and permitted; otherwise (Linux) at normal priority with a timer slack of
+// 1 ns (not 50 µs) and a short scheduler slice (EEVDF, Linux ≥ 6.12: a thread that asks for a
+// short slice preempts a CPU-bound one sooner when it wakes), neither of which needs privileges.
 //
 // Failures. Every send and every poll (called once per period, after the send) may report a
 // SinkError: a lost link, a controller error code, a stall (the sink's own watchdog), a malformed
@@ -50,7 +52,9 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <chrono>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <exception>
@@ -65,11 +69,65 @@
 #include <pthread.h>
 #include <sched.h>
 #endif
+#if defined(__linux__)
+#include <sys/prctl.h>
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+#endif
 
 #include "scrubplan/error.hpp"
 #include "scrubplan/spsc_queue.hpp"
 
 namespace scrubplan {
+
+namespace detail {
+
+/// Asks the kernel for a scheduler slice of `seconds` for the calling thread, keeping its policy
+/// (only SCHED_OTHER threads are changed) and nice value. True when the kernel reports that
+/// slice back (Linux ≥ 6.12: EEVDF custom slices, clamped to 0.1–100 ms; older kernels accept
+/// and ignore it, and report 0). No privilege is needed.
+inline bool request_scheduler_slice(double seconds) {
+#if defined(__linux__) && defined(SYS_sched_setattr) && defined(SYS_sched_getattr)
+  struct Attr {  // the kernel's struct sched_attr, first version (48 bytes)
+    std::uint32_t size, policy;
+    std::uint64_t flags;
+    std::int32_t nice;
+    std::uint32_t priority;
+    std::uint64_t runtime, deadline, period;
+  };
+  if (!(seconds > 0) || sched_getscheduler(0) != SCHED_OTHER) return false;
+  const auto ns = static_cast<std::uint64_t>(std::min(seconds, 0.1) * 1e9);
+  errno = 0;
+  const int nice = getpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)));
+  if (errno != 0) return false;
+  Attr a{};
+  a.size = sizeof(Attr);
+  a.policy = SCHED_OTHER;
+  a.nice = nice;
+  a.runtime = ns;
+  if (syscall(SYS_sched_setattr, 0, &a, 0u) != 0) return false;
+  Attr got{};
+  if (syscall(SYS_sched_getattr, 0, &got, static_cast<unsigned>(sizeof(Attr)), 0u) != 0)
+    return false;
+  // Granted: the slice read back is the request, or the kernel's clamp of it (≥ 0.1 ms).
+  return got.runtime > 0 && got.runtime <= std::max<std::uint64_t>(ns, 100000);
+#else
+  (void)seconds;
+  return false;
+#endif
+}
+
+/// Sets the calling thread's timer slack to 1 ns (Linux); true when set.
+inline bool set_fine_timer_slack() {
+#if defined(__linux__)
+  return prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL) == 0;
+#else
+  return false;
+#endif
+}
+
+}  // namespace detail
 
 /// What a sink reports when it cannot go on. `code` is the controller's error code when known.
 struct SinkError {
@@ -111,6 +169,12 @@ struct StreamOptions {
   /// > 0: run the streaming thread under SCHED_FIFO at this priority while streaming (needs
   /// CAP_SYS_NICE or root; without it the stream runs at normal priority and reports so).
   int realtime_priority = 0;
+  /// At normal priority: the scheduler slice to ask for (s; Linux ≥ 6.12 honours 0.1–100 ms
+  /// through sched_setattr, older kernels ignore it). 0 leaves the kernel's default (≈ 3 ms).
+  double scheduler_slice = 100e-6;
+  /// At normal priority: set the streaming thread's timer slack to 1 ns (Linux; the default of
+  /// 50 µs lets every sleep end up to 50 µs late).
+  bool fine_timer_slack = true;
 };
 
 /// Percentiles of a set of durations (s).
@@ -159,6 +223,9 @@ struct StreamReport {
   /// never a burst of late setpoints that would move the arm faster than planned).
   std::size_t slips = 0;
   bool realtime = false;  ///< the streaming thread ran under SCHED_FIFO
+  /// At normal priority: the kernel granted StreamOptions::scheduler_slice (read back).
+  bool short_slice = false;
+  bool fine_timer_slack = false;  ///< at normal priority: the 1 ns timer slack was set
   std::size_t max_queue_depth = 0;
   DurationStats lateness;  ///< each send's delay after its deadline
 };
@@ -220,6 +287,11 @@ class Stream {
           std::chrono::duration<double>(std::max(0.0, o_.spin)));
       RealtimeScope rt(o_.realtime_priority);
       r.realtime = rt.active;
+      if (!rt.active) {
+        r.short_slice =
+            o_.scheduler_slice > 0 && detail::request_scheduler_slice(o_.scheduler_slice);
+        r.fine_timer_slack = o_.fine_timer_slack && detail::set_fine_timer_slack();
+      }
       bool started = false;
       clock::time_point first{}, deadline{};
       Item item;
