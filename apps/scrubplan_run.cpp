@@ -104,7 +104,7 @@ int run(int argc, char** argv) {
       "is planned. Units: m, rad, s (ms and deg where an option says so)."};
   PlanCli c;
   std::string camera = "virtual", robot_text, arm_spec = "rm65-b", sim_log;
-  int generation = 3, move_v = 20, rt_priority = 0;
+  int generation = 3, move_v = 20, rt_priority = 50;
   bool dry_run = false, compare = true;
   std::size_t segment_points = 16, segment_overlap = 4, start_after = 1;
   app.add_option("--camera", camera,
@@ -127,8 +127,9 @@ int run(int argc, char** argv) {
   app.add_option("--move-v", move_v, "speed of the planned move to the start (v%, default 20)")
       ->check(CLI::Range(1, 100));
   app.add_option("--rt-priority", rt_priority,
-                 "run the streaming thread under SCHED_FIFO at this priority (needs root or "
-                 "CAP_SYS_NICE; falls back to normal priority; default 0: off)")
+                 "run the streaming thread under SCHED_FIFO at this priority (default 50; needs "
+                 "root, CAP_SYS_NICE or an rtprio limit; refused, it streams at normal priority "
+                 "with a short scheduler slice and says so; 0: never ask)")
       ->check(CLI::Range(0, 99));
   app.add_option("--sim-log", sim_log,
                  "the simulator's executed-motion CSV (rm65-sim --log): tracking error");
@@ -320,9 +321,11 @@ int run(int argc, char** argv) {
         "deadline p50 %.3f ms, p99 %.3f ms, max %.3f ms%s\n",
         rep.underruns, rep.slips, rep.max_queue_depth, rep.lateness.p50 * 1e3,
         rep.lateness.p99 * 1e3, rep.lateness.max * 1e3,
-        rep.realtime      ? " (SCHED_FIFO)"
-        : rep.short_slice ? " (normal priority, short scheduler slice)"
-                          : " (normal priority)");
+        rep.realtime ? " (SCHED_FIFO)"
+        : rep.short_slice
+            ? (rt_priority > 0 ? " (SCHED_FIFO refused: normal priority, short scheduler slice)"
+                               : " (normal priority, short scheduler slice)")
+            : (rt_priority > 0 ? " (SCHED_FIFO refused: normal priority)" : " (normal priority)"));
     if (tracking) {
       std::printf(
           "  tracking            TCP vs planned path: max %.4f mm, mean %.4f mm (%zu "

@@ -16,5 +16,4 @@ mkdir -p "$out"
 apps=build/release/apps
 echo "demo: rm65-sim on loopback (its executed-motion log: $out/sim_exec.csv)"
 bash scripts/with-sim.sh "$apps/rm65-sim" "--log|$out/sim_exec.csv" \
-  "$apps/scrubplan-run" --robot "127.0.0.1:@PORT@" --lines 4 --sim-log "$out/sim_exec.csv" \
-  --rt-priority 50
+  "$apps/scrubplan-run" --robot "127.0.0.1:@PORT@" --lines 4 --sim-log "$out/sim_exec.csv"
