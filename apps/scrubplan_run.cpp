@@ -184,6 +184,8 @@ int run(int argc, char** argv) {
   std::vector<Joints> planned_q;  // written by the producer, read after join
   const auto tool = c.o.frames.flange_T_tool;
   double prepare_s = 0, first_chunk_s = 0, first_next_s = 0;
+  // run()'s start: the origin of the time to first command and of first_chunk_s.
+  auto t_run = t_start;
   std::size_t planned = 0, chunks = 0;
   const auto produce = [&](auto&& push) {
     if (!planner.prepare()) return;
@@ -194,7 +196,7 @@ int run(int argc, char** argv) {
     }
     while (auto chunk = planner.next()) {
       if (chunks == 0) {
-        first_chunk_s = seconds_since(t_start);
+        first_chunk_s = seconds_since(t_run);
         first_next_s = chunk->planning_seconds;
       }
       ++chunks;
@@ -220,6 +222,7 @@ int run(int argc, char** argv) {
     scrubplan::StreamOptions so;
     so.period = 1e-6;  // as fast as the planner
     scrubplan::Stream<scrubplan::NullSink<Joints>> stream(null, so);
+    t_run = std::chrono::steady_clock::now();
     rep = stream.run(produce);
   } else {
     scrubplan::robot::ClientOptions co;
@@ -262,6 +265,7 @@ int run(int argc, char** argv) {
         std::fflush(stdout);
       }
     });
+    t_run = std::chrono::steady_clock::now();
     rep = stream.run(produce);
     done.store(true);
     monitor.join();

@@ -20,6 +20,8 @@
 //                             back (counters: the two parts)
 //      segmented_total        prepare() + every next() (the whole back, chunk by chunk)
 //      prepare_stages/stride:S  auto_region and every line's extract_scan_lines
+//  * BM_Stream/first_handoff  the producer's first push → the first send, after 1 ms of
+//                         planning (p50/p99/max µs)
 //  * BM_Jitter/...        a Stream over a null sink for a fixed number of periods with busy-loop
 //                         threads (floating-point arithmetic, no system calls); one iteration
 //                         each. Scheduling S: 0 = the kernel's defaults (no slice request, 50 µs
@@ -642,6 +644,53 @@ void jitter_sleep_until(benchmark::State& state) {
   const auto d = scrubplan::duration_stats(late);
   jitter_counters(state, d, slips, 0, n, rt, slice, slack);
 }
+
+// The first setpoint's hand-off: from the producer's push to the sink's first send, after the
+// producer has planned (busy) for 1 ms as the planner's first chunk does (the stream polls every
+// 50 µs until its first setpoint). One stream per iteration; counters p50/p99/max (µs).
+struct HandoffSink {
+  clock_type::time_point first{};
+  std::size_t sent = 0;
+  std::optional<scrubplan::SinkError> send(std::size_t, const Joints6&) {
+    if (sent++ == 0) first = clock_type::now();
+    return std::nullopt;
+  }
+  std::optional<scrubplan::SinkError> poll() { return std::nullopt; }
+  std::optional<scrubplan::SinkError> finish(double) { return std::nullopt; }
+  std::size_t acknowledged() const { return sent; }
+  bool stop() { return true; }
+};
+
+void stream_handoff(benchmark::State& state) {
+  scrubplan::StreamOptions so;
+  so.period = 1e-3;
+  std::vector<double> handoff;
+  for (auto _ : state) {
+    HandoffSink sink;
+    scrubplan::Stream<HandoffSink, Joints6> stream(sink, so);
+    clock_type::time_point pushed{};
+    const auto r = stream.run([&](auto push) {
+      const auto until = clock_type::now() + std::chrono::milliseconds(1);
+      while (clock_type::now() < until) {
+      }
+      pushed = clock_type::now();
+      push(Joints6::Zero());
+    });
+    if (r.sent != 1) {
+      state.SkipWithError("hand-off: nothing sent");
+      return;
+    }
+    handoff.push_back(std::chrono::duration<double>(sink.first - pushed).count());
+  }
+  const auto d = scrubplan::duration_stats(handoff);
+  state.counters["p50_us"] = d.p50 * 1e6;
+  state.counters["p99_us"] = d.p99 * 1e6;
+  state.counters["max_us"] = d.max * 1e6;
+}
+BENCHMARK(stream_handoff)
+    ->Name("BM_Stream/first_handoff")
+    ->Iterations(300)
+    ->Unit(benchmark::kMillisecond);
 
 std::int64_t jitter_periods(std::int64_t fallback) {
   if (const char* s = std::getenv("SCRUBPLAN_BENCH_JITTER_PERIODS")) {

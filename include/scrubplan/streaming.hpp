@@ -281,7 +281,13 @@ class Stream {
     std::thread streamer([&] {
       const auto period =
           std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(o_.period));
+      // Room for 2^16 periods' lateness (11 min at 10 ms), its first page touched, before the
+      // first send: no allocation (the thread's first: a fresh malloc arena) and no page fault
+      // (12–14 µs on a VM) between the first push and its send.
       std::vector<double> late;
+      late.reserve(std::size_t(1) << 16);
+      late.push_back(0);
+      late.clear();
       std::optional<SinkError> err;
       const auto spin = std::chrono::duration_cast<clock::duration>(
           std::chrono::duration<double>(std::max(0.0, o_.spin)));
@@ -309,6 +315,8 @@ class Stream {
           } else if (done) {
             break;  // nothing to send
           } else {
+            // A sleeping poll, not a spin: the new thread often starts on the producer's CPU,
+            // and spinning there would take the CPU from the planning it waits for.
             std::this_thread::sleep_for(std::chrono::microseconds(50));
             continue;
           }
