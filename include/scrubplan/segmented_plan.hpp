@@ -509,44 +509,71 @@ class SegmentedPlanner {
       if (frames.samples[k].has_pose) follow.push_back(k);
     }
     std::size_t failed_at = 0;
-    // Branch and bound: a candidate is judged by how many of the posed samples it follows (up to
-    // the first without a solution: a line cut into pieces is followed up to its first cut),
-    // then by its largest step. Once a candidate follows them all, each later candidate's pass
-    // stops as soon as its largest step reaches the best one's. The winner is the first
-    // candidate (in inverse_all's order) with the most samples followed and the smallest largest
-    // step, exactly as following every candidate in full — ties are common (wrist-flip twins
-    // have equal steps) and broken by that order, as time_parameterize breaks them.
-    std::optional<Vec> best;
-    std::size_t best_reached = 0;
-    Scalar best_step = std::numeric_limits<Scalar>::infinity();
-    for (const auto& cand : starts) {
-      const bool full = best && best_reached == follow.size();
-      Vec q = cand;
+    // A candidate is judged by how many of the posed samples it follows (up to the first without
+    // a solution: a line cut into pieces is followed up to its first cut), then by its largest
+    // step, then by its place in inverse_all's order (ties are common — wrist-flip twins have
+    // equal steps — and time_parameterize breaks them by that order). The winner is exactly the
+    // one following every candidate in full would give; to get there with fewer IK calls, every
+    // candidate first follows the first few samples (a probe), then the candidates go on in the
+    // order of their probes, and once one has followed every sample, each later pass stops as
+    // soon as its largest step makes it lose (branch and bound).
+    struct Follow {
+      Vec q;
       Scalar worst = 0;
-      std::size_t reached = 0;
-      bool pruned = false;
-      for (std::size_t k : follow) {
+      std::size_t reached = 0, next = 0;  // samples followed; next index into `follow`
+      bool stopped = false;               // no solution at follow[next]
+    };
+    std::vector<Follow> cands(starts.size());
+    const auto advance = [&](Follow& c, std::size_t until, const auto& stop_early) {
+      while (!c.stopped && c.next < until) {
+        const std::size_t k = follow[c.next];
         ++ik_calls_;
-        const auto next = arm_.inverse(frames.samples[k].base_T_flange, &q);
+        const auto next = arm_.inverse(frames.samples[k].base_T_flange, &c.q);
         if (!next) {
           failed_at = std::max(failed_at, k);
+          c.stopped = true;
           break;
         }
-        worst = std::max(worst, (*next - q).cwiseAbs().maxCoeff());
-        if (full && worst >= best_step) {
-          pruned = true;
-          break;
-        }
-        q = *next;
-        ++reached;
+        c.worst = std::max(c.worst, (*next - c.q).cwiseAbs().maxCoeff());
+        c.q = *next;
+        ++c.reached;
+        ++c.next;
+        if (stop_early(c)) return false;
       }
-      if (pruned) continue;
-      if (!best || reached > best_reached || (reached == best_reached && worst < best_step)) {
-        best = cand;
-        best_reached = reached;
-        best_step = worst;
-      }
+      return true;
+    };
+    const std::size_t probe = std::min<std::size_t>(8, follow.size());
+    for (std::size_t j = 0; j < starts.size(); ++j) {
+      cands[j].q = starts[j];
+      advance(cands[j], probe, [](const Follow&) { return false; });
     }
+    std::vector<std::size_t> order(starts.size());
+    for (std::size_t j = 0; j < order.size(); ++j) order[j] = j;
+    // a before b: more samples followed, then the smaller largest step, then inverse_all's order.
+    const auto before = [&](std::size_t a, const Follow& fa, std::size_t b, const Follow& fb) {
+      if (fa.reached != fb.reached) return fa.reached > fb.reached;
+      if (fa.worst != fb.worst) return fa.worst < fb.worst;
+      return a < b;
+    };
+    std::sort(order.begin(), order.end(),
+              [&](std::size_t a, std::size_t b) { return before(a, cands[a], b, cands[b]); });
+    std::optional<std::size_t> best_j;
+    for (std::size_t j : order) {
+      Follow& c = cands[j];
+      const bool full = best_j && cands[*best_j].reached == follow.size();
+      // Once the best has followed every sample, a candidate loses as soon as its largest step
+      // passes the best's (or equals it, when it comes later in inverse_all's order).
+      const auto loses = [&](const Follow& f) {
+        if (!full) return false;
+        const Follow& b = cands[*best_j];
+        return f.worst > b.worst || (f.worst == b.worst && j > *best_j);
+      };
+      if (loses(c)) continue;
+      if (!advance(c, follow.size(), loses)) continue;
+      if (!best_j || before(j, c, *best_j, cands[*best_j])) best_j = j;
+    }
+    std::optional<Vec> best;
+    if (best_j) best = starts[*best_j];
     if (!best) {
       fail(SegmentedStatus::unreachable,
            "line " + std::to_string(i) + ": unreachable pose at line " + std::to_string(i) +
