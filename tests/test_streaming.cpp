@@ -8,6 +8,8 @@
 #include <catch2/catch.hpp>
 #include <chrono>
 #include <cmath>
+#include <functional>
+#include <limits>
 #include <thread>
 #include <vector>
 
@@ -521,6 +523,78 @@ TEST_CASE("SegmentedPlanner: same frames as plan_frame, continuous chunks within
   const double seg_duration = double(q.size() - 1) * sc.timing.period;
   CHECK(seg_duration == Approx(whole_tp.duration).epsilon(0.02));
   CHECK(q.front().isApprox(whole_tp.setpoints.front().q, 1e-9));
+}
+
+TEST_CASE("SegmentedPlanner: the start branch is what following every IK solution in full picks",
+          "[streaming][segments][planner]") {
+  // Brute force, independently of the planner's probe and branch and bound: every solution of
+  // the first air pose followed over line 0's posed samples; the most samples followed, then the
+  // smallest largest joint step, then the first in inverse_all's order.
+  const auto arm = Arm<double>::from_rm65(rm65::rm65_b());
+  std::size_t placements = 0, distinct = 0;
+  std::vector<std::size_t> winners;
+  for (const double yaw : {-0.35, 0.0, 0.3}) {
+    for (const double dz : {-0.06, 0.0, 0.05}) {
+      auto sc = robot_scene(8);
+      Eigen::Isometry3d adj = Eigen::Isometry3d::Identity();
+      adj.rotate(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()));
+      adj.translation().z() = dz;
+      sc.plan.base_T_camera = adj * sc.plan.base_T_camera;
+      SegmentOptions whole;
+      whole.points = 1000;
+      SegmentedPlanner<double> planner(sc.cloud, sc.plan, arm, sc.timing, whole);
+      if (!planner.prepare()) continue;
+      std::vector<MotionChunk<double>> chunks;
+      while (chunks.size() < 3) {
+        auto c = planner.next();
+        if (!c) break;
+        chunks.push_back(std::move(*c));
+      }
+      if (chunks.size() < 3 || chunks[2].line != 0) continue;
+      INFO("yaw " << yaw << ", dz " << dz);
+      const auto& samples = chunks[2].frames.samples;  // line 0, as the planner followed it
+      const PathSample<double>* first = nullptr;
+      for (const auto& smp : samples) {
+        if (smp.has_pose) {
+          first = &smp;
+          break;
+        }
+      }
+      REQUIRE(first);
+      const auto starts = arm.inverse_all(
+          detail::at_press(*first, -sc.timing.standoff, sc.timing.tool.tool_length));
+      REQUIRE(!starts.empty());
+      std::size_t best = 0, best_reached = 0;
+      double best_worst = std::numeric_limits<double>::infinity();
+      for (std::size_t j = 0; j < starts.size(); ++j) {
+        Eigen::VectorXd q = starts[j];
+        std::size_t reached = 0;
+        double worst = 0;
+        for (const auto& smp : samples) {
+          if (!smp.has_pose) continue;
+          const auto next = arm.inverse(smp.base_T_flange, &q);
+          if (!next) break;
+          worst = std::max(worst, (*next - q).cwiseAbs().maxCoeff());
+          q = *next;
+          ++reached;
+        }
+        if (j == 0 || reached > best_reached || (reached == best_reached && worst < best_worst)) {
+          best = j;
+          best_reached = reached;
+          best_worst = worst;
+        }
+      }
+      REQUIRE(chunks[0].setpoints.size() == 1);
+      CHECK(chunks[0].setpoints[0].q == starts[best]);
+      ++placements;
+      distinct += starts.size() > 1 ? 1 : 0;
+      winners.push_back(best);
+    }
+  }
+  CHECK(placements >= 6);
+  CHECK(distinct == placements);  // several solutions to choose from everywhere
+  INFO("winning candidates' indices vary with the placement");
+  CHECK(std::adjacent_find(winners.begin(), winners.end(), std::not_equal_to<>()) != winners.end());
 }
 
 TEST_CASE("SegmentedPlanner: segments of 8 data points follow the whole-line plan",
