@@ -20,8 +20,9 @@
 //                             back (counters: the two parts)
 //      segmented_total        prepare() + every next() (the whole back, chunk by chunk)
 //      prepare_stages/stride:S  auto_region and every line's extract_scan_lines
-//  * BM_Stream/first_handoff  the producer's first push → the first send, after 1 ms of
-//                         planning (p50/p99/max µs)
+//  * BM_Stream/first_handoff/start_spin_us:S  the producer's first push → the first send (µs,
+//                         p50/p90/p99/max), the producer planning (busy) 0.5 ms before it and
+//                         5 ms after; S = 0: a sleeping poll every 50 µs (the same-run baseline)
 //  * BM_Jitter/...        a Stream over a null sink for a fixed number of periods with busy-loop
 //                         threads (floating-point arithmetic, no system calls); one iteration
 //                         each. Scheduling S: 0 = the kernel's defaults (no slice request, 50 µs
@@ -646,8 +647,9 @@ void jitter_sleep_until(benchmark::State& state) {
 }
 
 // The first setpoint's hand-off: from the producer's push to the sink's first send, after the
-// producer has planned (busy) for 1 ms as the planner's first chunk does (the stream polls every
-// 50 µs until its first setpoint). One stream per iteration; counters p50/p99/max (µs).
+// producer has planned (busy) for 0.5 ms as the planner's first chunk does, and goes on planning
+// for 5 ms after it (the next chunks). Arg: StreamOptions::start_spin (µs). One stream per
+// iteration.
 struct HandoffSink {
   clock_type::time_point first{};
   std::size_t sent = 0;
@@ -664,17 +666,21 @@ struct HandoffSink {
 void stream_handoff(benchmark::State& state) {
   scrubplan::StreamOptions so;
   so.period = 1e-3;
+  so.start_spin = double(state.range(0)) * 1e-6;
   std::vector<double> handoff;
   for (auto _ : state) {
     HandoffSink sink;
     scrubplan::Stream<HandoffSink, Joints6> stream(sink, so);
     clock_type::time_point pushed{};
     const auto r = stream.run([&](auto push) {
-      const auto until = clock_type::now() + std::chrono::milliseconds(1);
+      auto until = clock_type::now() + std::chrono::microseconds(500);
       while (clock_type::now() < until) {
       }
       pushed = clock_type::now();
       push(Joints6::Zero());
+      until = clock_type::now() + std::chrono::milliseconds(5);
+      while (clock_type::now() < until) {
+      }
     });
     if (r.sent != 1) {
       state.SkipWithError("hand-off: nothing sent");
@@ -686,9 +692,14 @@ void stream_handoff(benchmark::State& state) {
   state.counters["p50_us"] = d.p50 * 1e6;
   state.counters["p99_us"] = d.p99 * 1e6;
   state.counters["max_us"] = d.max * 1e6;
+  std::sort(handoff.begin(), handoff.end());
+  state.counters["p90_us"] = handoff[handoff.size() * 9 / 10] * 1e6;
 }
 BENCHMARK(stream_handoff)
     ->Name("BM_Stream/first_handoff")
+    ->ArgName("start_spin_us")
+    ->Arg(5000)
+    ->Arg(0)
     ->Iterations(300)
     ->Unit(benchmark::kMillisecond);
 

@@ -69,6 +69,9 @@
 #include <pthread.h>
 #include <sched.h>
 #endif
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 #if defined(__linux__)
 #include <sys/prctl.h>
 #include <sys/resource.h>
@@ -119,6 +122,22 @@ inline bool request_scheduler_slice(double seconds) {
 }
 
 /// Sets the calling thread's timer slack to 1 ns (Linux); true when set.
+/// The calling thread's CPU (Linux), or -1.
+inline int current_cpu() {
+#if defined(__linux__)
+  return sched_getcpu();
+#else
+  return -1;
+#endif
+}
+
+/// A spin-wait hint to the CPU.
+inline void cpu_relax() {
+#if defined(__SSE2__)
+  _mm_pause();
+#endif
+}
+
 inline bool set_fine_timer_slack() {
 #if defined(__linux__)
   return prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL) == 0;
@@ -163,6 +182,13 @@ struct StreamOptions {
   /// Send nothing until this many setpoints are queued or the producer is done (a cushion
   /// against underruns; 1 = start with the first setpoint).
   std::size_t start_after = 1;
+  /// Before the first send, for this long after run() starts (s): poll the queue without
+  /// sleeping while the streaming thread runs on another CPU than the producer (Linux; the
+  /// producer's CPU as of run() and of its last push), so that the first setpoint leaves within
+  /// microseconds of its push instead of after a sleep and a wake-up (50 µs to over 1 ms on a
+  /// VM). On the producer's CPU it sleeps 50 µs between polls, never taking the CPU from the
+  /// planning it waits for. 0: always sleep.
+  double start_spin = 5e-3;
   /// Sleep until this long before each deadline, then spin to it (s): trims the wake-up latency
   /// of the sleep at the cost of a little CPU (1 % at 10 ms with the default).
   double spin = 100e-6;
@@ -277,6 +303,8 @@ class Stream {
     std::atomic<bool> producer_done{false};
     std::atomic<std::size_t> produced{0};
     std::exception_ptr producer_error;
+    // Where the producer runs (start_spin: the streaming thread spins only on another CPU).
+    std::atomic<int> producer_cpu{detail::current_cpu()};
     // The streaming thread first: its start-up overlaps the producer's first chunk.
     std::thread streamer([&] {
       const auto period =
@@ -291,6 +319,8 @@ class Stream {
       std::optional<SinkError> err;
       const auto spin = std::chrono::duration_cast<clock::duration>(
           std::chrono::duration<double>(std::max(0.0, o_.spin)));
+      const auto start_spin = std::chrono::duration_cast<clock::duration>(
+          std::chrono::duration<double>(std::max(0.0, std::min(o_.start_spin, 1.0))));
       RealtimeScope rt(o_.realtime_priority);
       r.realtime = rt.active;
       if (!rt.active) {
@@ -315,9 +345,15 @@ class Stream {
           } else if (done) {
             break;  // nothing to send
           } else {
-            // A sleeping poll, not a spin: the new thread often starts on the producer's CPU,
-            // and spinning there would take the CPU from the planning it waits for.
-            std::this_thread::sleep_for(std::chrono::microseconds(50));
+            // Spin on another CPU than the producer's; on its CPU, sleep: spinning there would
+            // take the CPU from the planning it waits for (under SCHED_FIFO, all of it).
+            const int cpu = detail::current_cpu();
+            if (cpu >= 0 && cpu != producer_cpu.load(std::memory_order_relaxed) &&
+                clock::now() - t0 < start_spin) {
+              detail::cpu_relax();
+            } else {
+              std::this_thread::sleep_for(std::chrono::microseconds(50));
+            }
             continue;
           }
         } else {
@@ -379,6 +415,7 @@ class Stream {
         throw Error("Stream: the producer pushed a non-finite setpoint (index " +
                     std::to_string(item.index) + ")");
       }
+      producer_cpu.store(detail::current_cpu(), std::memory_order_relaxed);
       const auto w0 = clock::now();
       while (!queue_.try_push(item)) {
         if (stopping_.load(std::memory_order_acquire)) return false;
