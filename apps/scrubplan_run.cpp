@@ -322,14 +322,10 @@ int run(int argc, char** argv) {
         rep.stream_time, rep.sent, rep.acknowledged, rep.periods, wall_s);
     std::printf(
         "  real time           %zu underruns, %zu slips, max queue %zu; lateness after the "
-        "deadline p50 %.3f ms, p99 %.3f ms, max %.3f ms%s\n",
+        "deadline p50 %.3f ms, p99 %.3f ms, max %.3f ms (%s)\n",
         rep.underruns, rep.slips, rep.max_queue_depth, rep.lateness.p50 * 1e3,
         rep.lateness.p99 * 1e3, rep.lateness.max * 1e3,
-        rep.realtime ? " (SCHED_FIFO)"
-        : rep.short_slice
-            ? (rt_priority > 0 ? " (SCHED_FIFO refused: normal priority, short scheduler slice)"
-                               : " (normal priority, short scheduler slice)")
-            : (rt_priority > 0 ? " (SCHED_FIFO refused: normal priority)" : " (normal priority)"));
+        scrubplan::describe_scheduling(rep).c_str());
     if (tracking) {
       std::printf(
           "  tracking            TCP vs planned path: max %.4f mm, mean %.4f mm (%zu "

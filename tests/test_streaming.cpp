@@ -157,6 +157,19 @@ TEST_CASE("Stream: every setpoint sent once, in order, at the period", "[streami
   CHECK(r.stream_time >= 0.299);
 }
 
+TEST_CASE("describe_scheduling: what the report says of the streaming thread", "[streaming]") {
+  StreamReport r;
+  CHECK(describe_scheduling(r) == "normal priority");
+  r.short_slice = true;
+  CHECK(describe_scheduling(r) == "normal priority, short scheduler slice");
+  r.realtime_asked = true;
+  CHECK(describe_scheduling(r) == "SCHED_FIFO refused: normal priority, short scheduler slice");
+  r.short_slice = false;
+  CHECK(describe_scheduling(r) == "SCHED_FIFO refused: normal priority");
+  r.realtime = true;
+  CHECK(describe_scheduling(r) == "SCHED_FIFO");
+}
+
 #if defined(__linux__)
 namespace {
 // The streaming thread's scheduling, read from inside it (independently of the library's code).

@@ -43,6 +43,7 @@
 #include <chrono>
 #include <cstddef>
 #include <limits>
+#include <numeric>
 #include <optional>
 #include <string>
 #include <vector>
@@ -508,7 +509,13 @@ class SegmentedPlanner {
     for (std::size_t k = 0; k < frames.samples.size(); ++k) {
       if (frames.samples[k].has_pose) follow.push_back(k);
     }
-    std::size_t failed_at = 0;
+    if (starts.empty()) {
+      fail(SegmentedStatus::unreachable, "line " + std::to_string(i) +
+                                             ": unreachable pose at line " + std::to_string(i) +
+                                             ", sample " + std::to_string(follow.front()) +
+                                             " (the first pose has no IK solution)");
+      return std::nullopt;
+    }
     // A candidate is judged by how many of the posed samples it follows (up to the first without
     // a solution: a line cut into pieces is followed up to its first cut), then by its largest
     // step, then by its place in inverse_all's order (ties are common — wrist-flip twins have
@@ -520,24 +527,21 @@ class SegmentedPlanner {
     struct Follow {
       Vec q;
       Scalar worst = 0;
-      std::size_t reached = 0, next = 0;  // samples followed; next index into `follow`
-      bool stopped = false;               // no solution at follow[next]
+      std::size_t reached = 0;  // samples of `follow` followed
+      bool stopped = false;     // no solution at follow[reached]
     };
     std::vector<Follow> cands(starts.size());
     const auto advance = [&](Follow& c, std::size_t until, const auto& stop_early) {
-      while (!c.stopped && c.next < until) {
-        const std::size_t k = follow[c.next];
+      while (!c.stopped && c.reached < until) {
         ++ik_calls_;
-        const auto next = arm_.inverse(frames.samples[k].base_T_flange, &c.q);
+        const auto next = arm_.inverse(frames.samples[follow[c.reached]].base_T_flange, &c.q);
         if (!next) {
-          failed_at = std::max(failed_at, k);
           c.stopped = true;
           break;
         }
         c.worst = std::max(c.worst, (*next - c.q).cwiseAbs().maxCoeff());
         c.q = *next;
         ++c.reached;
-        ++c.next;
         if (stop_early(c)) return false;
       }
       return true;
@@ -548,15 +552,14 @@ class SegmentedPlanner {
       advance(cands[j], probe, [](const Follow&) { return false; });
     }
     std::vector<std::size_t> order(starts.size());
-    for (std::size_t j = 0; j < order.size(); ++j) order[j] = j;
+    std::iota(order.begin(), order.end(), std::size_t(0));
     // a before b: more samples followed, then the smaller largest step, then inverse_all's order.
-    const auto before = [&](std::size_t a, const Follow& fa, std::size_t b, const Follow& fb) {
-      if (fa.reached != fb.reached) return fa.reached > fb.reached;
-      if (fa.worst != fb.worst) return fa.worst < fb.worst;
+    const auto before = [&](std::size_t a, std::size_t b) {
+      if (cands[a].reached != cands[b].reached) return cands[a].reached > cands[b].reached;
+      if (cands[a].worst != cands[b].worst) return cands[a].worst < cands[b].worst;
       return a < b;
     };
-    std::sort(order.begin(), order.end(),
-              [&](std::size_t a, std::size_t b) { return before(a, cands[a], b, cands[b]); });
+    std::sort(order.begin(), order.end(), before);
     std::optional<std::size_t> best_j;
     for (std::size_t j : order) {
       Follow& c = cands[j];
@@ -570,16 +573,9 @@ class SegmentedPlanner {
       };
       if (loses(c)) continue;
       if (!advance(c, follow.size(), loses)) continue;
-      if (!best_j || before(j, c, *best_j, cands[*best_j])) best_j = j;
+      if (!best_j || before(j, *best_j)) best_j = j;
     }
-    std::optional<Vec> best;
-    if (best_j) best = starts[*best_j];
-    if (!best) {
-      fail(SegmentedStatus::unreachable,
-           "line " + std::to_string(i) + ": unreachable pose at line " + std::to_string(i) +
-               ", sample " + std::to_string(failed_at) + " (the first pose has no IK solution)");
-    }
-    return best;
+    return starts[*best_j];  // set: the first candidate in `order` never loses
   }
 
   // Samples line i (once); false if it cannot be (then it is dropped).

@@ -121,7 +121,6 @@ inline bool request_scheduler_slice(double seconds) {
 #endif
 }
 
-/// Sets the calling thread's timer slack to 1 ns (Linux); true when set.
 /// The calling thread's CPU (Linux), or -1.
 inline int current_cpu() {
 #if defined(__linux__)
@@ -138,6 +137,7 @@ inline void cpu_relax() {
 #endif
 }
 
+/// Sets the calling thread's timer slack to 1 ns (Linux); true when set.
 inline bool set_fine_timer_slack() {
 #if defined(__linux__)
   return prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL) == 0;
@@ -248,13 +248,23 @@ struct StreamReport {
   /// Sends later than half a period: the deadlines were re-anchored after each (time stretched,
   /// never a burst of late setpoints that would move the arm faster than planned).
   std::size_t slips = 0;
-  bool realtime = false;  ///< the streaming thread ran under SCHED_FIFO
+  bool realtime = false;        ///< the streaming thread ran under SCHED_FIFO
+  bool realtime_asked = false;  ///< StreamOptions::realtime_priority > 0
   /// At normal priority: the kernel granted StreamOptions::scheduler_slice (read back).
   bool short_slice = false;
   bool fine_timer_slack = false;  ///< at normal priority: the 1 ns timer slack was set
   std::size_t max_queue_depth = 0;
   DurationStats lateness;  ///< each send's delay after its deadline
 };
+
+/// How the streaming thread was scheduled, for a report: "SCHED_FIFO", "normal priority, short
+/// scheduler slice", "normal priority", each normal one prefixed "SCHED_FIFO refused: " when
+/// SCHED_FIFO was asked for.
+inline std::string describe_scheduling(const StreamReport& r) {
+  if (r.realtime) return "SCHED_FIFO";
+  return std::string(r.realtime_asked ? "SCHED_FIFO refused: " : "") + "normal priority" +
+         (r.short_slice ? ", short scheduler slice" : "");
+}
 
 /// A sink that takes every setpoint at once and acknowledges it: dry runs (plan at the
 /// producer's pace through the same code path) and benchmarks.
@@ -323,6 +333,7 @@ class Stream {
           std::chrono::duration<double>(std::max(0.0, std::min(o_.start_spin, 1.0))));
       RealtimeScope rt(o_.realtime_priority);
       r.realtime = rt.active;
+      r.realtime_asked = o_.realtime_priority > 0;
       if (!rt.active) {
         r.short_slice =
             o_.scheduler_slice > 0 && detail::request_scheduler_slice(o_.scheduler_slice);
@@ -415,7 +426,10 @@ class Stream {
         throw Error("Stream: the producer pushed a non-finite setpoint (index " +
                     std::to_string(item.index) + ")");
       }
-      producer_cpu.store(detail::current_cpu(), std::memory_order_relaxed);
+      // Only the first send's wait reads it.
+      if (sent_.load(std::memory_order_relaxed) == 0) {
+        producer_cpu.store(detail::current_cpu(), std::memory_order_relaxed);
+      }
       const auto w0 = clock::now();
       while (!queue_.try_push(item)) {
         if (stopping_.load(std::memory_order_acquire)) return false;
