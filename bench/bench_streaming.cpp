@@ -429,28 +429,33 @@ void prepare_stages(benchmark::State& state) {
   const auto& cloud = default_scene().cloud;
   auto o = run_plan_options();
   o.auto_region.stride = int(state.range(0));
-  double region_s = 0, lines_s = 0;
+  double lattice_s = 0, region_s = 0, lines_s = 0;
   std::size_t lines = 0;
   for (auto _ : state) {
     const auto t0 = clock_type::now();
     scrubplan::AutoRegionOptions<double> ao = o.auto_region;
     ao.box = o.box;
-    auto a = scrubplan::auto_region(cloud, ao);
-    if (!a.region) {
-      state.SkipWithError(a.message.c_str());
+    // auto_region() in its two steps: the lattice (what prepare() waits for), then every row.
+    scrubplan::AutoRegionRows<double> rows(cloud, ao);
+    const auto tl = clock_type::now();
+    if (!rows.ok()) {
+      state.SkipWithError(rows.message().c_str());
       return;
     }
+    const scrubplan::RegionMask region = rows.take();
     const auto t1 = clock_type::now();
     scrubplan::ScanLineOptions<double> scan = o.scan;
     scan.fit = false;
-    const auto s = scrubplan::extract_scan_lines(cloud, *a.region, scan);
+    const auto s = scrubplan::extract_scan_lines(cloud, region, scan);
     benchmark::DoNotOptimize(s.lines.data());
     const auto t2 = clock_type::now();
+    lattice_s += std::chrono::duration<double>(tl - t0).count();
     region_s += std::chrono::duration<double>(t1 - t0).count();
     lines_s += std::chrono::duration<double>(t2 - t1).count();
     lines = s.lines.size();
   }
   const auto avg = benchmark::Counter::kAvgIterations;
+  state.counters["lattice_ms"] = benchmark::Counter(lattice_s * 1e3, avg);
   state.counters["auto_region_ms"] = benchmark::Counter(region_s * 1e3, avg);
   state.counters["scan_lines_ms"] = benchmark::Counter(lines_s * 1e3, avg);
   state.counters["lines"] = double(lines);

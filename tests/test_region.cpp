@@ -70,6 +70,35 @@ TEST_CASE("erosion shrinks a rectangle by exactly the inset") {
   CHECK(r.count == 16 * 8);
 }
 
+TEST_CASE("erosion equals the square test pixel by pixel on random masks") {
+  // Brute force: a pixel survives when every pixel of the (2m+1)² square around it is inside
+  // the image and set.
+  std::mt19937 rng(7);
+  const std::pair<std::size_t, std::size_t> sizes[] = {{37, 23}, {5, 40}, {1, 1}, {64, 3}};
+  for (const auto& [W, H] : sizes) {
+    for (const std::size_t m : {std::size_t(1), std::size_t(2), std::size_t(3), std::size_t(6)}) {
+      for (const double density : {0.6, 0.95}) {
+        std::bernoulli_distribution bit(density);
+        std::vector<std::uint8_t> mask(W * H);
+        for (auto& x : mask) x = bit(rng) ? 1 : 0;
+        std::vector<std::uint8_t> expected(W * H, 0);
+        for (std::size_t v = 0; v < H; ++v) {
+          for (std::size_t u = 0; u < W; ++u) {
+            bool all = u >= m && v >= m && u + m < W && v + m < H;
+            for (std::size_t y = v - std::min(v, m); all && y <= v + m; ++y) {
+              for (std::size_t x = u - m; all && x <= u + m; ++x) all = mask[y * W + x] == 1;
+            }
+            expected[v * W + u] = all ? 1 : 0;
+          }
+        }
+        scrubplan::detail::erode(mask, W, H, m);
+        CAPTURE(W, H, m, density);
+        CHECK(mask == expected);
+      }
+    }
+  }
+}
+
 TEST_CASE("auto_region picks the nearest camera-facing surface, not the floor or the wall") {
   const auto K = small_camera();
   const scrubplan::test::Sphere body{{0.0, -0.01, 0.7}, 0.06};

@@ -5,6 +5,7 @@
 // sequence accounting against the simulator's command log, tracking error against its executed
 // log, and every injected fault ending with the arm stopped and the stop index known. No timing
 // asserts: every wait is bounded.
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <chrono>
 #include <cmath>
@@ -771,6 +772,149 @@ TEST_CASE("SegmentedPlanner: base placements with branch flips are planned in pi
   CHECK(widest > 3.0);
 }
 
+TEST_CASE("SegmentedPlanner: unreachable stretches in the middle of a line are planned in pieces",
+          "[streaming][segments][planner]") {
+  // An RM-65-B whose range of one joint leaves out what some stretches inside line 0 need: the
+  // joint whose value dips farthest inside the line below both its ends, bounded at 40 % of the
+  // dip's depth (its other bound just beyond the line's values, so that no other branch reaches
+  // there). A joint whose air poses (at the standoff, where the arm retreats and approaches)
+  // lie on the kept side of the bound, so that the arm can leave the skin and come back right
+  // beside each stretch. The planner scrubs the line in pieces around the stretches, reports
+  // each, and the motion stays continuous and within the narrowed limits.
+  auto sc = robot_scene(3);
+  SegmentOptions whole;
+  whole.points = 1000;  // one segment per line: the geometry equals plan_frame's
+  const auto datasheet = rm65::rm65_b();
+  const auto full_arm = Arm<double>::from_rm65(datasheet);
+  const auto plan = plan_frame(sc.cloud, sc.plan);
+  REQUIRE(plan.ok());
+  const auto& ref = plan.frames[0].samples;
+  // The joints of line 0's posed samples on the skin (IK continuation, as a line is followed)
+  // and in the air above each.
+  std::vector<Eigen::VectorXd> skin, air;
+  for (const auto& smp : ref) {
+    if (!smp.has_pose) continue;
+    const auto q = full_arm.inverse(smp.base_T_flange, skin.empty() ? nullptr : &skin.back());
+    REQUIRE(q);
+    const auto qa = full_arm.inverse(
+        detail::at_press(smp, -sc.timing.standoff, sc.timing.tool.tool_length), &*q);
+    REQUIRE(qa);
+    skin.push_back(*q);
+    air.push_back(*qa);
+  }
+  const std::size_t n = skin.size();
+  REQUIRE(n >= 40);
+  int joint = -1;
+  double sign = 1, dip = 0, bound = 0, far_side = 0;
+  for (int j = 0; j < 6; ++j) {
+    for (const double sg : {1.0, -1.0}) {
+      bool air_kept = true;
+      double low = 1e9, high = -1e9;
+      for (std::size_t k = 0; k < n; ++k) {
+        air_kept &= sg * (air[k][j] - skin[k][j]) >= 0;
+        high = std::max(high, sg * skin[k][j]);
+        if (k >= n / 8 && k < n - n / 8) low = std::min(low, sg * skin[k][j]);
+      }
+      const double ends = std::min(sg * skin.front()[j], sg * skin.back()[j]);
+      if (air_kept && ends - low > dip) {
+        joint = j;
+        sign = sg;
+        dip = ends - low;
+        bound = low + 0.4 * dip;
+        far_side = high + 0.3;
+      }
+    }
+  }
+  INFO("joint " << joint << " sign " << sign << " dip " << dip << " rad");
+  REQUIRE(dip >= 0.05);
+  rm65::Joints<double> lower = datasheet.lower(), upper = datasheet.upper();
+  if (sign > 0) {
+    lower[joint] = std::max(lower[joint], bound);
+    upper[joint] = std::min(upper[joint], far_side);
+  } else {
+    upper[joint] = std::min(upper[joint], -bound);
+    lower[joint] = std::max(lower[joint], -far_side);
+  }
+  const rm65::Model<double> narrowed("RM65-B narrowed", datasheet.d1(), datasheet.a2(),
+                                     datasheet.d4(), datasheet.d6(), lower, upper,
+                                     datasheet.max_speed());
+  const auto arm = Arm<double>::from_rm65(narrowed);
+  // Which samples of line 0 the narrowed arm reaches at all (any IK branch).
+  const auto reach = [&arm](const std::vector<PathSample<double>>& samples) {
+    std::vector<bool> r(samples.size(), false);
+    for (std::size_t k = 0; k < samples.size(); ++k) {
+      r[k] = samples[k].has_pose && !arm.inverse_all(samples[k].base_T_flange).empty();
+    }
+    return r;
+  };
+  const auto reachable = reach(ref);
+  REQUIRE(std::count(reachable.begin(), reachable.end(), false) > 0);
+  REQUIRE(reachable.front());
+  REQUIRE(reachable.back());
+
+  for (const SegmentOptions seg : {whole, SegmentOptions{8, 3}}) {
+    CAPTURE(seg.points);
+    SegmentedPlanner<double> planner(sc.cloud, sc.plan, arm, sc.timing, seg);
+    REQUIRE(planner.prepare());
+    std::vector<Setpoint<double>> sp;
+    std::vector<std::size_t> chunk_start;
+    std::size_t line0_runs = 0;             // runs of line 0's scrub setpoints
+    std::vector<PathSample<double>> line0;  // line 0's samples as this planner fits them
+    while (const auto c = planner.next()) {
+      chunk_start.push_back(sp.size());
+      if (c->line == 0 && !c->frames.samples.empty()) line0 = c->frames.samples;
+      for (const auto& s : c->setpoints) {
+        if (s.line == 0 && s.phase == Phase::scrub &&
+            (sp.empty() || sp.back().phase != Phase::scrub || sp.back().line != 0)) {
+          ++line0_runs;
+        }
+        sp.push_back(s);
+      }
+    }
+    INFO(planner.message());
+    REQUIRE(planner.status() == SegmentedStatus::ok);
+    // Line 0's ranges: unreachable, strictly inside the line, holding every sample the arm
+    // cannot reach; a scrubbed piece on either side of each.
+    std::vector<SkippedRange> on0;
+    for (const auto& r : planner.skipped()) {
+      INFO(to_string(r));
+      if (r.line != 0) continue;
+      on0.push_back(r);
+      CHECK(r.reason == SkipReason::unreachable);
+      CHECK(r.first > 0);
+      CHECK(r.end < line0.size());
+    }
+    REQUIRE(!on0.empty());
+    CHECK(line0_runs == on0.size() + 1);
+    CHECK(planner.pieces() >= line0_runs);
+    const auto reached = reach(line0);
+    for (std::size_t k = 0; k < line0.size(); ++k) {
+      if (!line0[k].has_pose || reached[k]) continue;
+      const bool inside = std::any_of(
+          on0.begin(), on0.end(), [k](const SkippedRange& r) { return k >= r.first && k < r.end; });
+      CAPTURE(k);
+      CHECK(inside);
+    }
+    // Uniform in time, within the narrowed limits (positions, speeds, accelerations), chunks
+    // joined at rest, every pose its joints'.
+    std::vector<Eigen::VectorXd> q;
+    for (std::size_t k = 0; k < sp.size(); ++k) {
+      CHECK(sp[k].t == Approx(double(k) * sc.timing.period));
+      CHECK((sp[k].q.array() >= lower.array() - 1e-12).all());
+      CHECK((sp[k].q.array() <= upper.array() + 1e-12).all());
+      CHECK((arm.forward(sp[k].q).matrix() - sp[k].base_T_flange.matrix()).norm() <= 1e-6);
+      q.push_back(sp[k].q);
+    }
+    const auto [sr, ar] = limit_ratios(q, sc.timing.period, arm.limits());
+    CHECK(sr <= 1.0);
+    CHECK(ar <= 1.0);
+    for (std::size_t i = 1; i < chunk_start.size(); ++i) {
+      const std::size_t k = chunk_start[i];
+      if (k > 0 && k < q.size()) CHECK((q[k] - q[k - 1]).cwiseAbs().maxCoeff() <= 1e-3);
+    }
+  }
+}
+
 TEST_CASE("SegmentedPlanner: failures are statuses", "[streaming][segments][planner]") {
   auto sc = robot_scene(3);
   const auto arm = Arm<double>::from_rm65(rm65::rm65_b());
@@ -1011,7 +1155,7 @@ TEST_CASE("end to end: segmented plan → stream → simulator; each setpoint on
   auto sc = robot_scene(2);
   sc.plan.region = RegionMode::rect;
   sc.plan.roi = {290, 220, 350, 300};  // a small patch between the shoulder blades: a short run
-  sc.timing.standoff = 0.01;
+  sc.timing.standoff = 0.02;
   const auto arm = Arm<double>::from_rm65(rm65::rm65_b());
   SegmentedPlanner<double> planner(sc.cloud, sc.plan, arm, sc.timing, SegmentOptions{8, 3});
   std::vector<Joints6> planned;

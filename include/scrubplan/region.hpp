@@ -142,31 +142,39 @@ struct AutoRegion {
 
 namespace detail {
 
-// Erodes a mask by m pixels with a (2m+1)² square: separable, by run lengths. O(W·H).
+// Erodes a mask (0/1 bytes) by m pixels with a (2m+1)² square: a pixel survives when the whole
+// square around it is inside the image and set. Separable, by counts over sliding windows
+// (the rows' by prefix sums, the columns' by one running count per column, row after row):
+// no branches on the mask, O(W·H) whatever m.
 inline void erode(std::vector<std::uint8_t>& mask, std::size_t W, std::size_t H, std::size_t m) {
   if (m == 0) return;
-  std::vector<std::uint8_t> tmp(mask.size(), 0);
-  // Horizontal: a pixel survives when the run of ones around it reaches m each side.
-  std::vector<std::size_t> left(W), right(W);
+  const std::size_t n = 2 * m + 1;
+  if (W < n || H < n) {
+    std::fill(mask.begin(), mask.end(), std::uint8_t(0));
+    return;
+  }
+  // Horizontal: tmp(u) = every pixel of [u − m, u + m] set.
+  std::vector<std::uint8_t> tmp(W * H, 0);
+  std::vector<std::uint32_t> prefix(W + 1, 0), count(W, 0);
   for (std::size_t v = 0; v < H; ++v) {
     const std::uint8_t* row = &mask[v * W];
-    for (std::size_t u = 0; u < W; ++u) left[u] = row[u] ? (u > 0 ? left[u - 1] + 1 : 1) : 0;
-    for (std::size_t u = W; u-- > 0;) right[u] = row[u] ? (u + 1 < W ? right[u + 1] + 1 : 1) : 0;
-    for (std::size_t u = 0; u < W; ++u) {
-      tmp[v * W + u] = (row[u] && left[u] > m && right[u] > m) ? 1 : 0;
+    for (std::size_t u = 0; u < W; ++u) prefix[u + 1] = prefix[u] + row[u];
+    std::uint8_t* out = &tmp[v * W];
+    for (std::size_t u = m; u + m < W; ++u) {
+      out[u] = std::uint8_t(prefix[u + m + 1] - prefix[u - m] == n);
     }
   }
-  std::vector<std::size_t> up(H), down(H);
-  for (std::size_t u = 0; u < W; ++u) {
-    for (std::size_t v = 0; v < H; ++v) {
-      up[v] = tmp[v * W + u] ? (v > 0 ? up[v - 1] + 1 : 1) : 0;
-    }
-    for (std::size_t v = H; v-- > 0;) {
-      down[v] = tmp[v * W + u] ? (v + 1 < H ? down[v + 1] + 1 : 1) : 0;
-    }
-    for (std::size_t v = 0; v < H; ++v) {
-      mask[v * W + u] = (tmp[v * W + u] && up[v] > m && down[v] > m) ? 1 : 0;
-    }
+  // Vertical: count(u) = the set pixels of tmp in rows [v − m, v + m].
+  std::fill(mask.begin(), mask.end(), std::uint8_t(0));
+  for (std::size_t v = 0; v < n; ++v) {
+    for (std::size_t u = 0; u < W; ++u) count[u] += tmp[v * W + u];
+  }
+  for (std::size_t v = m;; ++v) {
+    std::uint8_t* out = &mask[v * W];
+    for (std::size_t u = 0; u < W; ++u) out[u] = std::uint8_t(count[u] == n);
+    if (v + m + 1 >= H) break;
+    const std::uint8_t *in = &tmp[(v + m + 1) * W], *gone = &tmp[(v - m) * W];
+    for (std::size_t u = 0; u < W; ++u) count[u] = count[u] + in[u] - gone[u];
   }
 }
 
@@ -334,6 +342,22 @@ class AutoRegionRows {
         if (b + 1 < bh && usable[k + bw]) down[k] = chain(i, W) ? 1 : 0;
       }
     }
+    // The pixels of each node's cell (s² but at the image's last row and column, and the first's
+    // for s > 2), for the components' areas.
+    std::vector<std::uint32_t> cell_area;
+    if (s > 1) {
+      cell_area.resize(usable.size());
+      std::vector<std::uint32_t> cell_w(bw);
+      for (std::size_t a = 0; a < bw; ++a) {
+        const auto cu = cell_of(ba0 + a, A, W);
+        cell_w[a] = std::uint32_t(cu.second - cu.first);
+      }
+      for (std::size_t b = 0, k = 0; b < bh; ++b) {
+        const auto cv = cell_of(bb0 + b, B, H);
+        const auto cell_h = std::uint32_t(cv.second - cv.first);
+        for (std::size_t a = 0; a < bw; ++a, ++k) cell_area[k] = cell_w[a] * cell_h;
+      }
+    }
     std::vector<std::int32_t> label(usable.size(), -1);
     std::vector<std::size_t> queue;
     std::int32_t best_label = -1;
@@ -362,10 +386,7 @@ class AutoRegionRows {
       std::size_t area = queue.size();  // pixels of the component's cells
       if (s > 1) {
         area = 0;
-        for (std::size_t k : queue) {
-          const auto cu = cell_of(ba0 + k % bw, A, W), cv = cell_of(bb0 + k / bw, B, H);
-          area += (cu.second - cu.first) * (cv.second - cv.first);
-        }
+        for (std::size_t k : queue) area += cell_area[k];
       }
       if (area < o.min_pixels) continue;
       if (o.seed) {
