@@ -346,6 +346,16 @@ TEST_CASE("Stream: cancel, a producer exception, and misuse", "[streaming][threa
     CHECK_THAT(r.message, Catch::Contains("non-finite"));
     CHECK(r.sent == 10);
     CHECK(sink.stopped);
+    // Once per Stream: its thread ran the one session and has ended.
+    CHECK_THROWS_AS(stream.run([](auto push) { push(ramp(0)); }), Error);
+    CHECK(sink.indices.size() == 10);
+  }
+  {
+    // A Stream never run: its waiting thread ends with it, nothing sent or stopped.
+    ScriptedSink sink;
+    { Stream<ScriptedSink> idle(sink); }
+    CHECK(sink.indices.empty());
+    CHECK_FALSE(sink.stopped);
   }
   ScriptedSink sink;
   StreamOptions bad;

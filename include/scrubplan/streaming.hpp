@@ -55,10 +55,12 @@
 #include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <cstddef>
 #include <cstdint>
 #include <exception>
 #include <functional>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <thread>
@@ -286,11 +288,36 @@ template <typename Sink, typename Joints = Eigen::Matrix<double, 6, 1>>
 class Stream {
  public:
   /// @throws scrubplan::Error if the period is not finite and > 0.
+  /// Starts the streaming thread, which waits for run(): creating a thread (0.2–0.4 ms on
+  /// these VMs: the clone and its stack's mapping) is not on the path to the first command.
   Stream(Sink& sink, StreamOptions options = {})
       : sink_(sink), o_(options), queue_(options.queue_capacity) {
     detail::require(std::isfinite(o_.period) && o_.period > 0,
                     "Stream: the period must be finite and > 0, got ", o_.period);
     detail::require(o_.start_after >= 1, "Stream: start_after must be >= 1");
+    worker_ = std::thread([this] {
+      std::function<void()>* job = nullptr;
+      {
+        std::unique_lock<std::mutex> lock(m_);
+        cv_.wait(lock, [this] { return job_ != nullptr || quit_; });
+        job = job_;
+      }
+      if (job) (*job)();
+      std::lock_guard<std::mutex> lock(m_);
+      job_done_ = true;
+      cv_.notify_all();
+    });
+  }
+  Stream(const Stream&) = delete;
+  Stream& operator=(const Stream&) = delete;
+  /// Ends the streaming thread (at once when run() was never called).
+  ~Stream() {
+    {
+      std::lock_guard<std::mutex> lock(m_);
+      quit_ = true;
+    }
+    cv_.notify_all();
+    worker_.join();
   }
 
   /// Asks the stream to stop (thread-safe): it slow-stops the sink and reports cancelled.
@@ -301,22 +328,27 @@ class Stream {
   /// Setpoints sent so far (thread-safe).
   std::size_t sent() const { return sent_.load(std::memory_order_acquire); }
 
-  /// Runs `produce(push)` on the calling thread (the producer) and streams on a thread of its
-  /// own, started first, until the producer is done and its setpoints are sent, or a failure /
-  /// cancel. `push` is `bool(const Joints&)`. The sink is called from the streaming thread only
-  /// (and from the calling thread after it has ended, to stop the arm after a producer failure).
+  /// Runs `produce(push)` on the calling thread (the producer) and streams on the thread the
+  /// constructor started, woken first, until the producer is done and its setpoints are sent,
+  /// or a failure / cancel. `push` is `bool(const Joints&)`. The sink is called from the
+  /// streaming thread only (and from the calling thread after it has ended, to stop the arm
+  /// after a producer failure). Once per object.
+  /// @throws scrubplan::Error when called a second time.
   template <typename Produce>
   StreamReport run(Produce&& produce) {
     using clock = std::chrono::steady_clock;
     const auto t0 = clock::now();
+    detail::require(!ran_, "Stream::run: once per Stream");
+    ran_ = true;
     StreamReport r;
     std::atomic<bool> producer_done{false};
     std::atomic<std::size_t> produced{0};
     std::exception_ptr producer_error;
     // Where the producer runs (start_spin: the streaming thread spins only on another CPU).
     std::atomic<int> producer_cpu{detail::current_cpu()};
-    // The streaming thread first: its start-up overlaps the producer's first chunk.
-    std::thread streamer([&] {
+    // The streaming thread's session, handed to it first: its wake-up overlaps the producer's
+    // first chunk.
+    std::function<void()> session([&] {
       const auto period =
           std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(o_.period));
       // Room for 2^16 periods' lateness (11 min at 10 ms), its first page touched, before the
@@ -418,6 +450,11 @@ class Stream {
       }
       r.lateness = duration_stats(late);
     });
+    {
+      std::lock_guard<std::mutex> lock(m_);
+      job_ = &session;
+    }
+    cv_.notify_all();
     // The producer: this thread.
     double waiting = 0;
     const auto push = [&](const Joints& q) {
@@ -447,7 +484,10 @@ class Stream {
     const double wall = std::chrono::duration<double>(clock::now() - t0).count();
     const double busy = wall - waiting;
     producer_done.store(true, std::memory_order_release);
-    streamer.join();
+    {
+      std::unique_lock<std::mutex> lock(m_);
+      cv_.wait(lock, [this] { return job_done_; });
+    }
     r.produced = produced.load(std::memory_order_acquire);
     r.producer_busy = busy;
     r.producer_wall = wall;
@@ -500,6 +540,12 @@ class Stream {
   SpscQueue<Item> queue_;
   std::atomic<bool> cancel_{false}, stopping_{false};
   std::atomic<std::size_t> sent_{0};
+  // The streaming thread and its one session (run()'s), handed over under m_.
+  std::mutex m_;
+  std::condition_variable cv_;
+  std::function<void()>* job_ = nullptr;
+  bool quit_ = false, job_done_ = false, ran_ = false;
+  std::thread worker_;  // last: started once the members it reads exist
 };
 
 }  // namespace scrubplan
