@@ -472,6 +472,27 @@ std::pair<double, double> limit_ratios(const std::vector<Eigen::VectorXd>& q, do
   return {sr, ar};
 }
 
+// What every planned motion satisfies: uniform in time, within the joint limits (positions,
+// and speeds and accelerations by finite differences), its chunks joined at rest.
+void check_motion(const std::vector<Setpoint<double>>& sp,
+                  const std::vector<std::size_t>& chunk_start, const ArmLimits<double>& lim,
+                  double T) {
+  std::vector<Eigen::VectorXd> q;
+  for (std::size_t k = 0; k < sp.size(); ++k) {
+    CHECK(sp[k].t == Approx(double(k) * T));
+    CHECK((sp[k].q.array() >= lim.lower.array() - 1e-12).all());
+    CHECK((sp[k].q.array() <= lim.upper.array() + 1e-12).all());
+    q.push_back(sp[k].q);
+  }
+  const auto [sr, ar] = limit_ratios(q, T, lim);
+  CHECK(sr <= 1.0);
+  CHECK(ar <= 1.0);
+  for (std::size_t i = 1; i < chunk_start.size(); ++i) {
+    const std::size_t k = chunk_start[i];
+    if (k > 0 && k < q.size()) CHECK((q[k] - q[k - 1]).cwiseAbs().maxCoeff() <= 1e-3);
+  }
+}
+
 }  // namespace
 
 TEST_CASE("SegmentedPlanner: same frames as plan_frame, continuous chunks within the limits",
@@ -710,22 +731,7 @@ TEST_CASE("SegmentedPlanner: base placements with branch flips are planned in pi
     // checked by the brush tip's height, TimingOptions::joint_travel_clearance) are skipped,
     // not travelled: at least one piece is scrubbed, and below, the air stays clear.
     CHECK(planner.pieces() >= 1);
-    // Uniform in time, within the joint limits (positions, and speed and acceleration by
-    // finite differences), joined at rest.
-    std::vector<Eigen::VectorXd> q;
-    for (std::size_t k = 0; k < sp.size(); ++k) {
-      CHECK(sp[k].t == Approx(double(k) * sc.timing.period));
-      CHECK((sp[k].q.array() >= arm.limits().lower.array() - 1e-12).all());
-      CHECK((sp[k].q.array() <= arm.limits().upper.array() + 1e-12).all());
-      q.push_back(sp[k].q);
-    }
-    const auto [sr, ar] = limit_ratios(q, sc.timing.period, arm.limits());
-    CHECK(sr <= 1.0);
-    CHECK(ar <= 1.0);
-    for (std::size_t i = 1; i < chunk_start.size(); ++i) {
-      const std::size_t k = chunk_start[i];
-      if (k > 0 && k < q.size()) CHECK((q[k] - q[k - 1]).cwiseAbs().maxCoeff() <= 1e-3);
-    }
+    check_motion(sp, chunk_start, arm.limits(), sc.timing.period);
     // Every setpoint's pose is its joints' (the IK's on the path, the forward kinematics' in a
     // joint-space travel); the widest joint change within one travel.
     for (std::size_t k = 0; k < sp.size();) {
@@ -905,22 +911,10 @@ TEST_CASE("SegmentedPlanner: unreachable stretches in the middle of a line are p
       CAPTURE(k);
       CHECK(inside);
     }
-    // Uniform in time, within the narrowed limits (positions, speeds, accelerations), chunks
-    // joined at rest, every pose its joints'.
-    std::vector<Eigen::VectorXd> q;
-    for (std::size_t k = 0; k < sp.size(); ++k) {
-      CHECK(sp[k].t == Approx(double(k) * sc.timing.period));
-      CHECK((sp[k].q.array() >= lower.array() - 1e-12).all());
-      CHECK((sp[k].q.array() <= upper.array() + 1e-12).all());
-      CHECK((arm.forward(sp[k].q).matrix() - sp[k].base_T_flange.matrix()).norm() <= 1e-6);
-      q.push_back(sp[k].q);
-    }
-    const auto [sr, ar] = limit_ratios(q, sc.timing.period, arm.limits());
-    CHECK(sr <= 1.0);
-    CHECK(ar <= 1.0);
-    for (std::size_t i = 1; i < chunk_start.size(); ++i) {
-      const std::size_t k = chunk_start[i];
-      if (k > 0 && k < q.size()) CHECK((q[k] - q[k - 1]).cwiseAbs().maxCoeff() <= 1e-3);
+    // Within the narrowed limits (the arm's), continuous; every pose its joints'.
+    check_motion(sp, chunk_start, arm.limits(), sc.timing.period);
+    for (const auto& p : sp) {
+      CHECK((arm.forward(p.q).matrix() - p.base_T_flange.matrix()).norm() <= 1e-6);
     }
   }
 }
