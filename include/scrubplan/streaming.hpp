@@ -287,9 +287,9 @@ struct NullSink {
 template <typename Sink, typename Joints = Eigen::Matrix<double, 6, 1>>
 class Stream {
  public:
-  /// @throws scrubplan::Error if the period is not finite and > 0.
   /// Starts the streaming thread, which waits for run(): creating a thread (0.2–0.4 ms on
   /// these VMs: the clone and its stack's mapping) is not on the path to the first command.
+  /// @throws scrubplan::Error if the period is not finite and > 0 or start_after is 0.
   Stream(Sink& sink, StreamOptions options = {})
       : sink_(sink), o_(options), queue_(options.queue_capacity) {
     detail::require(std::isfinite(o_.period) && o_.period > 0,
@@ -545,7 +545,7 @@ class Stream {
   std::condition_variable cv_;
   std::function<void()>* job_ = nullptr;
   bool quit_ = false, job_done_ = false, ran_ = false;
-  std::thread worker_;  // last: started once the members it reads exist
+  std::thread worker_;  // started in the constructor's body, joined by the destructor
 };
 
 }  // namespace scrubplan
