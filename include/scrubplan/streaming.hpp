@@ -338,8 +338,11 @@ class Stream {
   StreamReport run(Produce&& produce) {
     using clock = std::chrono::steady_clock;
     const auto t0 = clock::now();
-    detail::require(!ran_, "Stream::run: once per Stream");
-    ran_ = true;
+    {
+      // The streaming thread's one session is over once a run() has returned.
+      std::lock_guard<std::mutex> lock(m_);
+      detail::require(!job_done_, "Stream::run: once per Stream");
+    }
     StreamReport r;
     std::atomic<bool> producer_done{false};
     std::atomic<std::size_t> produced{0};
@@ -487,6 +490,7 @@ class Stream {
     {
       std::unique_lock<std::mutex> lock(m_);
       cv_.wait(lock, [this] { return job_done_; });
+      job_ = nullptr;  // `session` ends with this call
     }
     r.produced = produced.load(std::memory_order_acquire);
     r.producer_busy = busy;
@@ -544,7 +548,7 @@ class Stream {
   std::mutex m_;
   std::condition_variable cv_;
   std::function<void()>* job_ = nullptr;
-  bool quit_ = false, job_done_ = false, ran_ = false;
+  bool quit_ = false, job_done_ = false;
   std::thread worker_;  // started in the constructor's body, joined by the destructor
 };
 
