@@ -2,9 +2,11 @@
 // limits and reach → the documented error codes, movej arrival time under the v% model against
 // the analytic trapezoid, movel along the straight line, pass-through tracking, stops, tool
 // frames, both current_arm_state forms, the CSV logs, hostile input.
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <random>
 #include <sstream>
 #include <string>
@@ -177,6 +179,52 @@ TEST_CASE("sim: pass-through frames are tracked, and gen 3 sends no reply", "[ro
     // The command log has every frame in order.
     REQUIRE(core.commands().size() == 100);
     CHECK(core.commands().back().command == "movej_canfd");
+  }
+}
+
+TEST_CASE("sim: a late pass-through frame is reached, not cut across", "[robot][sim]") {
+  // A corner in joint space: J1 rises 0.2° a frame, then J5 falls 0.2° a frame. The frame at the
+  // corner comes 30 ms late (a client's send held back); the client re-anchors, so every later
+  // frame follows it by a period. High follow must still pass through every setpoint and move
+  // only along the polyline between them; pacing the late setpoint over the whole 40 ms gap would
+  // leave the arm short of it when the next frame arrives and cut the corner.
+  const double period = 0.01;
+  const int n = 40, corner = 20;
+  std::vector<Joints> setpoints;
+  Joints q = kHome;
+  for (int i = 1; i <= n; ++i) {
+    (i <= corner ? q[0] : q[4]) += (i <= corner ? 0.2 : -0.2) * kDeg;
+    setpoints.push_back(q);
+  }
+  for (const double delay : {0.0, 0.005, 0.03}) {
+    CAPTURE(delay);
+    SimCore core(config(3));
+    for (int i = 0; i < n; ++i) {
+      const double t = (i + 1) * period + (i >= corner - 1 ? delay : 0.0);
+      core.handle(encode_movej_canfd(setpoints[std::size_t(i)], true), t);
+    }
+    core.advance((n + 10) * period);
+    // Every setpoint is reached exactly, in order.
+    const std::vector<ExecRecord>& log = core.executed();
+    std::size_t next = 0;
+    for (const ExecRecord& r : log) {
+      if (next < setpoints.size() && (r.q - setpoints[next]).cwiseAbs().maxCoeff() <= 1e-12) ++next;
+    }
+    CHECK(next == setpoints.size());
+    // Every executed tick lies on the polyline kHome → setpoints[0] → … (joint space).
+    std::vector<Joints> poly{kHome};
+    poly.insert(poly.end(), setpoints.begin(), setpoints.end());
+    double worst = 0;
+    for (const ExecRecord& r : log) {
+      double d = std::numeric_limits<double>::infinity();
+      for (std::size_t k = 0; k + 1 < poly.size(); ++k) {
+        const Joints ab = poly[k + 1] - poly[k];
+        const double u = std::clamp((r.q - poly[k]).dot(ab) / ab.squaredNorm(), 0.0, 1.0);
+        d = std::min(d, (r.q - poly[k] - u * ab).norm());
+      }
+      worst = std::max(worst, d);
+    }
+    CHECK(worst <= 1e-12);
   }
 }
 

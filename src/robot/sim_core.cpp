@@ -1,5 +1,6 @@
 // The RM-65 controller model without sockets (see include/scrubplan/robot/simulator.hpp).
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -118,6 +119,10 @@ struct SimCore::Impl {
   Joints canfd_target;
   Joints canfd_vel = Joints::Zero();
   double last_frame_t = -kInf;
+  // The last intervals between pass-through frames (a ring): their median is the stream's
+  // nominal period, the longest a high-follow setpoint is paced over.
+  std::array<double, 8> frame_intervals{};
+  std::size_t n_intervals = 0;
   // Errors and tools.
   int arm_err = 0;
   int latched = 0;  // an injected fault: motion refused with it until clear_system_err
@@ -442,17 +447,35 @@ struct SimCore::Impl {
     accept_move(std::move(m), t, seq);
   }
 
+  // The lower median of the recorded frame intervals (n_intervals ≥ 1).
+  double nominal_frame_interval() const {
+    const std::size_t n = std::min(n_intervals, frame_intervals.size());
+    std::array<double, 8> v = frame_intervals;
+    const auto mid = v.begin() + (n - 1) / 2;
+    std::nth_element(v.begin(), mid, v.begin() + n);
+    return *mid;
+  }
+
+  // High follow reaches a setpoint in the interval since the previous frame, but never slower
+  // than the stream's nominal period: a frame that comes late (the client's send was held back)
+  // is reached one period after it arrives, not spread over the whole gap — which would leave the
+  // arm short of it when the next frame, a period later, takes over, and cut the corner there.
   void set_canfd_target(const Joints& target, bool follow_flag, double t) {
     if (!canfd) {
       halt_planned(true);
       canfd = true;
       last_frame_t = -kInf;
+      n_intervals = 0;
     }
     follow = follow_flag;
     canfd_target = target;
-    const double interval = std::isfinite(last_frame_t)
-                                ? std::clamp(t - last_frame_t, cfg.tick_s, cfg.max_frame_interval_s)
-                                : std::min(0.01, cfg.max_frame_interval_s);
+    double interval = std::min(0.01, cfg.max_frame_interval_s);
+    if (std::isfinite(last_frame_t)) {
+      const double since = std::max(t - last_frame_t, 0.0);
+      frame_intervals[n_intervals++ % frame_intervals.size()] = since;
+      interval = std::clamp(std::min(since, nominal_frame_interval()), cfg.tick_s,
+                            cfg.max_frame_interval_s);
+    }
     canfd_vel = (canfd_target - q) / interval;
     last_frame_t = t;
   }
