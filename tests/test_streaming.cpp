@@ -11,6 +11,7 @@
 #include <cmath>
 #include <functional>
 #include <limits>
+#include <optional>
 #include <thread>
 #include <vector>
 
@@ -1212,6 +1213,76 @@ TEST_CASE("end to end: segmented plan → stream → simulator; each setpoint on
     const auto dev = tcp_path_deviation(forward, tool, planned, executed);
     CHECK(dev.max <= 0.5e-3);
     CHECK(worst_speed <= 1.0);
+  }
+}
+
+namespace {
+
+// A ClientSink that holds the streaming thread for `hold` after sending setpoint `late` − 1 (as
+// when the VM does not run its vCPU): setpoint `late` leaves hold − T after its deadline, the
+// stream slips and re-anchors its deadlines there.
+struct LateSendSink {
+  ClientSink& sink;
+  std::size_t late;
+  std::chrono::milliseconds hold;
+  std::optional<SinkError> send(std::size_t index, const Joints6& q) {
+    auto e = sink.send(index, q);
+    if (index + 1 == late) std::this_thread::sleep_for(hold);
+    return e;
+  }
+  std::optional<SinkError> poll() { return sink.poll(); }
+  std::optional<SinkError> finish(double timeout_s) { return sink.finish(timeout_s); }
+  std::size_t acknowledged() const { return sink.acknowledged(); }
+  bool stop() { return sink.stop(); }
+};
+
+}  // namespace
+
+TEST_CASE("end to end: a send 30 ms late at a corner; the arm still passes every setpoint",
+          "[streaming][threads][e2e][fault]") {
+  // A right angle in joint space at 20°/s: J1 turns 0.2° a period, then J5. The send of the
+  // corner setpoint leaves 30 ms late (the thread held 40 ms); the stream slips and sends the
+  // next one a period after it. The controller must reach the late setpoint before heading on:
+  // spread over the whole 40 ms gap, it would still be short of the corner when the next one
+  // arrives, and the tool tip (0.2° ≈ 1 mm a period here) would cut the corner by 0.3 mm.
+  const double T = 0.01;
+  const std::size_t n = 100, corner = 50;
+  std::vector<Joints6> motion;
+  Joints6 q = kHome;
+  for (std::size_t k = 0; k < n; ++k) {
+    (k <= corner ? q[0] : q[4]) += (k <= corner ? 0.2 : -0.2) * kPi / 180.0;  // turns at corner
+    motion.push_back(q);
+  }
+  for (const int gen : {2, 3}) {
+    CAPTURE(gen);
+    Loopback lb(gen);
+    robot::StreamSinkOptions ko;
+    ko.move_to_start_v = 50;
+    ClientSink client_sink(lb.client, ko);
+    LateSendSink sink{client_sink, corner, 40ms};
+    StreamOptions so;
+    so.period = T;
+    Stream<LateSendSink> stream(sink, so);
+    const auto r = stream.run([&](auto push) {
+      for (const auto& m : motion) {
+        if (!push(m)) return;
+      }
+    });
+    INFO(r.message);
+    REQUIRE(r.status == StreamStatus::ok);
+    CHECK(r.sent == n);
+    CHECK(r.acknowledged == n);
+    CHECK(r.slips >= 1);
+    CHECK(r.lateness.max >= 0.025);
+    std::this_thread::sleep_for(100ms);  // the last setpoint reached
+    check_prefix(lb.received(), motion, n);
+    // The tool tip against the planned polyline: on it to round-off and the wire's 0.001°
+    // (joint-space steps bend the tip's path by ≈ 1 µm over a 1 mm step here).
+    const auto arm = Arm<double>::from_rm65(rm65::rm65_b());
+    const auto executed = robot::streamed_joints(lb.sim.executed());
+    const auto forward = [&arm](const auto& j) { return arm.forward(j); };
+    const auto dev = tcp_path_deviation(forward, Pose3d(Pose3d::Identity()), motion, executed);
+    CHECK(dev.max <= 0.02e-3);
   }
 }
 
