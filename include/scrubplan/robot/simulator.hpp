@@ -16,10 +16,10 @@
 //   Planned moves queue (10 deep on generation 2, 300 on 3); each end pushes
 //   current_trajectory_state (true on arrival, false when stopped).
 //   movej_canfd / movep_canfd (pass-through, not planned): high follow reaches each setpoint in
-//          the interval since the previous one, at most the stream's nominal period (the median
-//          of the last intervals: a late frame is reached a period after it arrives; a one-period
-//          lag, speed-capped); low follow is a first-order lag (`low_follow_time_constant_s`),
-//          speed-capped.
+//          the interval since the previous one, at most the stream's nominal period (the lower
+//          median of the last 8 intervals: a late frame is reached a period after it arrives),
+//          a one-period lag, speed-capped; low follow is a first-order lag
+//          (`low_follow_time_constant_s`), speed-capped.
 //   Errors: targets beyond a joint limit → 0x1002, unreachable → 0x1003 (ack false / arm_err in
 //          the 2nd-gen reply / arm_err and err[] in current_arm_state); errors persist until
 //          clear_system_err or the next accepted motion command.
