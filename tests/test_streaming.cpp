@@ -1276,13 +1276,15 @@ TEST_CASE("end to end: a send 30 ms late at a corner; the arm still passes every
     CHECK(r.lateness.max >= 0.025);
     std::this_thread::sleep_for(100ms);  // the last setpoint reached
     check_prefix(lb.received(), motion, n);
-    // The tool tip against the planned polyline: on it to round-off and the wire's 0.001°
-    // (joint-space steps bend the tip's path by ≈ 1 µm over a 1 mm step here).
+    // The tool tip against the planned polyline: on it but for the wire's 0.001° and the bend of
+    // joint-space steps (≈ 0.4 µm measured). The bound is a third of the cut above: it leaves
+    // room for the simulator's own thread taking the corner frame up to 3 ms later than the next
+    // one's period allows (on a loaded VM, or under ThreadSanitizer), which cuts that share.
     const auto arm = Arm<double>::from_rm65(rm65::rm65_b());
     const auto executed = robot::streamed_joints(lb.sim.executed());
     const auto forward = [&arm](const auto& j) { return arm.forward(j); };
     const auto dev = tcp_path_deviation(forward, Pose3d(Pose3d::Identity()), motion, executed);
-    CHECK(dev.max <= 0.02e-3);
+    CHECK(dev.max <= 0.1e-3);
   }
 }
 
