@@ -17,7 +17,9 @@ function(scrubplan_add_test name)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(${name} PRIVATE scrubplan_test_main scrubplan::core scrubplan_warnings
     ${ARGN})
-  catch_discover_tests(${name} PROPERTIES LABELS unit)
+  # --warn NoTests: a discovered name that matches no test case fails instead of passing empty
+  # (Catch's discovery cuts a name at ';', a CMake list separator: such pieces match nothing).
+  catch_discover_tests(${name} EXTRA_ARGS --warn NoTests PROPERTIES LABELS unit)
   if(name IN_LIST SCRUBPLAN_THREADED_TESTS)
     # Catch's discovery splits a list-valued property, so the second label is set by a script
     # that ctest reads after the discovered tests (${name}_TESTS lists them).

@@ -215,7 +215,7 @@ TEST_CASE("Fig. 4 report: deviation of the sampled path from the data", "[arc_le
   CHECK(err.max <= 1e-12);
 }
 
-TEST_CASE("Stepper misuse throws; limits come back as a status", "[arc_length]") {
+TEST_CASE("Stepper misuse throws, limits come back as a status", "[arc_length]") {
   const auto s = parabola(1.0);
   CHECK_THROWS_AS(scrubplan::sample_arc_length(s, 0.0), scrubplan::Error);
   CHECK_THROWS_AS(scrubplan::sample_arc_length(s, -0.1), scrubplan::Error);

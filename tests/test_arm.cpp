@@ -276,7 +276,7 @@ TEST_CASE("URDF chain arm follows a default-scene joint curve as the closed form
 
 TEST_CASE(
     "chain arm: where the branch leaves the limits, the continuation switches like the "
-    "closed form; out of reach is nullopt") {
+    "closed form, out of reach is nullopt") {
   const auto model = scrubplan::rm65::rm65_b();
   const auto arm = scrubplan::Arm<double>::from_chain("RM-65-B (MDH chain)", model.chain());
   const auto closed = scrubplan::Arm<double>::from_rm65(model);

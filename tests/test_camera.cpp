@@ -4,7 +4,7 @@
 #include <catch2/catch.hpp>
 #include <random>
 
-TEST_CASE("project inverts deproject; points behind the camera do not project") {
+TEST_CASE("project inverts deproject, points behind the camera do not project") {
   const auto K = scrubplan::PinholeIntrinsics<double>::d435_like();
   std::mt19937_64 rng(3);
   std::uniform_real_distribution<double> U(-50, 700), Z(0.2, 3);
@@ -43,7 +43,7 @@ TEST_CASE("deproject turns raw depth into an organized cloud, 0 into NaN") {
   CHECK_THROWS_AS(scrubplan::deproject(im, K, 0.001), scrubplan::Error);
 }
 
-TEST_CASE("organize puts points back on their pixels; the nearest wins") {
+TEST_CASE("organize puts points back on their pixels, the nearest wins") {
   scrubplan::PinholeIntrinsics<double> K{8, 6, 100, 100, 3.5, 2.5};
   scrubplan::PointCloud<double> flat;
   flat.points = {K.deproject(2, 1, 0.5),

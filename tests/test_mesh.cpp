@@ -20,7 +20,7 @@ scrubplan::TriangleMesh<double> cube() {
 
 }  // namespace
 
-TEST_CASE("face normals of a closed CCW cube point outward; areas sum to 6") {
+TEST_CASE("face normals of a closed CCW cube point outward, areas sum to 6") {
   const auto m = cube();
   m.check();
   double area = 0, volume = 0;
@@ -39,7 +39,7 @@ TEST_CASE("face normals of a closed CCW cube point outward; areas sum to 6") {
   CHECK(vn[0].dot(Eigen::Vector3d(-1, -1, -1)) > 0);
 }
 
-TEST_CASE("transform moves vertices; a bad index is misuse; degenerate faces have no normal") {
+TEST_CASE("transform moves vertices, a bad index is misuse, degenerate faces have no normal") {
   auto m = cube();
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.translation() << 1, 2, 3;

@@ -136,7 +136,7 @@ TEST_CASE("nearest neighbour by linear merge equals the brute-force nearest") {
   }
 }
 
-TEST_CASE("a lone line has no dual-triangulation normal; non-finite input is misuse") {
+TEST_CASE("a lone line has no dual-triangulation normal, non-finite input is misuse") {
   Lines one{Eigen::Matrix3Xd::Random(3, 10)};
   one[0].row(2).array() += 2.0;
   const auto res = scrubplan::dual_triangulation_normals(one);

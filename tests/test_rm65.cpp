@@ -220,7 +220,7 @@ TEST_CASE("rm65::jacobian matches central differences of the closed-form FK", "[
   }
 }
 
-TEMPLATE_TEST_CASE("Every IK branch reproduces the pose; the original q is among them",
+TEMPLATE_TEST_CASE("Every IK branch reproduces the pose, the original q is among them",
                    "[rm65][ik]", float, double) {
   using T = TestType;
   // Double: 1e-10 m and 1e-10 rad (the issue's bound). Float: ~250ε (the float FK alone
@@ -358,7 +358,7 @@ TEST_CASE("Singular configurations are flagged, with the defined split", "[rm65]
   }
 }
 
-TEST_CASE("Unreachable poses are a status, never NaN; limits are never left", "[rm65][ik]") {
+TEST_CASE("Unreachable poses are a status, never NaN, limits are never left", "[rm65][ik]") {
   const auto m = rm65::rm65_b();
   Pose3d far = rm65::forward(m, rm65::Jointsd::Zero());
   far.translation() = Eigen::Vector3d(0.5, 0.4, 0.9);

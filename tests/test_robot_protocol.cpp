@@ -95,7 +95,7 @@ TEST_CASE("framing: the same events whatever the split", "[robot][framing]") {
   }
 }
 
-TEST_CASE("framing: CRLF is required after the object; a bare LF keeps waiting",
+TEST_CASE("framing: CRLF is required after the object, a bare LF keeps waiting",
           "[robot][framing]") {
   FrameSplitter s;
   CHECK(split_all(s, "{\"command\":\"get_joint_degree\"}\n").empty());

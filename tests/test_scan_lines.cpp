@@ -92,7 +92,7 @@ TEST_CASE("the median filter removes a spike and keeps the ends") {
   CHECK(f(0, 4) == Approx(0.04));
 }
 
-TEST_CASE("short lines are dropped with a reason; serpentine reverses every other line") {
+TEST_CASE("short lines are dropped with a reason, serpentine reverses every other line") {
   const auto scene = scrubplan::test::ray_cast(camera(), kBack);
   auto region = scrubplan::region_from_rect(scene.cloud, {60, 40, 260, 200});
   // Cut row 40 down to 3 pixels.

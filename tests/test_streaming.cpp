@@ -263,7 +263,7 @@ TEST_CASE("Stream: at normal priority, a short scheduler slice and 1 ns timer sl
 }
 #endif
 
-TEST_CASE("Stream: a slow producer underruns; the arm holds and nothing is lost",
+TEST_CASE("Stream: a slow producer underruns, the arm holds and nothing is lost",
           "[streaming][threads][fault]") {
   ScriptedSink sink;
   StreamOptions so;
@@ -283,7 +283,7 @@ TEST_CASE("Stream: a slow producer underruns; the arm holds and nothing is lost"
   CHECK(r.producer_busy > 0.05);
 }
 
-TEST_CASE("Stream: a sink failure stops the arm and the producer; the stop index is known",
+TEST_CASE("Stream: a sink failure stops the arm and the producer, the stop index is known",
           "[streaming][threads][fault]") {
   ScriptedSink sink;
   sink.fail_send_at = 57;
@@ -365,7 +365,7 @@ TEST_CASE("Stream: cancel, a producer exception, and misuse", "[streaming][threa
 }
 
 // ---------------------------------------------------------------------------------------------
-TEST_CASE("sample_segmented: joins are C0 and G1; the curve stays on the analytic arc",
+TEST_CASE("sample_segmented: joins are C0 and G1, the curve stays on the analytic arc",
           "[streaming][segments]") {
   // Data points every 1 cm on a circle of radius 0.2 m (a quarter turn): the cubic fit of each
   // segment lies within a few µm of the circle, like the whole-line fit.
@@ -1155,7 +1155,7 @@ TEST_CASE("stream faults: each ends stopped with the stop index known and nothin
   }
 }
 
-TEST_CASE("end to end: segmented plan → stream → simulator; each setpoint once, tracking ≤ 0.5 mm",
+TEST_CASE("end to end: segmented plan → stream → simulator, each setpoint once, tracking ≤ 0.5 mm",
           "[streaming][threads][e2e][planner]") {
   auto sc = robot_scene(2);
   sc.plan.region = RegionMode::rect;
@@ -1238,7 +1238,7 @@ struct LateSendSink {
 
 }  // namespace
 
-TEST_CASE("end to end: a send 30 ms late at a corner; the arm still passes every setpoint",
+TEST_CASE("end to end: a send 30 ms late at a corner, the arm still passes every setpoint",
           "[streaming][threads][e2e][fault]") {
   // A right angle in joint space at 20°/s: J1 turns 0.2° a period, then J5. The send of the
   // corner setpoint leaves 30 ms late (the thread held 40 ms); the stream slips and sends the

@@ -202,7 +202,7 @@ TEST_CASE("approach and retreat move along the tool axis between the standoff an
   }
 }
 
-TEST_CASE("joint limits slow the path down locally; the checks stay within the limits") {
+TEST_CASE("joint limits slow the path down locally, the checks stay within the limits") {
   const auto lines = cylinder_lines(2, 0.1, 0.002, true);
   const auto o = options(0.01);
   const auto fast = scrubplan::time_parameterize(lines, Gantry{}, gantry_limits(), o);
@@ -578,7 +578,7 @@ TEST_CASE("a joint-space travel that would take the brush near the skin is not t
                   scrubplan::Error);
 }
 
-TEST_CASE("an unreachable line end is skipped and reported; nothing reachable is unreachable") {
+TEST_CASE("an unreachable line end is skipped and reported, nothing reachable is unreachable") {
   const auto lines = cylinder_lines(3, 0.1, 0.002, true);
   const auto o = options(0.01);
   // Nothing beyond flange x = 0.05 m is reachable: each line loses its +x end.
@@ -707,7 +707,7 @@ TEST_CASE("invalid timing options and limits are misuse") {
                   scrubplan::Error);
 }
 
-TEST_CASE("the motion time does not depend on the controller period; every period within limits") {
+TEST_CASE("the motion time does not depend on the controller period, every period within limits") {
   // The Cartesian axes' acceleration limit is tight: 0.2 m/s², 0.18 with the margin. The real
   // acceleration of the scrub is the centripetal v²/R = 0.0125 m/s² at 0.05 m/s on R = 0.2 m,
   // well within it, so the scrub runs at the scrub speed between its ends at any period. Joined

@@ -677,7 +677,7 @@ TEST_CASE("Float and double renders agree", "[virtual_camera]") {
   CHECK(sum / double(both) < 2e-7);
 }
 
-TEST_CASE("quantize_depth rounds to the depth unit; 0 means no measurement", "[virtual_camera]") {
+TEST_CASE("quantize_depth rounds to the depth unit, 0 means no measurement", "[virtual_camera]") {
   scrubplan::PointCloud<double> c(4, 1);
   c.points[0] = {0.1, 0.2, 0.7004};
   c.points[1] = {0, 0, 0.7006};
