@@ -184,10 +184,11 @@ TEST_CASE("sim: pass-through frames are tracked, and gen 3 sends no reply", "[ro
 
 TEST_CASE("sim: a late pass-through frame is reached, not cut across", "[robot][sim]") {
   // A corner in joint space: J1 rises 0.2° a frame, then J5 falls 0.2° a frame. The frame at the
-  // corner comes 30 ms late (a client's send held back); the client re-anchors, so every later
-  // frame follows it by a period. High follow must still pass through every setpoint and move
-  // only along the polyline between them; pacing the late setpoint over the whole 40 ms gap would
-  // leave the arm short of it when the next frame arrives and cut the corner.
+  // corner comes on time, 5 ms or 30 ms late (a client's send held back); the client re-anchors,
+  // so every later frame follows it by a period. High follow must still pass through every
+  // setpoint and move only along the polyline between them; pacing the late setpoint over the
+  // whole gap (up to 40 ms) would leave the arm short of it when the next frame arrives and cut
+  // the corner.
   const double period = 0.01;
   const int n = 40, corner = 20;
   std::vector<Joints> setpoints;
