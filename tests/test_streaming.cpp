@@ -1213,12 +1213,8 @@ TEST_CASE("end to end: segmented plan → stream → simulator, each setpoint on
     const auto dev = tcp_path_deviation(forward, tool, planned, executed);
     CHECK(dev.max <= 0.5e-3);
     // What was commanded: no joint faster than its limit from one setpoint to the next.
-    double planned_speed = 0;
-    for (std::size_t k = 1; k < planned.size(); ++k) {
-      const Eigen::VectorXd v = (planned[k] - planned[k - 1]) / sc.timing.period;
-      planned_speed =
-          std::max(planned_speed, (v.cwiseAbs().array() / lim.max_speed.array()).maxCoeff());
-    }
+    const std::vector<Eigen::VectorXd> planned_q(planned.begin(), planned.end());
+    const double planned_speed = limit_ratios(planned_q, sc.timing.period, lim).first;
     CHECK(planned_speed <= 1.0 + 1e-9);
     // What was executed: the simulator caps each tick's step at the joint speed; frames that
     // reach it bunched (its thread late on a loaded machine) are followed at that cap, a ratio

@@ -450,7 +450,7 @@ struct SimCore::Impl {
   // The lower median of the recorded frame intervals (n_intervals ≥ 1).
   double nominal_frame_interval() const {
     const std::size_t n = std::min(n_intervals, frame_intervals.size());
-    std::array<double, 8> v = frame_intervals;
+    auto v = frame_intervals;
     const auto mid = v.begin() + (n - 1) / 2;
     std::nth_element(v.begin(), mid, v.begin() + n);
     return *mid;
