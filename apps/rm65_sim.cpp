@@ -4,6 +4,7 @@
 //            [--command-log commands.csv] [--state-form err|codes|both] [--variant B|6F]
 //            [--drop-after N] [--stall-after N [--stall-ms MS]] [--ack-delay-ms MS]
 //            [--malformed-reply-at K] [--error-at K [--error-code 0x1001]] [--split-replies BYTES]
+//            [--hold-after-frame K --hold-ms MS]
 //            [--duration S]
 // Prints "rm65-sim listening on HOST:PORT ..." once bound (port 0 = ephemeral), runs until
 // SIGINT/SIGTERM (or --duration), then prints its counters. Model and faults: docs/PROTOCOL.md.
@@ -33,7 +34,7 @@ int main(int argc, char** argv) {
   std::string variant = "B";
   std::string error_code = "0x1001";
   std::vector<double> home_deg;
-  double stall_ms = 0, ack_delay_ms = 0, duration = 0, tick_ms = 2;
+  double stall_ms = 0, ack_delay_ms = 0, hold_ms = 0, duration = 0, tick_ms = 2;
   SimConfig cfg;
   app.add_option("--listen", listen, "HOST:PORT to listen on (port 0: ephemeral)")
       ->capture_default_str();
@@ -72,6 +73,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--split-replies", cfg.faults.split_replies,
                  "fault: write replies in chunks of this many bytes, 1 ms apart");
+  app.add_option("--hold-after-frame", cfg.faults.hold_after_frame,
+                 "fault: after the K-th pass-through frame the server's thread sleeps --hold-ms "
+                 "(a vCPU not run); the controller goes on");
+  app.add_option("--hold-ms", hold_ms, "fault: the hold's length (ms)");
   app.add_option("--duration", duration, "exit after this many seconds (0: until a signal)");
   CLI11_PARSE(app, argc, argv);
 
@@ -92,6 +97,7 @@ int main(int argc, char** argv) {
   cfg.arm = rm65_arm(variant == "B" ? Rm65Variant::b : Rm65Variant::six_f);
   cfg.tick_s = tick_ms / 1000.0;
   cfg.faults.stall_seconds = stall_ms / 1000.0;
+  cfg.faults.hold_seconds = hold_ms / 1000.0;
   cfg.faults.ack_delay_seconds = ack_delay_ms / 1000.0;
   cfg.keep_logs_in_memory = false;
   if (home_deg.size() == 6) {
@@ -124,13 +130,15 @@ int main(int argc, char** argv) {
     const SimCounters c = server.counters();
     std::printf(
         "rm65-sim: %llu messages, %llu framing errors, %llu malformed, %llu bad arguments, %llu "
-        "unknown, %llu connections, %llu pushes\n",
+        "unknown, %llu connections, %llu pushes, %llu pass-through frames (%llu read >= 1 ms "
+        "after they arrived)\n",
         static_cast<unsigned long long>(c.messages),
         static_cast<unsigned long long>(c.framing_errors),
         static_cast<unsigned long long>(c.malformed),
         static_cast<unsigned long long>(c.bad_arguments),
         static_cast<unsigned long long>(c.unknown), static_cast<unsigned long long>(c.connections),
-        static_cast<unsigned long long>(c.pushes));
+        static_cast<unsigned long long>(c.pushes), static_cast<unsigned long long>(c.pass_through),
+        static_cast<unsigned long long>(c.late_reads));
   } catch (const std::exception& e) {
     std::cerr << "rm65-sim: " << e.what() << "\n";
     return 2;

@@ -253,6 +253,53 @@ TEST_CASE("client: slow acks", "[robot][client][fault]") {
   }
 }
 
+TEST_CASE("client: a state query without waiting", "[robot][client][fault]") {
+  SimFaults f;
+  f.ack_delay_seconds = 0.05;  // every reply leaves 50 ms late
+  {
+    Rig rig(3, f);
+    REQUIRE(rig.client.send_arm_state_query().ok());
+    CHECK(rig.client.arm_state_query_pending());
+    CHECK_FALSE(rig.client.take_arm_state());                   // the reply cannot be there yet
+    CHECK_THROWS_AS(rig.client.send_arm_state_query(), Error);  // one at a time
+    std::optional<Result<ArmState>> st;
+    REQUIRE(eventually([&] {
+      REQUIRE(rig.client.poll().ok());
+      st = rig.client.take_arm_state();
+      return st.has_value();
+    }));
+    REQUIRE(st->ok());
+    CHECK((st->value().q - kHome).cwiseAbs().maxCoeff() <=
+          0.0005 * wire::kPi / 180.0 + 1e-12);  // 0.001° wire
+    CHECK_FALSE(rig.client.arm_state_query_pending());
+    CHECK_FALSE(rig.client.take_arm_state());  // nothing pending
+    // A blocking request in between cancels a pending query (and gets its own reply).
+    REQUIRE(rig.client.send_arm_state_query().ok());
+    const auto j = rig.client.get_joint_degree();
+    REQUIRE(j.ok());
+    CHECK_FALSE(rig.client.arm_state_query_pending());
+    CHECK((j.value() - kHome).cwiseAbs().maxCoeff() <= 0.0005 * wire::kPi / 180.0 + 1e-12);
+  }
+  {
+    // No reply (the controller stalls after message 1): a timeout once reply_timeout has passed,
+    // and the link closed, as a blocking query's timeout.
+    SimFaults stall;
+    stall.stall_after = 1;
+    Rig rig(3, stall, fast_timeouts());
+    REQUIRE(rig.client.get_joint_degree().ok());
+    REQUIRE(rig.client.send_arm_state_query().ok());
+    std::optional<Result<ArmState>> st;
+    REQUIRE(eventually([&] {
+      rig.client.poll();
+      st = rig.client.take_arm_state();
+      return st.has_value();
+    }));
+    CHECK(st->status().code == StatusCode::timeout);
+    CHECK_FALSE(rig.client.connected());
+    CHECK_FALSE(rig.client.arm_state_query_pending());
+  }
+}
+
 TEST_CASE("client: a malformed reply is a protocol status", "[robot][client][fault]") {
   SimFaults f;
   f.malformed_reply_at = 2;

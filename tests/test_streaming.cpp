@@ -1243,6 +1243,24 @@ struct LateSendSink {
   bool stop() { return sink.stop(); }
 };
 
+// A ClientSink that notes when each send() returned (the frame written to the socket).
+struct TimedSink {
+  ClientSink& sink;
+  std::vector<double> sent_at;  // s on the steady clock
+  std::optional<SinkError> send(std::size_t index, const Joints6& q) {
+    auto e = sink.send(index, q);
+    const double t =
+        std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+    if (sent_at.size() <= index) sent_at.resize(index + 1, 0.0);
+    sent_at[index] = t;
+    return e;
+  }
+  std::optional<SinkError> poll() { return sink.poll(); }
+  std::optional<SinkError> finish(double timeout_s) { return sink.finish(timeout_s); }
+  std::size_t acknowledged() const { return sink.acknowledged(); }
+  bool stop() { return sink.stop(); }
+};
+
 }  // namespace
 
 TEST_CASE("end to end: a send 30 ms late at a corner, the arm still passes every setpoint",
@@ -1292,6 +1310,78 @@ TEST_CASE("end to end: a send 30 ms late at a corner, the arm still passes every
     const auto forward = [&arm](const auto& j) { return arm.forward(j); };
     const auto dev = tcp_path_deviation(forward, Pose3d(Pose3d::Identity()), motion, executed);
     CHECK(dev.max <= 0.1e-3);
+  }
+}
+
+TEST_CASE(
+    "end to end: the simulator's thread held at a corner, the arm still passes every "
+    "setpoint",
+    "[streaming][threads][e2e][fault]") {
+  // The same right angle, sent on time; the simulator's own thread sleeps after the frame two
+  // before the corner (as when the host does not run its vCPU): 15 ms — the next frame is read
+  // 5 ms after it arrived —, or 40 ms — the next four, the corner among them, are read at once
+  // (the kernel coalesces them and stamps them with the newest's time). Handled at their read
+  // time, the one frame would be taken 5 ms late, and the four would be chased at the speed cap,
+  // cutting the corner by 0.21 mm (measured with read times). Handled from the kernel's receive
+  // time (15 ms), spread back to when the socket was last seen empty (40 ms), the controller
+  // moves as it would have on its own CPU: each mechanism alone fails one of the two holds.
+  const double T = 0.01;
+  const std::size_t n = 100, corner = 50;
+  std::vector<Joints6> motion;
+  Joints6 q = kHome;
+  for (std::size_t k = 0; k < n; ++k) {
+    (k <= corner ? q[0] : q[4]) += (k <= corner ? 0.2 : -0.2) * kPi / 180.0;
+    motion.push_back(q);
+  }
+  for (const auto hold : {15ms, 40ms}) {
+    for (const int gen : {2, 3}) {
+      CAPTURE(hold.count(), gen);
+      SimFaults f;
+      f.hold_after_frame = corner - 1;  // frames are counted from 1: setpoint corner − 2
+      f.hold_seconds = std::chrono::duration<double>(hold).count();
+      Loopback lb(gen, f);
+      robot::StreamSinkOptions ko;
+      ko.move_to_start_v = 50;
+      ClientSink client_sink(lb.client, ko);
+      TimedSink sink{client_sink, {}};
+      StreamOptions so;
+      so.period = T;
+      Stream<TimedSink> stream(sink, so);
+      const auto r = stream.run([&](auto push) {
+        for (const auto& m : motion) {
+          if (!push(m)) return;
+        }
+      });
+      INFO(r.message);
+      REQUIRE(r.status == StreamStatus::ok);
+      CHECK(r.sent == n);
+      CHECK(r.acknowledged == n);
+      REQUIRE(sink.sent_at.size() == n);
+      std::this_thread::sleep_for(100ms);  // the last setpoint reached
+      check_prefix(lb.received(), motion, n);
+      const auto counters = lb.sim.counters();
+      CHECK(counters.pass_through == n);
+      CHECK(counters.late_reads >= (hold == 15ms ? 1 : 3));  // read ≥ 1 ms after arriving
+      // The frames' times in the command log across the hold: as far apart as the client sent
+      // them (a period, unless the stream itself slipped), not bunched at the hold's end.
+      std::vector<double> t_frames;
+      for (const auto& c : lb.sim.commands()) {
+        if (c.command == "movej_canfd") t_frames.push_back(c.t);
+      }
+      REQUIRE(t_frames.size() == n);
+      double worst = 0;
+      for (std::size_t k = corner - 2; k < corner + 4; ++k) {
+        const double sim = t_frames[k + 1] - t_frames[k];
+        const double sent = sink.sent_at[k + 1] - sink.sent_at[k];
+        worst = std::max(worst, std::abs(sim - sent));
+      }
+      CHECK(worst <= 0.003);  // hold 40 ms, times of the read: 10 ms; 15 ms: 5 ms
+      const auto arm = Arm<double>::from_rm65(rm65::rm65_b());
+      const auto executed = robot::streamed_joints(lb.sim.executed());
+      const auto forward = [&arm](const auto& j) { return arm.forward(j); };
+      const auto dev = tcp_path_deviation(forward, Pose3d(Pose3d::Identity()), motion, executed);
+      CHECK(dev.max <= 0.1e-3);
+    }
   }
 }
 

@@ -35,6 +35,7 @@ struct Client::Impl {
   Status sticky;  // a controller error reported by a pass-through reply
   std::optional<ReplyKey> waiting;
   std::optional<Message> reply;
+  std::optional<Clock::time_point> query_sent;  // send_arm_state_query() pending since
 
   explicit Impl(ClientOptions o) : opt(std::move(o)), splitter(limits(opt)) {}
 
@@ -49,6 +50,7 @@ struct Client::Impl {
     sock::close_fd(fd);
     splitter.reset();
     waiting.reset();
+    query_sent.reset();
     return Status::failure(code, std::move(text));
   }
 
@@ -177,6 +179,7 @@ struct Client::Impl {
       return Status::failure(StatusCode::not_connected, "not connected (" + key.name + ")");
     // Drain what is already there so an old message is not taken for this reply.
     if (Status s = poll_now(); !s.ok()) return s;
+    query_sent.reset();  // a pending send_arm_state_query() is cancelled
     waiting = key;
     reply.reset();
     if (Status s = send_all(wire_text, key.name.c_str()); !s.ok()) return s;
@@ -297,6 +300,45 @@ Result<ArmState> Client::get_current_arm_state() {
       impl_->request(encode_command("get_current_arm_state"), ReplyKey{true, "current_arm_state"});
   if (!r.ok()) return r.status();
   return std::get<ArmState>(r.value());
+}
+
+Status Client::send_arm_state_query() {
+  detail::require(!impl_->query_sent, "Client::send_arm_state_query: a query is already pending");
+  Impl& m = *impl_;
+  if (m.fd < 0) {
+    return Status::failure(StatusCode::not_connected, "not connected (current_arm_state)");
+  }
+  if (Status s = m.poll_now(); !s.ok()) return s;  // an old reply is not taken for this one
+  m.waiting = ReplyKey{true, "current_arm_state"};
+  m.reply.reset();
+  if (Status s = m.send_all(encode_command("get_current_arm_state"), "current_arm_state");
+      !s.ok()) {
+    return s;
+  }
+  m.query_sent = Clock::now();
+  return Status::success();
+}
+
+std::optional<Result<ArmState>> Client::take_arm_state() {
+  Impl& m = *impl_;
+  if (!m.query_sent) return std::nullopt;
+  if (m.reply) {
+    Result<ArmState> r = std::get<ArmState>(*m.reply);
+    m.reply.reset();
+    m.waiting.reset();
+    m.query_sent.reset();
+    return r;
+  }
+  if (Clock::now() - *m.query_sent >= m.opt.reply_timeout) {
+    return Result<ArmState>(
+        m.fail_link(StatusCode::timeout,
+                    "no reply 'current_arm_state' within " + ms_text(m.opt.reply_timeout)));
+  }
+  return std::nullopt;
+}
+
+bool Client::arm_state_query_pending() const {
+  return impl_->query_sent.has_value();
 }
 
 Result<Joints> Client::get_joint_degree() {

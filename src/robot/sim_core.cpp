@@ -507,6 +507,7 @@ struct SimCore::Impl {
       arm_err = 0;
       sys_err = 0;
       set_canfd_target(*target, follow_flag, t);
+      ++counters.pass_through;
     } else {
       arm_err = code;
     }

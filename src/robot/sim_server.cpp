@@ -1,8 +1,12 @@
 // The simulator's TCP side: one client at a time, poll()-driven, faults injected here
 // (see include/scrubplan/robot/simulator.hpp).
 #include <poll.h>
+#include <sys/uio.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cstring>
+#include <ctime>
 #include <limits>
 
 #include "scrubplan/robot/framing.hpp"
@@ -14,6 +18,9 @@ namespace scrubplan::robot {
 namespace {
 constexpr std::size_t kMaxQueuedBytes = 4u << 20;  // a client that never reads is dropped
 constexpr double kNever = std::numeric_limits<double>::infinity();
+constexpr int kMaxReadsPerWake = 64;  // then the loop ticks and sends before reading on
+constexpr double kMaxStampAge = 1.0;  // s; an older stamp (a clock step) is not believed
+constexpr double kLateRead = 1e-3;    // s; counted in SimCounters::late_reads
 }  // namespace
 
 struct SimServer::Impl {
@@ -39,6 +46,15 @@ struct SimServer::Impl {
   std::uint64_t msg_count = 0;
   bool stalled = false;
   double stall_until = 0;
+  bool held = false;   // the hold fault fired (once)
+  double floor_t = 0;  // no message is handled before this (the previous one, a stall's end)
+  double empty_t = 0;  // when the socket was last seen without unread bytes
+  struct Pending {
+    FrameEvent ev;
+    double t;  // arrival (s since t0)
+  };
+  std::deque<Pending> pending;  // framed, not yet handled (a stall holds them)
+  std::vector<char> read_buf = std::vector<char>(64 * 1024);
 
   explicit Impl(SimConfig c)
       : cfg(c), faults(c.faults), core(std::move(c)), splitter(limits(cfg)) {}
@@ -59,6 +75,7 @@ struct SimServer::Impl {
     core.flush_logs();
     sock::close_fd(client_fd);
     splitter.reset();
+    pending.clear();
     outq.clear();
     queued_bytes = 0;
     stalled = false;
@@ -99,29 +116,102 @@ struct SimServer::Impl {
     return true;
   }
 
-  void on_readable(double t) {
-    char buf[4096];
-    const ssize_t r = ::recv(client_fd, buf, sizeof buf, 0);
-    if (r == 0 || (r < 0 && errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR)) {
-      drop_client();
-      return;
+  // Reads what has arrived and handles each message from its arrival time (see SimServer in
+  // simulator.hpp): the stamp of a read is the kernel's receive time of its newest bytes; when
+  // one read completes several messages (they reached the socket while this thread was not
+  // reading, and the kernel coalesced them, keeping only the newest stamp), they are spread
+  // evenly between the last time the socket was seen empty and that stamp — exact for the last
+  // one, an estimate for the others (exact for a steady stream).
+  void on_readable() {
+    for (int reads = 0; reads < kMaxReadsPerWake && client_fd >= 0 && !stalled; ++reads) {
+      char control[CMSG_SPACE(sizeof(timespec))];
+      iovec iov{read_buf.data(), read_buf.size()};
+      msghdr msg{};
+      msg.msg_iov = &iov;
+      msg.msg_iovlen = 1;
+      msg.msg_control = control;
+      msg.msg_controllen = sizeof control;
+      const ssize_t r = ::recvmsg(client_fd, &msg, 0);
+      if (r < 0 && errno == EINTR) continue;
+      if (r < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) {
+        empty_t = now();
+        return;
+      }
+      if (r <= 0) {
+        drop_client();
+        return;
+      }
+      const double stamp = arrival(msg);
+      splitter.feed(std::string_view(read_buf.data(), static_cast<std::size_t>(r)));
+      const std::size_t first = pending.size();
+      while (auto ev = splitter.next()) pending.push_back({std::move(*ev), stamp});
+      spread(first, std::min(std::max(empty_t, floor_t), stamp), stamp);
+      process_events(now());
     }
-    if (r < 0) return;
-    splitter.feed(std::string_view(buf, static_cast<std::size_t>(r)));
-    process_events(t);
   }
 
-  void process_events(double t) {
-    while (client_fd >= 0 && !stalled) {
-      auto ev = splitter.next();
-      if (!ev) return;
+  // The arrival times of pending[first..] (read at once, the newest bytes received at `stamp`,
+  // the socket empty at `lo`): the pass-through frames evenly over (lo, stamp], as a steady
+  // stream sends them; another message at the frame before it (a client sends its queries in
+  // the period of a frame), or at lo.
+  void spread(std::size_t first, double lo, double stamp) {
+    const auto is_frame = [](const FrameEvent& ev) {
+      return ev.is_message() && (ev.text.find("\"movej_canfd\"") != std::string::npos ||
+                                 ev.text.find("\"movep_canfd\"") != std::string::npos);
+    };
+    std::size_t frames = 0;
+    for (std::size_t i = first; i < pending.size(); ++i) frames += is_frame(pending[i].ev) ? 1 : 0;
+    if (frames == 0) frames = pending.size() - first;  // none: every message counts as one
+    const bool all = frames == pending.size() - first;
+    double t = lo;
+    std::size_t j = 0;
+    for (std::size_t i = first; i < pending.size(); ++i) {
+      if (all || is_frame(pending[i].ev)) {
+        ++j;
+        t = j == frames ? stamp : lo + (stamp - lo) * double(j) / double(frames);
+      }
+      pending[i].t = t;
+    }
+  }
+
+  // The kernel's receive time (s since t0) of what `msg` read, from its SCM_TIMESTAMPNS stamp
+  // (CLOCK_REALTIME, mapped onto our steady clock by its age now); the read time without one.
+  double arrival(msghdr& msg) {
+    const double t_read = now();
+    double t = t_read;
+    for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
+      if (c->cmsg_level != SOL_SOCKET || c->cmsg_type != SCM_TIMESTAMPNS) continue;
+      timespec stamp{}, real{};
+      std::memcpy(&stamp, CMSG_DATA(c), sizeof stamp);
+      if (stamp.tv_sec == 0 || ::clock_gettime(CLOCK_REALTIME, &real) != 0) continue;
+      const double age =
+          double(real.tv_sec - stamp.tv_sec) + 1e-9 * double(real.tv_nsec - stamp.tv_nsec);
+      if (age >= 0 && age <= kMaxStampAge) t = t_read - age;
+    }
+    return t;
+  }
+
+  // Handles the pending messages in order, each at its arrival time — never before the
+  // previous one, a stall's end (floor_t) or the model's clock — until a fault stops it.
+  void process_events(double t_read) {
+    while (client_fd >= 0 && !stalled && !pending.empty()) {
+      Pending p = std::move(pending.front());
+      pending.pop_front();
+      const FrameEvent& ev = p.ev;
+      double t = 0;
+      {
+        std::lock_guard<std::mutex> lock(mu);
+        t = std::max({p.t, floor_t, core.now()});
+        if (t_read - t >= kLateRead) ++core.counters().late_reads;
+      }
+      floor_t = t;
       const std::uint64_t k = ++msg_count;
       std::vector<std::string> replies;
       {
         std::lock_guard<std::mutex> lock(mu);
-        if (ev->is_message()) {
+        if (ev.is_message()) {
           const int injected = k == faults.error_at ? faults.error_code : 0;
-          replies = core.handle(ev->text, t, k, injected);
+          replies = core.handle(ev.text, t, k, injected);
         } else {
           ++core.counters().framing_errors;
         }
@@ -138,6 +228,17 @@ struct SimServer::Impl {
         flush(t, true);
         drop_client();
         return;
+      }
+      if (faults.hold_after_frame != 0 && !held) {
+        bool due = false;
+        {
+          std::lock_guard<std::mutex> lock(mu);
+          due = core.counters().pass_through >= faults.hold_after_frame;
+        }
+        if (due) {
+          held = true;
+          std::this_thread::sleep_for(std::chrono::duration<double>(faults.hold_seconds));
+        }
       }
       if (faults.stall_after != 0 && k == faults.stall_after) {
         if (!flush(t, true)) drop_client();  // the replies up to message N still go out
@@ -157,6 +258,8 @@ struct SimServer::Impl {
     client_fd = fd;
     sock::set_nonblocking(client_fd);
     sock::set_nodelay(client_fd);
+    sock::enable_rx_timestamps(client_fd);  // refused: read times (see arrival())
+    floor_t = empty_t = now();
     std::lock_guard<std::mutex> lock(mu);
     ++core.counters().connections;
   }
@@ -165,7 +268,10 @@ struct SimServer::Impl {
     while (running.load()) {
       double t = now();
       if (stalled && t >= stall_until) {
+        // What arrived during the stall is handled from now on (a stalled controller did not
+        // execute it).
         stalled = false;
+        floor_t = std::max(floor_t, t);
         process_events(t);
       }
       pollfd fds[2];
@@ -182,6 +288,9 @@ struct SimServer::Impl {
       if (want_out) timeout_ms = 0;
       const int rc = ::poll(fds, n, timeout_ms);
       t = now();
+      if (client_fd >= 0 && !stalled && (rc <= 0 || (fds[1].revents & POLLIN) == 0)) {
+        empty_t = t;  // nothing unread when poll returned
+      }
       if (rc > 0) {
         if ((fds[0].revents & POLLIN) != 0) accept_client();
         if (n > 1 && client_fd == fds[1].fd) {
@@ -189,7 +298,8 @@ struct SimServer::Impl {
               (fds[1].revents & POLLIN) == 0) {
             drop_client();
           } else if ((fds[1].revents & POLLIN) != 0 && !stalled) {
-            on_readable(t);
+            on_readable();
+            t = std::max(t, floor_t);
           }
         }
       }

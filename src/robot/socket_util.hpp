@@ -26,6 +26,12 @@ inline void set_nodelay(int fd) {
   ::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
 }
 
+/// Kernel receive timestamps (SCM_TIMESTAMPNS, CLOCK_REALTIME) on every recvmsg of `fd`.
+inline bool enable_rx_timestamps(int fd) {
+  int one = 1;
+  return ::setsockopt(fd, SOL_SOCKET, SO_TIMESTAMPNS, &one, sizeof one) == 0;
+}
+
 inline void close_fd(int& fd) {
   if (fd >= 0) ::close(fd);
   fd = -1;

@@ -49,10 +49,18 @@ std::optional<SinkError> ClientSink::poll() {
     }
     return std::nullopt;
   }
-  if (now < next_state_) return std::nullopt;
-  next_state_ = now + o_.state_interval;
-  ++state_queries_;
-  auto st = client_.get_current_arm_state();
+  // The state query goes out without waiting; its reply is taken by a later poll() (the
+  // streaming thread never blocks on it).
+  if (!client_.arm_state_query_pending()) {
+    if (now < next_state_) return std::nullopt;
+    next_state_ = now + o_.state_interval;
+    ++state_queries_;
+    if (const Status q = client_.send_arm_state_query(); !q.ok()) return error_of(q);
+    return std::nullopt;
+  }
+  auto taken = client_.take_arm_state();
+  if (!taken) return std::nullopt;
+  auto& st = *taken;
   if (!st.ok()) {
     SinkError e = error_of(st.status());
     if (st.status().code == StatusCode::timeout) e.message = "stall: " + e.message;

@@ -103,6 +103,16 @@ class Client {
 
   // ---- queries ----
   Result<ArmState> get_current_arm_state();
+  /// get_current_arm_state without waiting (a real-time thread must not block on a reply):
+  /// poll() reads the reply, take_arm_state() hands it over. One query at a time; a blocking
+  /// request in between (any query or planned-motion command) cancels it.
+  /// @throws Error if a query is already pending.
+  Status send_arm_state_query();
+  /// The pending query's reply once poll() has read it; nullopt while it is on its way (or none
+  /// is pending). No reply within reply_timeout of the send: a timeout status, the link closed
+  /// (as a blocking query's timeout).
+  std::optional<Result<ArmState>> take_arm_state();
+  bool arm_state_query_pending() const;
   Result<Joints> get_joint_degree();
   Result<ToolFrame> get_current_tool_frame();
 

@@ -67,6 +67,12 @@ struct SimFaults {
   std::uint64_t error_at = 0;
   int error_code = 0x1001;        ///< the code raised at `error_at` (joint comm. error)
   std::size_t split_replies = 0;  ///< write replies in chunks of this many bytes, ≥1 ms apart
+  /// After the K-th accepted pass-through frame the server's thread sleeps `hold_seconds`: no
+  /// read, no tick, no send — as when the host does not run the simulator's vCPU. Unlike a
+  /// stall, the controller it plays goes on: the frames that arrive meanwhile are executed from
+  /// the times the kernel received them (see SimServer).
+  std::uint64_t hold_after_frame = 0;
+  double hold_seconds = 0.0;
 };
 
 struct SimConfig {
@@ -134,6 +140,8 @@ struct SimCounters {
   std::uint64_t unknown = 0;         ///< unknown command names (no reply)
   std::uint64_t connections = 0;
   std::uint64_t pushes = 0;
+  std::uint64_t pass_through = 0;  ///< movej_canfd / movep_canfd frames accepted
+  std::uint64_t late_reads = 0;    ///< frames read ≥ 1 ms after the kernel received them
 };
 
 /// The controller without sockets. Not thread-safe (SimServer serialises access).
@@ -174,6 +182,14 @@ class SimCore {
 /// SimCore behind a TCP listener. One client at a time: a new connection replaces the old one
 /// (a controller whose previous peer vanished). Runs its own thread; every public call is
 /// thread-safe.
+///
+/// Arrival times: a real controller runs on its own CPU and executes a frame from when it
+/// arrives; this thread shares the machine and may run late (a loaded machine, a VM whose vCPU
+/// the host does not run for tens of milliseconds), and would then read several frames at once
+/// and chase the newest. So the client socket has SO_TIMESTAMPNS on, the server reads one line
+/// per recvmsg, and each message is handled at the time the kernel received its last line (never
+/// before the previous message, a stall's end or the model's clock) — the ticks up to it run
+/// first, with the target before it. Without a stamp (the option refused) the read time is used.
 class SimServer {
  public:
   explicit SimServer(SimConfig config);

@@ -5,7 +5,9 @@
 // Acknowledgement. A 2nd-generation controller answers every pass-through frame with a
 // joint_state reply, in order: acknowledged() counts those replies. A 3rd-generation controller
 // answers nothing: acknowledged() counts the frames written completely to the socket (the most
-// that is known without replies), and the arm's state is polled every `state_interval` instead.
+// that is known without replies), and the arm's state is polled every `state_interval` instead:
+// the query is sent without waiting and its reply taken by a later poll(), so a controller slow
+// to answer never holds back the next setpoint.
 //
 // Watchdogs (poll(), once per period). Generation 2: the oldest unanswered frame older than
 // `stall_timeout` is a stall. Generation 3: a state query that gets no reply within the
