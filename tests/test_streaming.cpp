@@ -1225,34 +1225,21 @@ TEST_CASE("end to end: segmented plan → stream → simulator, each setpoint on
 
 namespace {
 
-// A ClientSink that holds the streaming thread for `hold` after sending setpoint `late` − 1 (as
-// when the VM does not run its vCPU): setpoint `late` leaves hold − T after its deadline, the
-// stream slips and re-anchors its deadlines there.
-struct LateSendSink {
+// A ClientSink that notes when each send() returned (the frame written to the socket), and holds
+// the streaming thread for `hold` after sending setpoint `late` − 1 (as when the VM does not run
+// its vCPU): setpoint `late` leaves hold − T after its deadline, the stream slips and re-anchors
+// its deadlines there. hold 0: no hold.
+struct ProbeSink {
   ClientSink& sink;
-  std::size_t late;
-  std::chrono::milliseconds hold;
+  std::size_t late = 0;
+  std::chrono::milliseconds hold{0};
+  std::vector<double> sent_at;  // s on the steady clock, by setpoint index
   std::optional<SinkError> send(std::size_t index, const Joints6& q) {
     auto e = sink.send(index, q);
-    if (index + 1 == late) std::this_thread::sleep_for(hold);
-    return e;
-  }
-  std::optional<SinkError> poll() { return sink.poll(); }
-  std::optional<SinkError> finish(double timeout_s) { return sink.finish(timeout_s); }
-  std::size_t acknowledged() const { return sink.acknowledged(); }
-  bool stop() { return sink.stop(); }
-};
-
-// A ClientSink that notes when each send() returned (the frame written to the socket).
-struct TimedSink {
-  ClientSink& sink;
-  std::vector<double> sent_at;  // s on the steady clock
-  std::optional<SinkError> send(std::size_t index, const Joints6& q) {
-    auto e = sink.send(index, q);
-    const double t =
-        std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
     if (sent_at.size() <= index) sent_at.resize(index + 1, 0.0);
-    sent_at[index] = t;
+    sent_at[index] =
+        std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+    if (hold.count() > 0 && index + 1 == late) std::this_thread::sleep_for(hold);
     return e;
   }
   std::optional<SinkError> poll() { return sink.poll(); }
@@ -1261,38 +1248,58 @@ struct TimedSink {
   bool stop() { return sink.stop(); }
 };
 
-}  // namespace
-
-TEST_CASE("end to end: a send 30 ms late at a corner, the arm still passes every setpoint",
-          "[streaming][threads][e2e][fault]") {
-  // A right angle in joint space at 20°/s: J1 turns 0.2° a period, then J5. The send of the
-  // corner setpoint leaves 30 ms late (the thread held 40 ms); the stream slips and sends the
-  // next one a period after it. The controller must reach the late setpoint before heading on:
-  // spread over the whole 40 ms gap, it would still be short of the corner when the next one
-  // arrives, and the tool tip (0.2° ≈ 1 mm a period here) would cut the corner by 0.3 mm.
-  const double T = 0.01;
-  const std::size_t n = 100, corner = 50;
+// A right angle in joint space at 20°/s (T = 10 ms): J1 turns 0.2° a period up to setpoint
+// `corner`, then J5 (0.2° ≈ 1 mm of tool tip a period here).
+std::vector<Joints6> corner_motion(std::size_t n, std::size_t corner) {
   std::vector<Joints6> motion;
   Joints6 q = kHome;
   for (std::size_t k = 0; k < n; ++k) {
     (k <= corner ? q[0] : q[4]) += (k <= corner ? 0.2 : -0.2) * kPi / 180.0;  // turns at corner
     motion.push_back(q);
   }
+  return motion;
+}
+
+// Streams `motion` at period T through `sink` (move to start at v 50%).
+StreamReport stream_probe(const std::vector<Joints6>& motion, double T, ProbeSink& sink) {
+  StreamOptions so;
+  so.period = T;
+  Stream<ProbeSink> stream(sink, so);
+  return stream.run([&](auto push) {
+    for (const auto& m : motion) {
+      if (!push(m)) return;
+    }
+  });
+}
+
+// The flange's largest distance from the planned joint polyline through the forward kinematics,
+// over what the simulator executed (m).
+double flange_deviation(const Loopback& lb, const std::vector<Joints6>& motion) {
+  const auto arm = Arm<double>::from_rm65(rm65::rm65_b());
+  const auto executed = robot::streamed_joints(lb.sim.executed());
+  const auto forward = [&arm](const auto& j) { return arm.forward(j); };
+  return tcp_path_deviation(forward, Pose3d(Pose3d::Identity()), motion, executed).max;
+}
+
+}  // namespace
+
+TEST_CASE("end to end: a send 30 ms late at a corner, the arm still passes every setpoint",
+          "[streaming][threads][e2e][fault]") {
+  // The send of the corner setpoint leaves 30 ms late (the thread held 40 ms); the stream slips
+  // and sends the next one a period after it. The controller must reach the late setpoint before
+  // heading on: spread over the whole 40 ms gap, it would still be short of the corner when the
+  // next one arrives, and the tool tip would cut the corner by 0.3 mm.
+  const double T = 0.01;
+  const std::size_t n = 100, corner = 50;
+  const auto motion = corner_motion(n, corner);
   for (const int gen : {2, 3}) {
     CAPTURE(gen);
     Loopback lb(gen);
     robot::StreamSinkOptions ko;
     ko.move_to_start_v = 50;
     ClientSink client_sink(lb.client, ko);
-    LateSendSink sink{client_sink, corner, 40ms};
-    StreamOptions so;
-    so.period = T;
-    Stream<LateSendSink> stream(sink, so);
-    const auto r = stream.run([&](auto push) {
-      for (const auto& m : motion) {
-        if (!push(m)) return;
-      }
-    });
+    ProbeSink sink{client_sink, corner, 40ms, {}};
+    const auto r = stream_probe(motion, T, sink);
     INFO(r.message);
     REQUIRE(r.status == StreamStatus::ok);
     CHECK(r.sent == n);
@@ -1305,11 +1312,7 @@ TEST_CASE("end to end: a send 30 ms late at a corner, the arm still passes every
     // joint-space steps (≈ 0.4 µm measured). The bound is a third of the cut above: it leaves
     // room for the simulator's own thread taking the corner frame up to 3 ms later than the next
     // one's period allows (on a loaded VM, or under ThreadSanitizer), which cuts that share.
-    const auto arm = Arm<double>::from_rm65(rm65::rm65_b());
-    const auto executed = robot::streamed_joints(lb.sim.executed());
-    const auto forward = [&arm](const auto& j) { return arm.forward(j); };
-    const auto dev = tcp_path_deviation(forward, Pose3d(Pose3d::Identity()), motion, executed);
-    CHECK(dev.max <= 0.1e-3);
+    CHECK(flange_deviation(lb, motion) <= 0.1e-3);
   }
 }
 
@@ -1327,12 +1330,7 @@ TEST_CASE(
   // moves as it would have on its own CPU: each mechanism alone fails one of the two holds.
   const double T = 0.01;
   const std::size_t n = 100, corner = 50;
-  std::vector<Joints6> motion;
-  Joints6 q = kHome;
-  for (std::size_t k = 0; k < n; ++k) {
-    (k <= corner ? q[0] : q[4]) += (k <= corner ? 0.2 : -0.2) * kPi / 180.0;
-    motion.push_back(q);
-  }
+  const auto motion = corner_motion(n, corner);
   for (const auto hold : {15ms, 40ms}) {
     for (const int gen : {2, 3}) {
       CAPTURE(hold.count(), gen);
@@ -1343,15 +1341,8 @@ TEST_CASE(
       robot::StreamSinkOptions ko;
       ko.move_to_start_v = 50;
       ClientSink client_sink(lb.client, ko);
-      TimedSink sink{client_sink, {}};
-      StreamOptions so;
-      so.period = T;
-      Stream<TimedSink> stream(sink, so);
-      const auto r = stream.run([&](auto push) {
-        for (const auto& m : motion) {
-          if (!push(m)) return;
-        }
-      });
+      ProbeSink sink{client_sink, 0, 0ms, {}};
+      const auto r = stream_probe(motion, T, sink);
       INFO(r.message);
       REQUIRE(r.status == StreamStatus::ok);
       CHECK(r.sent == n);
@@ -1376,11 +1367,7 @@ TEST_CASE(
         worst = std::max(worst, std::abs(sim - sent));
       }
       CHECK(worst <= 0.003);  // hold 40 ms, times of the read: 10 ms; 15 ms: 5 ms
-      const auto arm = Arm<double>::from_rm65(rm65::rm65_b());
-      const auto executed = robot::streamed_joints(lb.sim.executed());
-      const auto forward = [&arm](const auto& j) { return arm.forward(j); };
-      const auto dev = tcp_path_deviation(forward, Pose3d(Pose3d::Identity()), motion, executed);
-      CHECK(dev.max <= 0.1e-3);
+      CHECK(flange_deviation(lb, motion) <= 0.1e-3);
     }
   }
 }
