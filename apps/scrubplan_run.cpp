@@ -309,8 +309,9 @@ int run(int argc, char** argv) {
   print_skipped(planner.skipped(), planner.pieces(), 22);
   std::printf(
       "  time to first command %.3f ms (first chunk planned at %.3f ms: region + line 0 %.3f "
-      "ms, start joints %.3f ms)\n",
-      rep.time_to_first_command * 1e3, first_chunk_s * 1e3, prepare_s * 1e3, first_next_s * 1e3);
+      "ms, start joints %.3f ms; streaming thread awake at %.3f ms)\n",
+      rep.time_to_first_command * 1e3, first_chunk_s * 1e3, prepare_s * 1e3, first_next_s * 1e3,
+      rep.session_start * 1e3);
   std::printf("  planning            %.3f ms in total on the producer thread (IK calls %zu)\n",
               rep.producer_busy * 1e3, planner.ik_calls());
   std::printf("  joint limits        max speed %.1f%%, max acceleration %.1f%% of the limits\n",

@@ -191,6 +191,11 @@ struct StreamOptions {
   /// VM). On the producer's CPU it sleeps 50 µs between polls, never taking the CPU from the
   /// planning it waits for. 0: always sleep.
   double start_spin = 5e-3;
+  /// After the constructor has started the streaming thread, for this long (s): the thread
+  /// polls for run() (yielding its CPU each time) before it sleeps on a condition variable, so
+  /// that a run() soon after construction does not wait for a sleeping thread's wake-up (on a VM
+  /// an idle vCPU can take over a millisecond to run it again). 0: sleep at once.
+  double ready_spin = 20e-3;
   /// Sleep until this long before each deadline, then spin to it (s): trims the wake-up latency
   /// of the sleep at the cost of a little CPU (1 % at 10 ms with the default).
   double spin = 100e-6;
@@ -242,10 +247,13 @@ struct StreamReport {
   bool stop_sent = false;            ///< a failure or cancel made the stream call sink.stop()
   bool stop_confirmed = false;       ///< … and the sink confirmed the stop
   double time_to_first_command = 0;  ///< s from run() to the first send (0 if none)
-  double producer_busy = 0;          ///< s the producer spent outside push() (planning)
-  double producer_wall = 0;          ///< s from run() until the producer returned
-  double stream_time = 0;            ///< s from the first send to the last period
-  std::size_t periods = 0;           ///< periods from the first send on (sends + underruns + idle)
+  /// s from run() until the streaming thread began its session (its wake-up: it can send only
+  /// from then on)
+  double session_start = 0;
+  double producer_busy = 0;   ///< s the producer spent outside push() (planning)
+  double producer_wall = 0;   ///< s from run() until the producer returned
+  double stream_time = 0;     ///< s from the first send to the last period
+  std::size_t periods = 0;    ///< periods from the first send on (sends + underruns + idle)
   std::size_t underruns = 0;  ///< periods with the queue empty while the producer was working
   /// Sends later than half a period: the deadlines were re-anchored after each (time stretched,
   /// never a burst of late setpoints that would move the arm faster than planned).
@@ -287,8 +295,9 @@ struct NullSink {
 template <typename Sink, typename Joints = Eigen::Matrix<double, 6, 1>>
 class Stream {
  public:
-  /// Starts the streaming thread, which waits for run(): creating a thread (0.2–0.4 ms on
-  /// these VMs: the clone and its stack's mapping) is not on the path to the first command.
+  /// Starts the streaming thread and returns once it runs, waiting for run(): creating a thread
+  /// (0.2–0.4 ms on these VMs: the clone and its stack's mapping) and its start (up to 1 ms
+  /// more) are not on the path to the first command.
   /// @throws scrubplan::Error if the period is not finite and > 0 or start_after is 0.
   Stream(Sink& sink, StreamOptions options = {})
       : sink_(sink), o_(options), queue_(options.queue_capacity) {
@@ -296,6 +305,14 @@ class Stream {
                     "Stream: the period must be finite and > 0, got ", o_.period);
     detail::require(o_.start_after >= 1, "Stream: start_after must be >= 1");
     worker_ = std::thread([this] {
+      started_.store(true, std::memory_order_release);
+      const auto until =
+          std::chrono::steady_clock::now() +
+          std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+              std::chrono::duration<double>(std::max(0.0, std::min(o_.ready_spin, 1.0))));
+      while (!posted_.load(std::memory_order_acquire) && std::chrono::steady_clock::now() < until) {
+        std::this_thread::yield();
+      }
       std::function<void()>* job = nullptr;
       {
         std::unique_lock<std::mutex> lock(m_);
@@ -307,6 +324,7 @@ class Stream {
       job_done_ = true;
       cv_.notify_all();
     });
+    while (!started_.load(std::memory_order_acquire)) std::this_thread::yield();
   }
   Stream(const Stream&) = delete;
   Stream& operator=(const Stream&) = delete;
@@ -316,6 +334,7 @@ class Stream {
       std::lock_guard<std::mutex> lock(m_);
       quit_ = true;
     }
+    posted_.store(true, std::memory_order_release);
     cv_.notify_all();
     worker_.join();
   }
@@ -352,6 +371,7 @@ class Stream {
     // The streaming thread's session, handed to it first: its wake-up overlaps the producer's
     // first chunk.
     std::function<void()> session([&] {
+      r.session_start = std::chrono::duration<double>(clock::now() - t0).count();
       const auto period =
           std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(o_.period));
       // Room for 2^16 periods' lateness (11 min at 10 ms), its first page touched, before the
@@ -457,6 +477,7 @@ class Stream {
       std::lock_guard<std::mutex> lock(m_);
       job_ = &session;
     }
+    posted_.store(true, std::memory_order_release);
     cv_.notify_all();
     // The producer: this thread.
     double waiting = 0;
@@ -549,7 +570,9 @@ class Stream {
   std::condition_variable cv_;
   std::function<void()>* job_ = nullptr;
   bool quit_ = false, job_done_ = false;
-  std::thread worker_;  // started in the constructor's body, joined by the destructor
+  std::atomic<bool> posted_{false};   // job_ or quit_ set (the worker's polling before it sleeps)
+  std::atomic<bool> started_{false};  // the worker runs (the constructor waits for it)
+  std::thread worker_;                // started in the constructor's body, joined by the destructor
 };
 
 }  // namespace scrubplan
