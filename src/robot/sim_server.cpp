@@ -124,7 +124,7 @@ struct SimServer::Impl {
   // one, an estimate for the others (exact for a steady stream).
   void on_readable() {
     for (int reads = 0; reads < kMaxReadsPerWake && client_fd >= 0 && !stalled; ++reads) {
-      char control[CMSG_SPACE(sizeof(timespec))];
+      alignas(cmsghdr) char control[CMSG_SPACE(sizeof(timespec))];
       iovec iov{read_buf.data(), read_buf.size()};
       msghdr msg{};
       msg.msg_iov = &iov;
@@ -288,20 +288,21 @@ struct SimServer::Impl {
       if (want_out) timeout_ms = 0;
       const int rc = ::poll(fds, n, timeout_ms);
       t = now();
-      if (client_fd >= 0 && !stalled && (rc <= 0 || (fds[1].revents & POLLIN) == 0)) {
-        empty_t = t;  // nothing unread when poll returned
-      }
       if (rc > 0) {
         if ((fds[0].revents & POLLIN) != 0) accept_client();
         if (n > 1 && client_fd == fds[1].fd) {
           if ((fds[1].revents & (POLLERR | POLLHUP | POLLNVAL | POLLRDHUP)) != 0 &&
               (fds[1].revents & POLLIN) == 0) {
             drop_client();
-          } else if ((fds[1].revents & POLLIN) != 0 && !stalled) {
-            on_readable();
-            t = std::max(t, floor_t);
           }
         }
+      }
+      // Read whatever has arrived up to now, poll's event or not, before the model advances to
+      // t: a frame that came between poll's return and t is handled at its arrival, not after
+      // ticks that already ran past it (seen under ASan: a 0.12 mm corner cut).
+      if (client_fd >= 0 && !stalled) {
+        on_readable();
+        t = std::max(t, floor_t);
       }
       std::vector<std::string> pushes;
       {
