@@ -60,6 +60,7 @@
 #include <cstdint>
 #include <exception>
 #include <functional>
+#include <limits>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -130,6 +131,13 @@ inline int current_cpu() {
 #else
   return -1;
 #endif
+}
+
+/// `seconds` clamped to [0, most] as a steady-clock duration (the options' times).
+inline std::chrono::steady_clock::duration steady_duration(
+    double seconds, double most = std::numeric_limits<double>::infinity()) {
+  return std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+      std::chrono::duration<double>(std::max(0.0, std::min(seconds, most))));
 }
 
 /// A spin-wait hint to the CPU.
@@ -307,9 +315,7 @@ class Stream {
     worker_ = std::thread([this] {
       started_.store(true, std::memory_order_release);
       const auto until =
-          std::chrono::steady_clock::now() +
-          std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-              std::chrono::duration<double>(std::max(0.0, std::min(o_.ready_spin, 1.0))));
+          std::chrono::steady_clock::now() + detail::steady_duration(o_.ready_spin, 1.0);
       while (!posted_.load(std::memory_order_acquire) && std::chrono::steady_clock::now() < until) {
         std::this_thread::yield();
       }
@@ -372,8 +378,7 @@ class Stream {
     // first chunk.
     std::function<void()> session([&] {
       r.session_start = std::chrono::duration<double>(clock::now() - t0).count();
-      const auto period =
-          std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(o_.period));
+      const auto period = detail::steady_duration(o_.period);
       // Room for 2^16 periods' lateness (11 min at 10 ms), its first page touched, before the
       // first send: no allocation (the thread's first: a fresh malloc arena) and no page fault
       // (12–14 µs on a VM) between the first push and its send.
@@ -382,10 +387,8 @@ class Stream {
       late.push_back(0);
       late.clear();
       std::optional<SinkError> err;
-      const auto spin = std::chrono::duration_cast<clock::duration>(
-          std::chrono::duration<double>(std::max(0.0, o_.spin)));
-      const auto start_spin = std::chrono::duration_cast<clock::duration>(
-          std::chrono::duration<double>(std::max(0.0, std::min(o_.start_spin, 1.0))));
+      const auto spin = detail::steady_duration(o_.spin);
+      const auto start_spin = detail::steady_duration(o_.start_spin, 1.0);
       RealtimeScope rt(o_.realtime_priority);
       r.realtime = rt.active;
       r.realtime_asked = o_.realtime_priority > 0;

@@ -174,21 +174,30 @@ struct Client::Impl {
     return dispatch_events();
   }
 
-  Result<Message> request(const std::string& wire_text, const ReplyKey& key) {
+  // Sends a request and arms the wait for the reply with `key` (a pending
+  // send_arm_state_query() is cancelled).
+  Status start_request(const std::string& wire_text, const ReplyKey& key) {
     if (fd < 0)
       return Status::failure(StatusCode::not_connected, "not connected (" + key.name + ")");
     // Drain what is already there so an old message is not taken for this reply.
     if (Status s = poll_now(); !s.ok()) return s;
-    query_sent.reset();  // a pending send_arm_state_query() is cancelled
+    query_sent.reset();
     waiting = key;
     reply.reset();
-    if (Status s = send_all(wire_text, key.name.c_str()); !s.ok()) return s;
+    return send_all(wire_text, key.name.c_str());
+  }
+
+  // No reply with `key` within the reply timeout: the link is closed.
+  Status no_reply(const ReplyKey& key) {
+    return fail_link(StatusCode::timeout,
+                     "no reply '" + key.name + "' within " + ms_text(opt.reply_timeout));
+  }
+
+  Result<Message> request(const std::string& wire_text, const ReplyKey& key) {
+    if (Status s = start_request(wire_text, key); !s.ok()) return s;
     const auto deadline = Clock::now() + opt.reply_timeout;
     while (!reply) {
-      if (Clock::now() >= deadline) {
-        return fail_link(StatusCode::timeout,
-                         "no reply '" + key.name + "' within " + ms_text(opt.reply_timeout));
-      }
+      if (Clock::now() >= deadline) return no_reply(key);
       bool got = false;
       if (Status s = read_once(deadline, got); !s.ok()) return s;
     }
@@ -304,18 +313,12 @@ Result<ArmState> Client::get_current_arm_state() {
 
 Status Client::send_arm_state_query() {
   detail::require(!impl_->query_sent, "Client::send_arm_state_query: a query is already pending");
-  Impl& m = *impl_;
-  if (m.fd < 0) {
-    return Status::failure(StatusCode::not_connected, "not connected (current_arm_state)");
-  }
-  if (Status s = m.poll_now(); !s.ok()) return s;  // an old reply is not taken for this one
-  m.waiting = ReplyKey{true, "current_arm_state"};
-  m.reply.reset();
-  if (Status s = m.send_all(encode_command("get_current_arm_state"), "current_arm_state");
+  if (Status s = impl_->start_request(encode_command("get_current_arm_state"),
+                                      ReplyKey{true, "current_arm_state"});
       !s.ok()) {
     return s;
   }
-  m.query_sent = Clock::now();
+  impl_->query_sent = Clock::now();
   return Status::success();
 }
 
@@ -330,9 +333,7 @@ std::optional<Result<ArmState>> Client::take_arm_state() {
     return r;
   }
   if (Clock::now() - *m.query_sent >= m.opt.reply_timeout) {
-    return Result<ArmState>(
-        m.fail_link(StatusCode::timeout,
-                    "no reply 'current_arm_state' within " + ms_text(m.opt.reply_timeout)));
+    return Result<ArmState>(m.no_reply(*m.waiting));
   }
   return std::nullopt;
 }

@@ -198,24 +198,24 @@ struct SimServer::Impl {
       Pending p = std::move(pending.front());
       pending.pop_front();
       const FrameEvent& ev = p.ev;
+      const std::uint64_t k = ++msg_count;
       double t = 0;
+      bool hold = false;
+      std::vector<std::string> replies;
       {
         std::lock_guard<std::mutex> lock(mu);
         t = std::max({p.t, floor_t, core.now()});
         if (t_read - t >= kLateRead) ++core.counters().late_reads;
-      }
-      floor_t = t;
-      const std::uint64_t k = ++msg_count;
-      std::vector<std::string> replies;
-      {
-        std::lock_guard<std::mutex> lock(mu);
         if (ev.is_message()) {
           const int injected = k == faults.error_at ? faults.error_code : 0;
           replies = core.handle(ev.text, t, k, injected);
         } else {
           ++core.counters().framing_errors;
         }
+        hold = faults.hold_after_frame != 0 && !held &&
+               core.counters().pass_through >= faults.hold_after_frame;
       }
+      floor_t = t;
       if (k == faults.malformed_reply_at) {
         if (replies.empty()) {
           replies.push_back(R"({"state":"joint_state","joint":[0,0,)");
@@ -229,16 +229,9 @@ struct SimServer::Impl {
         drop_client();
         return;
       }
-      if (faults.hold_after_frame != 0 && !held) {
-        bool due = false;
-        {
-          std::lock_guard<std::mutex> lock(mu);
-          due = core.counters().pass_through >= faults.hold_after_frame;
-        }
-        if (due) {
-          held = true;
-          std::this_thread::sleep_for(std::chrono::duration<double>(faults.hold_seconds));
-        }
+      if (hold) {
+        held = true;
+        std::this_thread::sleep_for(std::chrono::duration<double>(faults.hold_seconds));
       }
       if (faults.stall_after != 0 && k == faults.stall_after) {
         if (!flush(t, true)) drop_client();  // the replies up to message N still go out

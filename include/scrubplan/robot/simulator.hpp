@@ -186,10 +186,12 @@ class SimCore {
 /// Arrival times: a real controller runs on its own CPU and executes a frame from when it
 /// arrives; this thread shares the machine and may run late (a loaded machine, a VM whose vCPU
 /// the host does not run for tens of milliseconds), and would then read several frames at once
-/// and chase the newest. So the client socket has SO_TIMESTAMPNS on, the server reads one line
-/// per recvmsg, and each message is handled at the time the kernel received its last line (never
-/// before the previous message, a stall's end or the model's clock) — the ticks up to it run
-/// first, with the target before it. Without a stamp (the option refused) the read time is used.
+/// and chase the newest. So the client socket has SO_TIMESTAMPNS on and each message is handled
+/// at the time the kernel received it: a read's stamp is its newest bytes' receive time, and the
+/// frames one read completes (the kernel coalesces what arrives unread, keeping the newest stamp)
+/// are spread evenly back to when the socket was last seen empty. Never before the previous
+/// message, a stall's end or the model's clock; the ticks up to each arrival run first, with the
+/// target before it. Without a stamp (the option refused) the read time is used.
 class SimServer {
  public:
   explicit SimServer(SimConfig config);
