@@ -1322,17 +1322,17 @@ TEST_CASE(
     "setpoint",
     "[streaming][threads][e2e][fault]") {
   // The same right angle, sent on time; the simulator's own thread sleeps after the frame two
-  // before the corner (as when the host does not run its vCPU): 15 ms — the next frame is read
-  // 5 ms after it arrived —, or 40 ms — the next four, the corner among them, are read at once
+  // before the corner (as when the host does not run its vCPU): 18 ms — the next frame is read
+  // 8 ms after it arrived —, or 40 ms — the next four, the corner among them, are read at once
   // (the kernel coalesces them and stamps them with the newest's time). Handled at their read
-  // time, the one frame would be taken 5 ms late, and the four would be chased at the speed cap,
+  // time, the one frame would be taken 8 ms late, and the four would be chased at the speed cap,
   // cutting the corner by 0.21 mm (measured with read times). Handled from the kernel's receive
-  // time (15 ms), spread back to when the socket was last seen empty (40 ms), the controller
+  // time (18 ms), spread back to when the socket was last seen empty (40 ms), the controller
   // moves as it would have on its own CPU: each mechanism alone fails one of the two holds.
   const double T = 0.01;
   const std::size_t n = 100, corner = 50;
   const auto motion = corner_motion(n, corner);
-  for (const auto hold : {15ms, 40ms}) {
+  for (const auto hold : {18ms, 40ms}) {
     for (const int gen : {2, 3}) {
       CAPTURE(hold.count(), gen);
       SimFaults f;
@@ -1353,7 +1353,7 @@ TEST_CASE(
       check_prefix(lb.received(), motion, n);
       const auto counters = lb.sim.counters();
       CHECK(counters.pass_through == n);
-      CHECK(counters.late_reads >= (hold == 15ms ? 1 : 3));  // read ≥ 1 ms after arriving
+      CHECK(counters.late_reads >= (hold == 18ms ? 1 : 3));  // read ≥ 1 ms after arriving
       // The frames' times in the command log across the hold: as far apart as the client sent
       // them (a period, unless the stream itself slipped), not bunched at the hold's end.
       std::vector<double> t_frames;
@@ -1367,8 +1367,10 @@ TEST_CASE(
         const double sent = sink.sent_at[k + 1] - sink.sent_at[k];
         worst = std::max(worst, std::abs(sim - sent));
       }
-      CHECK(worst <= 0.003);  // hold 40 ms, times of the read: 10 ms; 15 ms: 5 ms
-      // The flange: the 40 ms hold cuts 0.21 mm with read times. The 15 ms one cuts less than
+      // Bound: with read times the error is 30 ms (40 ms hold) and 8 ms (18 ms); under TSan the
+      // client's own timestamps of its sends jitter by up to 3.7 ms (CI of 407ba38).
+      CHECK(worst <= 0.004);
+      // The flange: the 40 ms hold cuts 0.21 mm with read times. The 18 ms one cuts less than
       // the bound even then (the timing above is what fails): its bound leaves room for the
       // client's own send jitter at the corner under ASan (0.12–0.125 mm in 3 of 16 runs, the
       // timing within 3 ms; attributed to a compressed send interval, not proven).
@@ -1377,7 +1379,7 @@ TEST_CASE(
         intervals << (sink.sent_at[k + 1] - sink.sent_at[k]) * 1e3 << " ";
       }
       INFO("client send intervals around the corner (ms): " << intervals.str());
-      CHECK(flange_deviation(lb, motion) <= (hold == 15ms ? 0.2e-3 : 0.1e-3));
+      CHECK(flange_deviation(lb, motion) <= (hold == 18ms ? 0.2e-3 : 0.1e-3));
     }
   }
 }
