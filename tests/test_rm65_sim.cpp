@@ -67,6 +67,35 @@ double run_until_push(SimCore& core, double t_from, double t_max, bool* arrived 
   return -1;
 }
 
+// A corner in joint space: J1 rises 0.2° a frame for `corner` frames, then J5 falls 0.2° a frame.
+std::vector<Joints> corner_setpoints(int n, int corner) {
+  std::vector<Joints> setpoints;
+  Joints q = kHome;
+  for (int i = 1; i <= n; ++i) {
+    (i <= corner ? q[0] : q[4]) += (i <= corner ? 0.2 : -0.2) * kDeg;
+    setpoints.push_back(q);
+  }
+  return setpoints;
+}
+
+// The largest distance (rad) of an executed tick from the joint-space polyline kHome →
+// setpoints[0] → ….
+double polyline_distance(const std::vector<ExecRecord>& log, const std::vector<Joints>& setpoints) {
+  std::vector<Joints> poly{kHome};
+  poly.insert(poly.end(), setpoints.begin(), setpoints.end());
+  double worst = 0;
+  for (const ExecRecord& r : log) {
+    double d = std::numeric_limits<double>::infinity();
+    for (std::size_t k = 0; k + 1 < poly.size(); ++k) {
+      const Joints ab = poly[k + 1] - poly[k];
+      const double u = std::clamp((r.q - poly[k]).dot(ab) / ab.squaredNorm(), 0.0, 1.0);
+      d = std::min(d, (r.q - poly[k] - u * ab).norm());
+    }
+    worst = std::max(worst, d);
+  }
+  return worst;
+}
+
 }  // namespace
 
 TEST_CASE("sim: movej arrives in the time of the v% trapezoid", "[robot][sim]") {
@@ -191,12 +220,7 @@ TEST_CASE("sim: a late pass-through frame is reached, not cut across", "[robot][
   // the corner.
   const double period = 0.01;
   const int n = 40, corner = 20;
-  std::vector<Joints> setpoints;
-  Joints q = kHome;
-  for (int i = 1; i <= n; ++i) {
-    (i <= corner ? q[0] : q[4]) += (i <= corner ? 0.2 : -0.2) * kDeg;
-    setpoints.push_back(q);
-  }
+  const std::vector<Joints> setpoints = corner_setpoints(n, corner);
   for (const double delay : {0.0, 0.005, 0.03}) {
     CAPTURE(delay);
     SimCore core(config(3));
@@ -213,20 +237,33 @@ TEST_CASE("sim: a late pass-through frame is reached, not cut across", "[robot][
     }
     CHECK(next == setpoints.size());
     // Every executed tick lies on the polyline kHome → setpoints[0] → … (joint space).
-    std::vector<Joints> poly{kHome};
-    poly.insert(poly.end(), setpoints.begin(), setpoints.end());
-    double worst = 0;
-    for (const ExecRecord& r : log) {
-      double d = std::numeric_limits<double>::infinity();
-      for (std::size_t k = 0; k + 1 < poly.size(); ++k) {
-        const Joints ab = poly[k + 1] - poly[k];
-        const double u = std::clamp((r.q - poly[k]).dot(ab) / ab.squaredNorm(), 0.0, 1.0);
-        d = std::min(d, (r.q - poly[k] - u * ab).norm());
-      }
-      worst = std::max(worst, d);
-    }
-    CHECK(worst <= 1e-12);
+    CHECK(polyline_distance(log, setpoints) <= 1e-12);
   }
+}
+
+TEST_CASE("sim: a frame a little early takes over a step short by that little, not by a tick",
+          "[robot][sim]") {
+  // The same corner, every frame 0.1 ms after a 2 ms tick, but the corner's own frame 0.16 ms
+  // early (send jitter): it comes 0.06 ms before the tick that would finish the step before it.
+  // Sampled only at the ticks, high follow would still be a tick's fifth of that step short and
+  // cut it across (0.14 of a step from the polyline); sampled at the frame's time it is 1.6 %
+  // short. Truth: the joint-space polyline through the setpoints.
+  const double period = 0.01;
+  const int n = 40, corner = 20;
+  const std::vector<Joints> setpoints = corner_setpoints(n, corner);
+  SimCore core(config(3));
+  for (int i = 0; i < n; ++i) {
+    const double t = (i + 1) * period + 0.0001 - (i == corner ? 0.00016 : 0.0);
+    core.handle(encode_movej_canfd(setpoints[std::size_t(i)], true), t);
+  }
+  core.advance((n + 10) * period);
+  const double worst = polyline_distance(core.executed(), setpoints);
+  const double step = 0.2 * kDeg;
+  // 1.6 % of the step left, cut across the right angle: 0.016 · step / √2 from the polyline.
+  CHECK(worst <= 0.02 * step);
+  CHECK(worst >= 0.005 * step);  // the early frame did take over before the step was done
+  // The arm still ends on the last setpoint.
+  CHECK((core.executed().back().q - setpoints.back()).cwiseAbs().maxCoeff() <= 1e-12);
 }
 
 TEST_CASE("sim: pause holds, continue arrives, stop halts", "[robot][sim]") {

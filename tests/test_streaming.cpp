@@ -1361,25 +1361,32 @@ TEST_CASE(
         if (c.command == "movej_canfd") t_frames.push_back(c.t);
       }
       REQUIRE(t_frames.size() == n);
-      double worst = 0;
+      double worst = 0, irregular = 0;
+      std::ostringstream intervals, sim_intervals;
       for (std::size_t k = corner - 2; k < corner + 4; ++k) {
         const double sim = t_frames[k + 1] - t_frames[k];
         const double sent = sink.sent_at[k + 1] - sink.sent_at[k];
         worst = std::max(worst, std::abs(sim - sent));
-      }
-      // Bound: with read times the error is 30 ms (40 ms hold) and 8 ms (18 ms); under TSan the
-      // client's own timestamps of its sends jitter by up to 3.7 ms (CI of 407ba38).
-      CHECK(worst <= 0.004);
-      // The flange: the 40 ms hold cuts 0.21 mm with read times. The 18 ms one cuts less than
-      // the bound even then (the timing above is what fails): its bound leaves room for the
-      // client's own send jitter at the corner under ASan (0.12–0.125 mm in 3 of 16 runs, the
-      // timing within 3 ms; attributed to a compressed send interval, not proven).
-      std::ostringstream intervals;
-      for (std::size_t k = corner - 2; k < corner + 4; ++k) {
-        intervals << (sink.sent_at[k + 1] - sink.sent_at[k]) * 1e3 << " ";
+        irregular = std::max(irregular, std::abs(sent - T));
+        intervals << sent * 1e3 << " ";
+        sim_intervals << sim * 1e3 << " ";
       }
       INFO("client send intervals around the corner (ms): " << intervals.str());
-      CHECK(flange_deviation(lb, motion) <= (hold == 18ms ? 0.2e-3 : 0.1e-3));
+      INFO("the simulator's frame intervals (ms): " << sim_intervals.str());
+      // Bound: with read times the error is 30 ms (40 ms hold) and 8 ms (18 ms). Under TSan the
+      // client's own timestamps of its sends jitter by up to 3.7 ms (CI of 407ba38); under ASan
+      // with the other core busy the simulator's thread, itself late into the 18 ms hold, now and
+      // then finds the next frame in the socket too, and the two share one stamp (4.0 ms, 1 of
+      // 40 runs).
+      CHECK(worst <= 0.005);
+      // The flange: the 40 ms hold cuts 0.21 mm with read times; on time it is 0.45 µm from the
+      // polyline. That holds for sends a period apart: a send the client itself makes late (3 ms
+      // under ASan with the other core busy, then one on time 6.9 ms later) is reached a period
+      // after it and cut across by the next, as a controller would (0.19 mm) — such a run is held
+      // to the e2e tracking bound only. (Before the simulator's high follow was sampled at the
+      // frames' own times, a frame 0.06 ms early against the tick that would have finished the
+      // step before it cut the corner by the tick's share, 0.12–0.19 mm with sends regular.)
+      CHECK(flange_deviation(lb, motion) <= (irregular <= 1e-3 ? 0.1e-3 : 0.5e-3));
     }
   }
 }

@@ -117,7 +117,10 @@ struct SimCore::Impl {
   bool canfd = false;
   bool follow = true;
   Joints canfd_target;
-  Joints canfd_vel = Joints::Zero();
+  // High follow: the straight line in joint space from canfd_from (the joints at canfd_t0, when
+  // the frame came) to canfd_target, covered in canfd_interval; q_t is the time of q.
+  Joints canfd_from = Joints::Zero();
+  double canfd_t0 = 0, canfd_interval = 0.01, q_t = 0;
   double last_frame_t = -kInf;
   // The last intervals between pass-through frames (a ring): their median is the stream's
   // nominal period, the longest a high-follow setpoint is paced over.
@@ -249,20 +252,18 @@ struct SimCore::Impl {
     std::string mode = "idle";
     if (canfd) {
       mode = "canfd";
-      for (int i = 0; i < 6; ++i) {
-        const double err = canfd_target[i] - q[i];
-        double d = 0;
-        if (follow) {
-          d = canfd_vel[i] * dt;
-          if (std::abs(d) >= std::abs(err) || d * err <= 0) d = err;
-        } else {
-          d = err * (1.0 - std::exp(-dt / cfg.low_follow_time_constant_s));
-        }
-        const double cap = vmax[i] * dt;
-        if (std::abs(err) <= 1e-12 || (std::abs(d - err) == 0 && std::abs(err) <= cap)) {
-          q[i] = canfd_target[i];  // arrived (exactly, not q + (target − q))
-        } else {
-          q[i] += std::clamp(d, -cap, cap);
+      if (follow) {
+        follow_to(t);
+      } else {
+        for (int i = 0; i < 6; ++i) {
+          const double err = canfd_target[i] - q[i];
+          const double d = err * (1.0 - std::exp(-dt / cfg.low_follow_time_constant_s));
+          const double cap = vmax[i] * dt;
+          if (std::abs(err) <= 1e-12 || (std::abs(d - err) == 0 && std::abs(err) <= cap)) {
+            q[i] = canfd_target[i];  // arrived (exactly, not q + (target − q))
+          } else {
+            q[i] += std::clamp(d, -cap, cap);
+          }
         }
       }
     } else if (!queue.empty()) {
@@ -284,6 +285,7 @@ struct SimCore::Impl {
         }
       }
     }
+    q_t = t;
     const bool changed = (q - last_logged).cwiseAbs().maxCoeff() > 0;
     if (changed || mode != last_mode) log_exec(t, mode);
     last_logged = q;
@@ -456,11 +458,38 @@ struct SimCore::Impl {
     return *mid;
   }
 
+  // High follow at time t (a tick, or a frame's arrival between ticks): the point of the current
+  // line at t, approached at most at the joint speed limits over the time since q_t. Sampled at
+  // the frame's own time, not at the tick before it: a frame that arrives a little early (send
+  // jitter) leaves the previous step short by that little, not by the tick's share of it.
+  void follow_to(double t) {
+    const double s = std::clamp((t - canfd_t0) / canfd_interval, 0.0, 1.0);
+    const double dt = std::max(t - q_t, 0.0);
+    for (int i = 0; i < 6; ++i) {
+      const double want =
+          s >= 1.0 ? canfd_target[i] : canfd_from[i] + s * (canfd_target[i] - canfd_from[i]);
+      const double err = want - q[i];
+      const double cap = vmax[i] * dt;
+      q[i] = std::abs(err) <= cap ? want : q[i] + std::copysign(cap, err);
+    }
+    q_t = std::max(q_t, t);
+  }
+
   // High follow reaches a setpoint in the interval since the previous frame, but never slower
   // than the stream's nominal period: a frame that comes late (the client's send was held back)
   // is reached one period after it arrives, not spread over the whole gap — which would leave the
   // arm short of it when the next frame, a period later, takes over, and cut the corner there.
   void set_canfd_target(const Joints& target, bool follow_flag, double t) {
+    // Where the previous line had got to when this frame came (logged: a setpoint is often
+    // reached at that instant, between two ticks).
+    if (canfd && follow) {
+      follow_to(t);
+      if ((q - last_logged).cwiseAbs().maxCoeff() > 0) {
+        log_exec(t, "canfd");
+        last_logged = q;
+        last_mode = "canfd";
+      }
+    }
     if (!canfd) {
       halt_planned(true);
       canfd = true;
@@ -476,7 +505,9 @@ struct SimCore::Impl {
       interval = std::clamp(std::min(since, nominal_frame_interval()), cfg.tick_s,
                             cfg.max_frame_interval_s);
     }
-    canfd_vel = (canfd_target - q) / interval;
+    canfd_from = q;
+    canfd_t0 = t;
+    canfd_interval = interval;
     last_frame_t = t;
   }
 
@@ -604,11 +635,7 @@ struct SimCore::Impl {
       ack(name, "arm_stop", true);
     } else if (name == "set_arm_slow_stop" || name == "set_arm_pause") {
       const bool hold = name == "set_arm_pause";
-      if (canfd) {  // pass-through: finish the step to the last setpoint, then hold
-        canfd_vel = canfd_vel.cwiseMin(vmax).cwiseMax(-vmax);
-      } else {
-        brake(hold);
-      }
+      if (!canfd) brake(hold);  // pass-through: finish the step to the last setpoint, then hold
       ack(name, hold ? "arm_pause" : "arm_slow_stop", true);
     } else if (name == "set_arm_continue") {
       if (!queue.empty() && queue.front().paused) {
