@@ -28,6 +28,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -58,8 +59,14 @@ bool is_rotation(const Eigen::Matrix3<Scalar>& R, Scalar tol = rotation_toleranc
   if (!R.allFinite()) {
     return false;
   }
-  const Scalar err = (R.transpose() * R - Eigen::Matrix3<Scalar>::Identity()).cwiseAbs().maxCoeff();
-  return err <= tol && R.determinant() > Scalar(0);
+  // RᵀR − I is symmetric: its diagonal and upper triangle, the column dot products; the
+  // determinant as the triple product c0 · (c1 × c2).
+  const auto c0 = R.col(0), c1 = R.col(1), c2 = R.col(2);
+  const Scalar err =
+      std::max({std::abs(c0.squaredNorm() - Scalar(1)), std::abs(c1.squaredNorm() - Scalar(1)),
+                std::abs(c2.squaredNorm() - Scalar(1)), std::abs(c0.dot(c1)), std::abs(c0.dot(c2)),
+                std::abs(c1.dot(c2))});
+  return err <= tol && c0.dot(c1.cross(c2)) > Scalar(0);
 }
 
 /// True when the pose's linear part is a rotation (is_rotation) and its translation is finite.

@@ -529,11 +529,11 @@ BranchChoice<Scalar> select_branch(const Model<Scalar>& m, const IkResult<Scalar
 
 /// select_branch(m, inverse(m, base_T_flange, previous, options), previous, options), the same
 /// choice to the last bit, cheaper along a path: it first solves `previous`'s own branch alone
-/// (shoulder from the sign of u, elbow from q3, wrist from q5) and keeps it when no other branch
-/// can be nearer — every other branch differs from it by π in q1 (shoulder) or q4 (wrist), or by
-/// 2|q3| in q3 (elbow), so a step below half of min(π, 2|q3|) wins outright. Otherwise (a large
-/// step, near the elbow, shoulder or wrist singularity, a branch leaving the limits) it solves
-/// all 8 branches. index is the branch number.
+/// (shoulder: the one whose q1 is nearer, elbow from q3, wrist from q5) and keeps it when no other
+/// branch can be nearer — every other branch differs from it by π in q1 (shoulder) or q4 (wrist),
+/// or by 2|q3| in q3 (elbow), so a step below half of min(π, 2|q3|) wins outright. Otherwise (a
+/// large step, near the elbow, shoulder or wrist singularity, a branch leaving the limits) it
+/// solves all 8 branches. index is the branch number.
 /// @throws Error if base_T_flange is not rigid or previous not finite.
 template <typename Scalar>
 BranchChoice<Scalar> inverse_nearest(const Model<Scalar>& m, const Pose3<Scalar>& base_T_flange,
@@ -545,11 +545,14 @@ BranchChoice<Scalar> inverse_nearest(const Model<Scalar>& m, const Pose3<Scalar>
                              previous.transpose());
   const auto p = detail::ik_pose<Scalar>(m, base_T_flange, previous, options.singular_tolerance);
   detail::IkShoulder<Scalar> a;
-  // u = a2·cos θ2 + d4·sin(θ2 + θ3) of `previous` (θ2 = q2 + π/2, θ3 = q3 + π/2).
-  const int sh =
-      -m.a2() * std::sin(previous[1]) - m.d4() * std::sin(previous[1] + previous[2]) > Scalar(0)
-          ? 1
-          : 0;
+  // The shoulder whose θ1 is nearer previous q1 (the two differ by π; without trigonometry):
+  // where the step passes the test below (< π/2 in every joint) that is previous's own.
+  Scalar d1 = p.theta1_plus - previous[0];
+  if (std::abs(d1) > Scalar(EIGEN_PI)) {
+    d1 -= Scalar(2 * EIGEN_PI) * std::round(d1 / Scalar(2 * EIGEN_PI));
+  }
+  d1 = std::abs(d1);
+  const int sh = d1 <= Scalar(EIGEN_PI / 2) ? 1 : 0;
   if (!p.shoulder_singular && detail::ik_shoulder<Scalar>(m, p, sh, options, a)) {
     const int el = previous[2] < Scalar(0) ? 1 : 0, wr = previous[4] < Scalar(0) ? 1 : 0;
     std::array<IkSolution<Scalar>, 8> sol;
