@@ -6,9 +6,12 @@
 //                               triangulation, contour-threshold frames
 //  * BM_Plan/default_scene_stride4  the same with the automatic region on a 4-px lattice
 //  * BM_Plan/default_scene_joints   stride 4, then the RM-65-B's joints at every sample (the
-//                               default placement; each line from its first pose's most
-//                               central branch, then inverse_nearest sample to sample): the
-//                               frame → joint path, before time parameterization
+//                               default placement; solve_joints: each line from its first
+//                               pose's most central branch, then inverse_nearest sample to
+//                               sample, into a joint matrix per line): the frame → joint path,
+//                               before time parameterization
+//  * BM_Plan/default_scene_joints_inverse  the same joints by Arm::inverse per sample into a
+//                               vector of VectorXd (one allocation each): its baseline
 //  * BM_Plan/default_scene_roi  the same with a fixed pixel ROI (no automatic region)
 //  * BM_Plan/five_people_roi    the real Kinect cloud, the nearest back as a pixel ROI
 //  * BM_Plan/stages/...         the stages alone on the default scene
@@ -91,11 +94,13 @@ void BM_plan_default_stride4(benchmark::State& state) {
   run_plan(state, default_scene(), o);
 }
 
-void BM_plan_default_joints(benchmark::State& state) {
+void run_joints(benchmark::State& state, bool per_sample) {
   auto o = demo_options();
   o.auto_region.stride = 4;
   o.base_T_camera = scrubplan::default_base_T_camera(0.7);
   const auto arm = scrubplan::Arm<double>::from_rm65(scrubplan::rm65::rm65_b());
+  // solve_joints (a joint matrix per line), or per_sample: Arm::inverse sample to sample into a
+  // vector of VectorXd (the same joints; its baseline, one allocation per sample).
   std::size_t samples = 0, solved = 0;
   for (auto _ : state) {
     const auto plan = scrubplan::plan_frame(default_scene(), o);
@@ -104,13 +109,19 @@ void BM_plan_default_joints(benchmark::State& state) {
       return;
     }
     samples = solved = 0;
+    for (const auto& f : plan.frames) samples += f.report.with_pose;
+    if (!per_sample) {
+      const auto joints = scrubplan::solve_joints(plan.frames, arm);
+      for (const auto& lj : joints) solved += lj.solved_count;
+      benchmark::DoNotOptimize(joints.data());
+      continue;
+    }
     std::vector<Eigen::VectorXd> q;
     q.reserve(plan.samples());
     for (const auto& f : plan.frames) {
       const Eigen::VectorXd* prev = nullptr;
       for (const auto& smp : f.samples) {
         if (!smp.has_pose) continue;
-        ++samples;
         auto next = arm.inverse(smp.base_T_flange, prev);
         if (!next) continue;  // out of reach (the planners trim such line ends)
         q.push_back(std::move(*next));
@@ -123,6 +134,14 @@ void BM_plan_default_joints(benchmark::State& state) {
   state.counters["samples"] = static_cast<double>(samples);
   state.counters["solved"] = static_cast<double>(solved);
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * samples));
+}
+
+void BM_plan_default_joints(benchmark::State& state) {
+  run_joints(state, false);
+}
+
+void BM_plan_default_joints_inverse(benchmark::State& state) {
+  run_joints(state, true);
 }
 
 void BM_plan_default_dense(benchmark::State& state) {
@@ -177,6 +196,9 @@ BENCHMARK(BM_plan_default_stride4)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_plan_default_joints)
     ->Name("BM_Plan/default_scene_joints")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_plan_default_joints_inverse)
+    ->Name("BM_Plan/default_scene_joints_inverse")
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_plan_default_dense)
     ->Name("BM_Plan/default_scene_dense")

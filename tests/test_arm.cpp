@@ -339,3 +339,68 @@ TEST_CASE(
   CHECK_FALSE(arm.inverse(beyond, &stretched));
   CHECK(arm.inverse_all(beyond).empty());
 }
+
+TEST_CASE("solve_joints: a line's joints sample to sample, as Arm::inverse gives them") {
+  // Truth: a smooth joint curve inside the limits, its flange poses by forward kinematics; two
+  // samples without a pose and one out of reach in the middle of the line. Both the closed form
+  // and the DLS chain.
+  const auto model = scrubplan::rm65::rm65_b();
+  for (const auto& arm :
+       {scrubplan::Arm<double>::from_rm65(model),
+        scrubplan::Arm<double>::from_chain("RM-65-B (MDH chain)", model.chain())}) {
+    INFO(arm.name());
+    const Eigen::Index n = 120;
+    Eigen::VectorXd q0(6), dq(6);
+    q0 << 0.3, -0.4, 1.1, 0.2, 0.9, -0.5;
+    dq << 0.004, 0.003, -0.002, 0.005, -0.003, 0.006;
+    std::vector<scrubplan::PathFrames<double>> lines(2);
+    std::vector<Eigen::VectorXd> truth;
+    for (Eigen::Index k = 0; k < n; ++k) {
+      const Eigen::VectorXd q = q0 + double(k) * dq + 0.02 * std::sin(0.1 * double(k)) * dq;
+      truth.push_back(q);
+      scrubplan::PathSample<double> s;
+      s.has_pose = k != 40 && k != 41;
+      s.base_T_flange = arm.forward(q);
+      if (k == 70) s.base_T_flange.translation() = Eigen::Vector3d(2.0, 0.0, 0.0);  // out of reach
+      lines[std::size_t(k % 2)].samples.push_back(s);  // two interleaved lines of 60
+    }
+    const auto joints = scrubplan::solve_joints(lines, arm);
+    REQUIRE(joints.size() == 2);
+    for (std::size_t i = 0; i < 2; ++i) {
+      const auto& smp = lines[i].samples;
+      const auto& lj = joints[i];
+      REQUIRE(lj.q.rows() == 6);
+      REQUIRE(lj.q.cols() == Eigen::Index(smp.size()));
+      // The same joints as Arm::inverse() sample to sample, to the last bit.
+      std::optional<Eigen::VectorXd> prev;
+      std::size_t solved = 0;
+      for (std::size_t k = 0; k < smp.size(); ++k) {
+        const auto c = Eigen::Index(k);
+        const std::size_t index = 2 * k + i;
+        const bool expect = index != 40 && index != 41 && index != 70;
+        CHECK(bool(lj.solved[k]) == expect);
+        if (!smp[k].has_pose) {
+          CHECK(lj.q.col(c).hasNaN());
+          continue;
+        }
+        auto next = arm.inverse(smp[k].base_T_flange, prev ? &*prev : nullptr);
+        CHECK(bool(next) == bool(lj.solved[k]));
+        if (!next) {
+          CHECK(lj.q.col(c).hasNaN());
+          continue;
+        }
+        ++solved;
+        CHECK((lj.q.col(c) - *next).cwiseAbs().maxCoeff() == 0.0);
+        // And the pose, and the true joints (the curve's own branch, followed).
+        CHECK(pose_gap(arm.forward(lj.q.col(c)), smp[k].base_T_flange) <= 1e-8);
+        CHECK((lj.q.col(c) - truth[index]).cwiseAbs().maxCoeff() <= 1e-6);
+        prev = std::move(next);
+      }
+      CHECK(lj.solved_count == solved);
+    }
+  }
+  // inverse_into checks the output size.
+  const auto arm = scrubplan::Arm<double>::from_rm65(model);
+  Eigen::VectorXd five(5);
+  CHECK_THROWS_AS(arm.inverse_into(scrubplan::Pose3d::Identity(), nullptr, five), scrubplan::Error);
+}

@@ -29,6 +29,7 @@
 #include "scrubplan/pose.hpp"
 #include "scrubplan/rm65.hpp"
 #include "scrubplan/timing.hpp"
+#include "scrubplan/tool_frame.hpp"
 
 namespace scrubplan {
 
@@ -206,6 +207,30 @@ class Arm {
     return sorted;
   }
 
+  /// inverse() written into `q` (dof() values, e.g. a column of a joint matrix), continuing
+  /// `previous` (dof() values, or nullptr for none) — the same joints to the last bit, without
+  /// the Vec that inverse() allocates (RM-65 with a previous solution). False, and q unchanged,
+  /// where inverse() gives nullopt.
+  /// @throws Error if q does not have dof() rows.
+  bool inverse_into(const Pose3<Scalar>& base_T_flange, const Scalar* previous,
+                    Eigen::Ref<Vec> q) const {
+    detail::require(q.size() == dof(), "Arm::inverse_into: need ", dof(), " joints, got ",
+                    q.size());
+    if (const auto* m = std::get_if<rm65::Model<Scalar>>(&model_); m && previous) {
+      const auto c = rm65::inverse_nearest<Scalar>(
+          *m, base_T_flange,
+          rm65::Joints<Scalar>(Eigen::Map<const rm65::Joints<Scalar>>(previous)));
+      if (!c.ok()) return false;
+      q = c.q;
+      return true;
+    }
+    const Vec prev = previous ? Vec(Eigen::Map<const Vec>(previous, dof())) : Vec();
+    const auto r = inverse(base_T_flange, previous ? &prev : nullptr);
+    if (!r) return false;
+    q = *r;
+    return true;
+  }
+
   /// The IK as the callable time_parameterize() takes.
   auto ik() const {
     return [this](const Pose3<Scalar>& T, const Vec* previous) { return inverse(T, previous); };
@@ -271,5 +296,43 @@ class Arm {
   Scalar reach_ = std::numeric_limits<Scalar>::infinity();
   std::variant<SerialChain<Scalar>, rm65::Model<Scalar>> model_;
 };
+
+/// The joints of one planned line (solve_joints()): column k for sample k.
+template <typename Scalar>
+struct LineJoints {
+  /// dof() × samples (rad); NaN in the columns of samples not solved.
+  Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic> q;
+  /// 1 where sample k has a pose and the arm reaches it.
+  std::vector<std::uint8_t> solved;
+  std::size_t solved_count = 0;
+};
+
+/// The frame → joint path of a plan, before time parameterization: for each line, its first
+/// reachable posed sample by inverse(pose, nullptr) (the most central solution), each later one
+/// by inverse(pose, the last solved joints) — Arm::inverse() sample to sample, without a
+/// per-sample allocation (RM-65). Samples without a pose, or out of reach (trim_to_reach() takes
+/// those off line ends), are left unsolved and the next one continues from the last solved.
+template <typename Scalar>
+std::vector<LineJoints<Scalar>> solve_joints(const std::vector<PathFrames<Scalar>>& lines,
+                                             const Arm<Scalar>& arm) {
+  std::vector<LineJoints<Scalar>> out(lines.size());
+  for (std::size_t i = 0; i < lines.size(); ++i) {
+    const auto& samples = lines[i].samples;
+    LineJoints<Scalar>& lj = out[i];
+    lj.q.setConstant(arm.dof(), static_cast<Eigen::Index>(samples.size()),
+                     std::numeric_limits<Scalar>::quiet_NaN());
+    lj.solved.assign(samples.size(), 0);
+    const Scalar* previous = nullptr;
+    for (std::size_t k = 0; k < samples.size(); ++k) {
+      if (!samples[k].has_pose) continue;
+      const auto c = static_cast<Eigen::Index>(k);
+      if (!arm.inverse_into(samples[k].base_T_flange, previous, lj.q.col(c))) continue;
+      lj.solved[k] = 1;
+      ++lj.solved_count;
+      previous = lj.q.col(c).data();
+    }
+  }
+  return out;
+}
 
 }  // namespace scrubplan
