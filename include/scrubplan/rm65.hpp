@@ -548,11 +548,8 @@ BranchChoice<Scalar> inverse_nearest(const Model<Scalar>& m, const Pose3<Scalar>
   // The shoulder whose θ1 is nearer previous q1 (the two differ by π; without trigonometry):
   // where the step passes the test below (< π/2 in every joint) that is previous's own.
   Scalar d1 = p.theta1_plus - previous[0];
-  if (std::abs(d1) > Scalar(EIGEN_PI)) {
-    d1 -= Scalar(2 * EIGEN_PI) * std::round(d1 / Scalar(2 * EIGEN_PI));
-  }
-  d1 = std::abs(d1);
-  const int sh = d1 <= Scalar(EIGEN_PI / 2) ? 1 : 0;
+  if (std::abs(d1) > Scalar(EIGEN_PI)) d1 = scrubplan::detail::wrap_pi(d1);  // rare: no libm call
+  const int sh = std::abs(d1) <= Scalar(EIGEN_PI / 2) ? 1 : 0;
   if (!p.shoulder_singular && detail::ik_shoulder<Scalar>(m, p, sh, options, a)) {
     const int el = previous[2] < Scalar(0) ? 1 : 0, wr = previous[4] < Scalar(0) ? 1 : 0;
     std::array<IkSolution<Scalar>, 8> sol;

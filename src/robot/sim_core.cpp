@@ -178,6 +178,13 @@ struct SimCore::Impl {
   const Pose3d& flange_T_tool() const { return tools.at(tool); }
 
   // ---- logging ----
+  // An executed record at t when the joints or the mode changed since the last one.
+  void log_if_changed(double t, const std::string& mode) {
+    if ((q - last_logged).cwiseAbs().maxCoeff() > 0 || mode != last_mode) log_exec(t, mode);
+    last_logged = q;
+    last_mode = mode;
+  }
+
   void log_exec(double t, const std::string& mode) {
     const Pose3d T = cfg.arm->forward(q);
     if (exec_csv.is_open()) {
@@ -286,10 +293,7 @@ struct SimCore::Impl {
       }
     }
     q_t = t;
-    const bool changed = (q - last_logged).cwiseAbs().maxCoeff() > 0;
-    if (changed || mode != last_mode) log_exec(t, mode);
-    last_logged = q;
-    last_mode = mode;
+    log_if_changed(t, mode);
   }
 
   void advance(double t) {
@@ -484,11 +488,7 @@ struct SimCore::Impl {
     // reached at that instant, between two ticks).
     if (canfd && follow) {
       follow_to(t);
-      if ((q - last_logged).cwiseAbs().maxCoeff() > 0) {
-        log_exec(t, "canfd");
-        last_logged = q;
-        last_mode = "canfd";
-      }
+      log_if_changed(t, "canfd");
     }
     if (!canfd) {
       halt_planned(true);

@@ -292,7 +292,7 @@ struct SimServer::Impl {
       }
       // Read whatever has arrived up to now, poll's event or not, before the model advances to
       // t: a frame that came between poll's return and t is handled at its arrival, not after
-      // ticks that already ran past it (seen under ASan: a 0.12 mm corner cut).
+      // ticks that already ran past it.
       if (client_fd >= 0 && !stalled) {
         on_readable();
         t = std::max(t, floor_t);
