@@ -85,3 +85,56 @@ TEST_CASE("estimate_intrinsics recovers the camera of a deprojected cloud") {
   CHECK_FALSE(scrubplan::estimate_intrinsics(shuffled, 0.05));
   CHECK_FALSE(scrubplan::estimate_intrinsics(scrubplan::PointCloud<double>(8, 6)));
 }
+
+TEST_CASE("DepthView reads a depth image as deproject's cloud, to the bit, without making it") {
+  const scrubplan::PinholeIntrinsics<double> K{64, 48, 525, 530, 31.5, 24.25};
+  scrubplan::DepthImage im{64, 48, std::vector<std::uint16_t>(64 * 48, 0)};
+  std::mt19937_64 rng(7);
+  std::uniform_int_distribution<int> D(0, 4000);
+  for (auto& d : im.data) d = std::uint16_t(D(rng) < 300 ? 0 : D(rng) + 1);
+  const double scale = 0.00025;
+  const scrubplan::DepthView<double> view(im, K, scale);
+  const auto cloud = scrubplan::deproject(im, K, scale);
+  CHECK(view.width == 64);
+  CHECK(view.height == 48);
+  CHECK(view.size() == cloud.size());
+  CHECK(view.organized());
+  std::size_t invalid = 0;
+  for (std::size_t v = 0; v < 48; ++v) {
+    for (std::size_t u = 0; u < 64; ++u) {
+      const std::size_t i = v * 64 + u;
+      const Eigen::Vector3d p = view.point(u, v), q = cloud.points[i];
+      CHECK(view.valid(i) == cloud.valid(i));
+      if (!cloud.valid(i)) {
+        ++invalid;
+        CHECK(std::isnan(p.x()));
+        CHECK(std::isnan(p.y()));
+        CHECK(std::isnan(view.z(i)));
+        continue;
+      }
+      // Bit for bit, and the pinhole model itself (an independent formula, to rounding).
+      CHECK(p.x() == q.x());
+      CHECK(p.y() == q.y());
+      CHECK(p.z() == q.z());
+      CHECK(view.z(i) == q.z());
+      const double z = im.data[i] * scale;
+      CHECK(p.x() == Approx((double(u) - 31.5) * z / 525).margin(1e-15));
+      CHECK(p.y() == Approx((double(v) - 24.25) * z / 530).margin(1e-15));
+    }
+  }
+  CHECK(invalid > 100);
+  CHECK(view.ray_x(0) == (0 - 31.5) / 525);
+  // Float views deproject in float, as deproject<float> does.
+  const scrubplan::PinholeIntrinsics<float> Kf{64, 48, 525, 530, 31.5f, 24.25f};
+  const scrubplan::DepthView<float> fview(im, Kf, 0.00025f);
+  const auto fcloud = scrubplan::deproject(im, Kf, 0.00025f);
+  CHECK(fview.point(10, 20).x() == fcloud.at(10, 20).x());
+  // Bad frames are errors, as deproject's.
+  auto bad = K;
+  bad.width = 65;
+  CHECK_THROWS_AS(scrubplan::DepthView<double>(im, bad, scale), scrubplan::Error);
+  CHECK_THROWS_AS(scrubplan::DepthView<double>(im, K, 0.0), scrubplan::Error);
+  CHECK_THROWS_AS(scrubplan::DepthView<double>(im, K, std::nan("")), scrubplan::Error);
+  scrubplan::DepthImage short_image{64, 48, std::vector<std::uint16_t>(10, 0)};
+  CHECK_THROWS_AS(scrubplan::DepthView<double>(short_image, K, scale), scrubplan::Error);
+}

@@ -8,6 +8,8 @@
 #include <numeric>
 #include <random>
 
+#include "scrubplan/io/depth_image.hpp"
+#include "scrubplan/io/intrinsics.hpp"
 #include "scrubplan/io/pcd.hpp"
 #include "support/analytic_scene.hpp"
 #include "support/back_scene.hpp"
@@ -409,4 +411,112 @@ TEST_CASE("AutoRegionRows reports no region as auto_region does") {
   CHECK(eroded.message().find("vanishes") != std::string::npos);
   CHECK(eroded.mask().count == 0);
   CHECK(eroded.message() == scrubplan::auto_region(back.render.camera_p, o).message);
+}
+
+namespace {
+
+// A depth frame and its intrinsics, as a camera delivers them.
+struct DepthFrame {
+  const char* name;
+  scrubplan::DepthImage image;
+  scrubplan::PinholeIntrinsics<double> K;
+  double scale;
+};
+
+std::vector<DepthFrame> depth_frames() {
+  std::vector<DepthFrame> out;
+  const auto& back = scrubplan::test::back_scene();
+  // The rendered back quantized to 1 mm (a D435's depth unit), and the real Kinect frame.
+  out.push_back(
+      {"rendered back, 1 mm", back.render.depth_image(0.001), back.render.intrinsics, 0.001});
+  const std::string dir = std::string(SCRUBPLAN_DATA_DIR) + "/pcl_kinect/";
+  auto tiff = scrubplan::io::read_depth_image(dir + "frame_20121214T142256.332395_depth.tiff");
+  auto xml = scrubplan::io::read_intrinsics(dir + "frame_20121214T142256.332395.xml");
+  REQUIRE(tiff);
+  REQUIRE(xml);
+  auto K = xml.value().K;
+  K.width = tiff.value().width;
+  K.height = tiff.value().height;
+  out.push_back({"Kinect depth TIFF", tiff.value(), K, xml.value().depth_scale});
+  return out;
+}
+
+void require_same_mask(const scrubplan::RegionMask& a, const scrubplan::RegionMask& b) {
+  REQUIRE(a.width == b.width);
+  REQUIRE(a.height == b.height);
+  CHECK(a.count == b.count);
+  CHECK(a.bounds.u0 == b.bounds.u0);
+  CHECK(a.bounds.v0 == b.bounds.v0);
+  CHECK(a.bounds.u1 == b.bounds.u1);
+  CHECK(a.bounds.v1 == b.bounds.v1);
+  std::size_t differ = 0;
+  for (std::size_t i = 0; i < a.mask.size(); ++i) differ += a.mask[i] != b.mask[i] ? 1 : 0;
+  CHECK(differ == 0);
+}
+
+}  // namespace
+
+TEST_CASE("auto_region on a DepthView is the region of its deprojected cloud, bit for bit") {
+  const auto frames = depth_frames();
+  const auto& back = scrubplan::test::back_scene();
+  // A crop box in a base frame (a quarter turn and a shift) and the seed variant.
+  Eigen::Isometry3d base_T_camera = Eigen::Isometry3d::Identity();
+  base_T_camera.linear() << 0, -1, 0, 1, 0, 0, 0, 0, 1;
+  base_T_camera.translation() << 0.3, -0.2, 0.5;
+  for (const auto& f : frames) {
+    CAPTURE(f.name);
+    const scrubplan::DepthView<double> view(f.image, f.K, f.scale);
+    const auto cloud = scrubplan::deproject(f.image, f.K, f.scale);
+    const bool rendered = f.name[0] == 'r';
+    const Eigen::AlignedBox3d box = rendered ? back.crop
+                                             : Eigen::AlignedBox3d(Eigen::Vector3d(-0.4, -0.4, 0.5),
+                                                                   Eigen::Vector3d(0.4, 0.4, 1.2));
+    int regions = 0;
+    for (const int stride : {1, 3, 4}) {
+      for (const int crop : {0, 1, 2}) {  // none, in the camera frame, in the base frame
+        CAPTURE(stride, crop);
+        scrubplan::AutoRegionOptions<double> o;
+        o.stride = stride;
+        if (crop == 1) o.box = box;
+        if (crop == 2) {
+          o.box = box.transformed(base_T_camera);
+          o.box_frame_T_camera = base_T_camera;
+        }
+        const auto a = scrubplan::auto_region(view, o);
+        const auto b = scrubplan::auto_region(cloud, o);
+        CHECK(a.message == b.message);
+        CHECK(a.components == b.components);
+        CHECK(a.median_depth == b.median_depth);
+        REQUIRE(bool(a.region) == bool(b.region));
+        if (!a.region) continue;
+        ++regions;
+        require_same_mask(*a.region, *b.region);
+        // Rows on demand from the view, bottom row first, then the rest.
+        scrubplan::AutoRegionRows<double, scrubplan::DepthView<double>> rows(view, o);
+        REQUIRE(rows.ok());
+        for (std::size_t v = f.image.height; v-- > 0;) rows.fill_row(v);
+        require_same_mask(rows.take(), *b.region);
+      }
+    }
+    // Every case found a region (a test that compares two empty results proves nothing).
+    CHECK(regions == 9);
+  }
+}
+
+TEST_CASE("region_from_rect and region_from_box on a DepthView equal those of its cloud") {
+  for (const auto& f : depth_frames()) {
+    CAPTURE(f.name);
+    const scrubplan::DepthView<double> view(f.image, f.K, f.scale);
+    const auto cloud = scrubplan::deproject(f.image, f.K, f.scale);
+    const scrubplan::PixelRect rect{100, 50, 500, 420};
+    const auto a = scrubplan::region_from_rect(view, rect);
+    CHECK(a.count > 10000);
+    require_same_mask(a, scrubplan::region_from_rect(cloud, rect));
+    const Eigen::AlignedBox3d box(Eigen::Vector3d(-0.2, -0.3, 0.5), Eigen::Vector3d(0.3, 0.2, 1.5));
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.translation() << 0.05, -0.1, 0.2;
+    const auto c = scrubplan::region_from_box(view, box, T);
+    CHECK(c.count > 1000);
+    require_same_mask(c, scrubplan::region_from_box(cloud, box, T));
+  }
 }

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <optional>
 #include <vector>
 
@@ -34,9 +35,11 @@ struct PinholeIntrinsics {
                     "PinholeIntrinsics: cx, cy must be finite, got ", cx, ", ", cy);
   }
 
-  /// The point at depth z (m, along +z) seen through pixel coordinates (u, v).
+  /// The point at depth z (m, along +z) seen through pixel coordinates (u, v): z times the
+  /// pixel's ray ((u − cx)/fx, (v − cy)/fy, 1) (librealsense's order of operations, so a ray per
+  /// column and per row serves a whole image: DepthView).
   Eigen::Matrix<Scalar, 3, 1> deproject(Scalar u, Scalar v, Scalar z) const {
-    return {(u - cx) * z / fx, (v - cy) * z / fy, z};
+    return {z * ((u - cx) / fx), z * ((v - cy) / fy), z};
   }
   /// Pixel coordinates of `camera_p`; nullopt behind the camera (z ≤ 0) or non-finite.
   std::optional<Eigen::Matrix<Scalar, 2, 1>> project(
@@ -72,27 +75,92 @@ struct DepthImage {
   }
 };
 
+namespace detail {
+
+template <typename Scalar>
+void check_depth_frame(const DepthImage& image, const PinholeIntrinsics<Scalar>& K,
+                       Scalar depth_scale, const char* who) {
+  K.check();
+  detail::require(image.width == K.width && image.height == K.height, who, ": image ", image.width,
+                  " x ", image.height, " but intrinsics for ", K.width, " x ", K.height);
+  detail::require(image.data.size() == image.width * image.height, who, ": ", image.data.size(),
+                  " depth values for ", image.width, " x ", image.height);
+  detail::require(std::isfinite(depth_scale) && depth_scale > Scalar(0), who,
+                  ": depth_scale must be > 0, got ", depth_scale);
+}
+
+}  // namespace detail
+
+/// A raw depth image seen as an organized cloud in the camera frame, without making the cloud:
+/// point(u, v) is deproject()'s point of pixel (u, v) to the bit (z = d · depth_scale times the
+/// pixel's ray, NaN for d = 0), computed when read from the 16-bit value and one ray per column
+/// and per row. A 640 × 480 frame is 0.6 MB of depth against 7.4 MB of double points, so the
+/// planners' passes over it (region, scan lines, normals) read an eighth of the memory and skip
+/// the deprojection. Accepted wherever a PointCloud is (auto_region, extract_scan_lines,
+/// plan_frame, SegmentedPlanner); the results are those of the deprojected cloud, bit for bit.
+/// Keeps a reference to the image (which must outlive the view).
+template <typename Scalar = double>
+class DepthView {
+ public:
+  using Point = Eigen::Matrix<Scalar, 3, 1>;
+
+  /// @throws scrubplan::Error if the image and intrinsics sizes differ, the image holds another
+  ///         number of values, or depth_scale is not finite and > 0.
+  DepthView(const DepthImage& image, const PinholeIntrinsics<Scalar>& K, Scalar depth_scale)
+      : width(image.width), height(image.height), image_(&image), K_(K), scale_(depth_scale) {
+    detail::check_depth_frame(image, K, depth_scale, "DepthView");
+    ray_x_.resize(width);
+    ray_y_.resize(height);
+    for (std::size_t u = 0; u < width; ++u) ray_x_[u] = (static_cast<Scalar>(u) - K.cx) / K.fx;
+    for (std::size_t v = 0; v < height; ++v) ray_y_[v] = (static_cast<Scalar>(v) - K.cy) / K.fy;
+  }
+  DepthView(DepthImage&&, const PinholeIntrinsics<Scalar>&, Scalar) = delete;  // would dangle
+
+  /// Image columns and rows (as PointCloud's).
+  std::size_t width = 0, height = 0;
+
+  std::size_t size() const { return width * height; }
+  bool organized() const { return height > 1; }
+  /// The depth of pixel i = v·width + u (m); NaN where the camera measured nothing (0).
+  Scalar z(std::size_t i) const {
+    const std::uint16_t d = image_->data[i];
+    return d != 0 ? Scalar(d) * scale_ : std::numeric_limits<Scalar>::quiet_NaN();
+  }
+  /// The point of pixel (u, v) (unchecked): deproject()'s, NaN where nothing was measured.
+  Point point(std::size_t u, std::size_t v) const {
+    const Scalar zz = z(v * width + u);
+    return {zz * ray_x_[u], zz * ray_y_[v], zz};
+  }
+  /// A measurement at pixel i (the point is finite: depth > 0, finite rays).
+  bool valid(std::size_t i) const { return image_->data[i] != 0; }
+  /// The invariants were checked at construction (PointCloud::check()'s counterpart).
+  void check() const {}
+  const PinholeIntrinsics<Scalar>& intrinsics() const { return K_; }
+  Scalar depth_scale() const { return scale_; }
+  const DepthImage& image() const { return *image_; }
+  /// The ray of column u, (u − cx)/fx, and of row v, (v − cy)/fy.
+  Scalar ray_x(std::size_t u) const { return ray_x_[u]; }
+  Scalar ray_y(std::size_t v) const { return ray_y_[v]; }
+
+ private:
+  const DepthImage* image_;
+  PinholeIntrinsics<Scalar> K_;
+  Scalar scale_;
+  std::vector<Scalar> ray_x_, ray_y_;
+};
+
 /// Deprojects a depth image into an organized cloud (camera frame, m): pixel (u, v) with raw
 /// value d > 0 becomes intrinsics.deproject(u, v, d · depth_scale); d = 0 becomes a NaN point.
 /// @throws scrubplan::Error if the image and intrinsics sizes differ or depth_scale ≤ 0.
 template <typename Scalar = double>
 PointCloud<Scalar> deproject(const DepthImage& image, const PinholeIntrinsics<Scalar>& K,
                              Scalar depth_scale) {
-  K.check();
-  detail::require(image.width == K.width && image.height == K.height, "deproject: image ",
-                  image.width, " x ", image.height, " but intrinsics for ", K.width, " x ",
-                  K.height);
-  detail::require(image.data.size() == image.width * image.height, "deproject: ", image.data.size(),
-                  " depth values for ", image.width, " x ", image.height);
-  detail::require(std::isfinite(depth_scale) && depth_scale > Scalar(0),
-                  "deproject: depth_scale must be > 0, got ", depth_scale);
+  detail::check_depth_frame(image, K, depth_scale, "deproject");
+  const DepthView<Scalar> view(image, K, depth_scale);
   PointCloud<Scalar> cloud(image.width, image.height);
   for (std::size_t v = 0; v < image.height; ++v) {
     for (std::size_t u = 0; u < image.width; ++u) {
-      const std::uint16_t d = image.data[v * image.width + u];
-      if (d == 0) continue;
-      cloud.points[v * image.width + u] =
-          K.deproject(static_cast<Scalar>(u), static_cast<Scalar>(v), Scalar(d) * depth_scale);
+      if (view.valid(v * image.width + u)) cloud.points[v * image.width + u] = view.point(u, v);
     }
   }
   return cloud;

@@ -55,6 +55,12 @@ struct PointCloud {
     return points[v * width + u];
   }
 
+  /// The point of pixel (u, v), unchecked (at() checks): the access the organized-cloud
+  /// algorithms share with DepthView.
+  const Point& point(std::size_t u, std::size_t v) const { return points[v * width + u]; }
+  /// The depth (z) of point i.
+  Scalar z(std::size_t i) const { return points[i].z(); }
+
   /// True when all three coordinates of point i are finite.
   bool valid(std::size_t i) const { return is_valid(points[i]); }
   static bool is_valid(const Point& p) {

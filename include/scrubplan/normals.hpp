@@ -450,6 +450,31 @@ int dual_sum_at_pixel(const std::vector<Eigen::Matrix<Scalar, 3, 1>>& pts, std::
   return four_triangles(P, nb, have, sum);
 }
 
+// The same sum over any organized source with point(u, v) (a PointCloud, a DepthView): the
+// same points, the same arithmetic.
+template <typename Source, typename Scalar>
+int dual_sum_at(const Source& src, std::size_t u, std::size_t v, std::size_t r,
+                const DenseNormalOptions<Scalar>& options, Eigen::Matrix<Scalar, 3, 1>& sum) {
+  using Point = Eigen::Matrix<Scalar, 3, 1>;
+  const std::size_t W = src.width, H = src.height;
+  const Point P = src.point(u, v);
+  Point nb[4] = {Point::Zero(), Point::Zero(), Point::Zero(), Point::Zero()};
+  bool have[4] = {false, false, false, false};
+  const auto take = [&](int k, bool inside, std::size_t uu, std::size_t vv) {
+    if (!inside) return;
+    const Point q = src.point(uu, vv);
+    if (PointCloud<Scalar>::is_valid(q) && depth_continuous(P, q, options)) {
+      nb[k] = q;
+      have[k] = true;
+    }
+  };
+  take(0, u + r < W, u + r, v);
+  take(1, v >= r, u, v - r);
+  take(2, u >= r, u - r, v);
+  take(3, v + r < H, u, v + r);
+  return four_triangles(P, nb, have, sum);
+}
+
 // The dense dual-triangulation normal at valid pixel (u, v): the sum above, unit and oriented
 // toward options.viewpoint. Returns the triangles used (0: no normal, n untouched).
 template <typename Scalar>

@@ -22,6 +22,7 @@
 #include <emmintrin.h>
 #endif
 
+#include "scrubplan/camera.hpp"
 #include "scrubplan/cloud.hpp"
 #include "scrubplan/error.hpp"
 #include "scrubplan/normals.hpp"
@@ -65,10 +66,10 @@ struct RegionMask {
   }
 };
 
-/// The valid pixels inside `rect` (clipped to the image).
+/// The valid pixels inside `rect` (clipped to the image). `cloud`: a PointCloud or a DepthView.
 /// @throws scrubplan::Error if the cloud is not organized.
-template <typename Scalar>
-RegionMask region_from_rect(const PointCloud<Scalar>& cloud, const PixelRect& rect) {
+template <typename Source>
+RegionMask region_from_rect(const Source& cloud, const PixelRect& rect) {
   cloud.check();
   detail::require(cloud.organized(), "region_from_rect: the cloud is not organized");
   RegionMask r{cloud.width, cloud.height, std::vector<std::uint8_t>(cloud.size(), 0), 0, {}};
@@ -83,15 +84,18 @@ RegionMask region_from_rect(const PointCloud<Scalar>& cloud, const PixelRect& re
 }
 
 /// The valid pixels whose point, mapped by `frame_T_camera`, lies in `box` (that frame, m).
-template <typename Scalar>
-RegionMask region_from_box(const PointCloud<Scalar>& cloud, const Eigen::AlignedBox<Scalar, 3>& box,
+/// `cloud`: a PointCloud or a DepthView.
+template <typename Source, typename Scalar>
+RegionMask region_from_box(const Source& cloud, const Eigen::AlignedBox<Scalar, 3>& box,
                            const Eigen::Transform<Scalar, 3, Eigen::Isometry>& frame_T_camera =
                                Eigen::Transform<Scalar, 3, Eigen::Isometry>::Identity()) {
   cloud.check();
   detail::require(cloud.organized(), "region_from_box: the cloud is not organized");
   RegionMask r{cloud.width, cloud.height, std::vector<std::uint8_t>(cloud.size(), 0), 0, {}};
-  for (std::size_t i = 0; i < cloud.size(); ++i) {
-    if (cloud.valid(i) && box.contains(frame_T_camera * cloud.points[i])) r.mask[i] = 1;
+  for (std::size_t v = 0, i = 0; v < cloud.height; ++v) {
+    for (std::size_t u = 0; u < cloud.width; ++u, ++i) {
+      if (cloud.valid(i) && box.contains(frame_T_camera * cloud.point(u, v))) r.mask[i] = 1;
+    }
   }
   r.update();
   return r;
@@ -235,13 +239,19 @@ struct PairTests {
 /// the erosion) and fills the first and the last row of the region, so that its rows are known
 /// exactly; fill_row() fills one pixel row on demand, fill_all() the rest. Every pixel is decided
 /// by the same tests whatever the order, so the complete mask is auto_region()'s, bit for bit.
-/// Keeps a reference to the cloud.
-template <typename Scalar>
+/// `Source` is the organized cloud: a PointCloud<Scalar>, or a DepthView<Scalar> (the same
+/// region from the depth image itself, bit for bit). Keeps a reference to it.
+template <typename Scalar, typename Source = PointCloud<Scalar>>
 class AutoRegionRows {
+  // A double cloud's fill tests two pixels at a time (SSE2); a depth view reads 16-bit depths.
+  static constexpr bool kDepth = std::is_same_v<Source, DepthView<Scalar>>;
+  static constexpr bool kPairs = std::is_same_v<Source, PointCloud<double>>;
+  static_assert(kDepth || std::is_same_v<Source, PointCloud<Scalar>>,
+                "AutoRegionRows: the source is a PointCloud<Scalar> or a DepthView<Scalar>");
+
  public:
   /// @throws scrubplan::Error as auto_region().
-  AutoRegionRows(const PointCloud<Scalar>& cloud, const AutoRegionOptions<Scalar>& o = {})
-      : cloud_(cloud) {
+  AutoRegionRows(const Source& cloud, const AutoRegionOptions<Scalar>& o = {}) : cloud_(cloud) {
     using Point = Eigen::Matrix<Scalar, 3, 1>;
     cloud.check();
     detail::require(cloud.organized(), "auto_region: the cloud is not organized");
@@ -258,7 +268,6 @@ class AutoRegionRows {
     no.max_depth_jump_rel = o.max_depth_jump_rel;
     const Scalar cos_max = std::cos(o.max_incidence), cos2_max = cos_max * cos_max;
     const auto nr = static_cast<std::size_t>(o.normal_radius);
-    const auto& pts = cloud.points;
     // Valid and within the depth range (z first: a z in range is finite, NaN fails it).
     const Scalar near = o.near, far = o.far;
     const auto in_range = [near, far](const Point& p) {
@@ -281,7 +290,21 @@ class AutoRegionRows {
     box_T_ = box_T;
     box_lo_ = box_lo;
     box_hi_ = box_hi;
-    const auto cheap = [this](const Point& p) { return passes(p); };
+    // The cheap tests at pixel (u, v) = index i. A depth view's points are finite where the
+    // depth is, so without a box the depth range alone decides (as passes() on its point).
+    const auto cheap = [this, &cloud](std::size_t u, std::size_t v, std::size_t i) {
+      if constexpr (kDepth) {
+        if (!has_box_) {
+          const Scalar z = cloud.z(i);
+          return z >= near_ && z <= far_;
+        }
+        return passes(cloud.point(u, v));
+      } else {
+        (void)u;
+        (void)v;
+        return passes(cloud.points[i]);
+      }
+    };
     const auto jump = [&](Scalar z) { return o.max_depth_jump_abs + o.max_depth_jump_rel * z; };
     // Pass 1 over the nodes (u = s·a, v = s·b): the cheap tests and their bounding box of nodes;
     // the rest works on that window only.
@@ -290,7 +313,7 @@ class AutoRegionRows {
     std::vector<std::uint8_t> candidate(A * B, 0);
     for (std::size_t b = 0; b < B; ++b) {
       for (std::size_t a = 0; a < A; ++a) {
-        if (!cheap(pts[b * s * W + a * s])) continue;
+        if (!cheap(a * s, b * s, b * s * W + a * s)) continue;
         candidate[b * A + a] = 1;
         ba0 = std::min(ba0, a);
         bb0 = std::min(bb0, b);
@@ -314,8 +337,12 @@ class AutoRegionRows {
         if (!candidate[(bb0 + b) * A + ba0 + a]) continue;
         const std::size_t u = (ba0 + a) * s, v = (bb0 + b) * s;
         Point n;
-        if (detail::dual_sum_at_pixel(pts, W, H, u, v, nr, no, n) == 0) continue;
-        const Point& p = pts[v * W + u];
+        if constexpr (kDepth) {
+          if (detail::dual_sum_at(cloud, u, v, nr, no, n) == 0) continue;
+        } else {
+          if (detail::dual_sum_at_pixel(cloud.points, W, H, u, v, nr, no, n) == 0) continue;
+        }
+        const Point p = cloud.point(u, v);
         const Scalar pn = p.dot(n), nn = n.squaredNorm();
         if (!(nn > Scalar(0)) || !std::isfinite(nn)) continue;
         usable[k] = (cos_max <= Scalar(0) || pn * pn >= cos2_max * p.squaredNorm() * nn) ? 1 : 0;
@@ -324,11 +351,15 @@ class AutoRegionRows {
     }
     // Edges to the right and downward neighbour: both nodes usable and every pixel step between
     // them valid, in range and within the jump.
-    const Point* P = pts.data();
     const auto chain = [&](std::size_t i, std::size_t step) {
       for (std::size_t t = 0; t < s; ++t, i += step) {
-        const Point &p = P[i], &q = P[i + step];
-        if ((s > 1 && !in_range(q)) || std::abs(q.z() - p.z()) > jump(p.z())) return false;
+        if constexpr (kDepth) {  // finite x and y where z is
+          const Scalar zp = cloud.z(i), zq = cloud.z(i + step);
+          if ((s > 1 && !(zq >= near && zq <= far)) || std::abs(zq - zp) > jump(zp)) return false;
+        } else {
+          const Point &p = cloud.points[i], &q = cloud.points[i + step];
+          if ((s > 1 && !in_range(q)) || std::abs(q.z() - p.z()) > jump(p.z())) return false;
+        }
       }
       return true;
     };
@@ -425,7 +456,7 @@ class AutoRegionRows {
     bw_ = bw;
     bh_ = bh;
 #if defined(__SSE2__)
-    if constexpr (std::is_same_v<Scalar, double>) {
+    if constexpr (kPairs) {
       pair_.near = _mm_set1_pd(near);
       pair_.far = _mm_set1_pd(far);
       pair_.has_box = has_box;
@@ -518,7 +549,6 @@ class AutoRegionRows {
     const std::size_t b = nb - bb0_, vn = nb * s;
     const std::size_t dv = v > vn ? v - vn : vn - v;
     for (std::size_t du = 0; du <= s + 1; ++du) chebyshev_[du] = Scalar(std::max(du, dv));
-    const Point* P = cloud_.points.data();
     std::size_t first = W, last = 0;
     for (std::size_t a = 0, k = b * bw_; a < bw_; ++a, ++k) {
       if (!keep_[k]) continue;
@@ -534,7 +564,8 @@ class AutoRegionRows {
       const auto cu = cell_of(ba0_ + a, A_, W);
       std::size_t u = cu.first;
 #if defined(__SSE2__)
-      if constexpr (std::is_same_v<Scalar, double>) {
+      if constexpr (kPairs) {
+        const Point* P = cloud_.points.data();
         const __m128d zn2 = _mm_set1_pd(zn);
         for (; u + 2 <= cu.second; u += 2) {
           const std::size_t du0 = u > un ? u - un : un - u,
@@ -555,7 +586,7 @@ class AutoRegionRows {
 #endif
       for (; u < cu.second; ++u) {
         const std::size_t du = u > un ? u - un : un - u, j = v * W + u;
-        const Point& p = P[j];
+        const Point p = cloud_.point(u, v);
         // Continuity with the node (NaN fails it) and the cheap tests.
         const bool ok = (std::abs(p.z() - zn) <= chebyshev_[du] * per_pixel) & passes(p);
         mask_.mask[j] = ok ? 1 : 0;
@@ -615,7 +646,7 @@ class AutoRegionRows {
     return ok;
   }
 
-  const PointCloud<Scalar>& cloud_;
+  const Source& cloud_;
   std::string message_;
   std::size_t components_ = 0;
   double median_depth_ = 0;
@@ -638,10 +669,11 @@ class AutoRegionRows {
   std::vector<Scalar> chebyshev_;  // Chebyshev distance to the node per column offset, one row
 };
 
-/// The connected surface nearest the camera: AutoRegionRows, every row filled (see there).
-template <typename Scalar>
-AutoRegion auto_region(const PointCloud<Scalar>& cloud, const AutoRegionOptions<Scalar>& o = {}) {
-  AutoRegionRows<Scalar> rows(cloud, o);
+namespace detail {
+
+template <typename Scalar, typename Source>
+AutoRegion auto_region(const Source& cloud, const AutoRegionOptions<Scalar>& o) {
+  AutoRegionRows<Scalar, Source> rows(cloud, o);
   AutoRegion out;
   out.components = rows.components();
   out.median_depth = rows.median_depth();
@@ -651,6 +683,20 @@ AutoRegion auto_region(const PointCloud<Scalar>& cloud, const AutoRegionOptions<
   }
   out.region = rows.take();
   return out;
+}
+
+}  // namespace detail
+
+/// The connected surface nearest the camera: AutoRegionRows, every row filled (see there).
+template <typename Scalar>
+AutoRegion auto_region(const PointCloud<Scalar>& cloud, const AutoRegionOptions<Scalar>& o = {}) {
+  return detail::auto_region<Scalar>(cloud, o);
+}
+
+/// The same region straight from a depth image (bit for bit that of its deprojected cloud).
+template <typename Scalar>
+AutoRegion auto_region(const DepthView<Scalar>& depth, const AutoRegionOptions<Scalar>& o = {}) {
+  return detail::auto_region<Scalar>(depth, o);
 }
 
 }  // namespace scrubplan
