@@ -12,12 +12,17 @@
 //                               before time parameterization
 //  * BM_Plan/default_scene_joints_inverse  the same joints by Arm::inverse per sample into a
 //                               vector of VectorXd (one allocation each): its baseline
+//  * BM_Plan/depth_joints/view:V  default_scene_joints from the frame a depth camera delivers
+//                               (the default scene at 1 mm depth units): V = 1 plans the
+//                               DepthView of the image itself, V = 0 deprojects it to a cloud
+//                               first (a cloud-only planner; its baseline, counter deproject_ms)
 //  * BM_Plan/default_scene_roi  the same with a fixed pixel ROI (no automatic region)
 //  * BM_Plan/five_people_roi    the real Kinect cloud, the nearest back as a pixel ROI
 //  * BM_Plan/stages/...         the stages alone on the default scene
 // Items are trajectory samples.
 #include <benchmark/benchmark.h>
 
+#include <chrono>
 #include <string>
 #include <vector>
 
@@ -136,6 +141,43 @@ void run_joints(benchmark::State& state, bool per_sample) {
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * samples));
 }
 
+void BM_plan_depth_joints(benchmark::State& state) {
+  static const scrubplan::DepthImage image = scrubplan::quantize_depth(default_scene(), 0.001);
+  const bool view = state.range(0) != 0;
+  const auto K = scrubplan::PinholeIntrinsics<double>::d435_like();
+  auto o = demo_options();
+  o.auto_region.stride = 4;
+  o.base_T_camera = scrubplan::default_base_T_camera(0.7);
+  const auto arm = scrubplan::Arm<double>::from_rm65(scrubplan::rm65::rm65_b());
+  std::size_t samples = 0, solved = 0;
+  double deprojection = 0;
+  for (auto _ : state) {
+    scrubplan::Plan<double> plan;
+    if (view) {
+      plan = scrubplan::plan_frame(scrubplan::DepthView<double>(image, K, 0.001), o);
+    } else {
+      const auto t0 = std::chrono::steady_clock::now();
+      const auto cloud = scrubplan::deproject(image, K, 0.001);
+      deprojection += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      plan = scrubplan::plan_frame(cloud, o);
+    }
+    if (!plan.ok()) {
+      state.SkipWithError(plan.message.c_str());
+      return;
+    }
+    const auto joints = scrubplan::solve_joints(plan.frames, arm);
+    samples = solved = 0;
+    for (const auto& f : plan.frames) samples += f.report.with_pose;
+    for (const auto& lj : joints) solved += lj.solved_count;
+    benchmark::DoNotOptimize(joints.data());
+  }
+  state.counters["samples"] = static_cast<double>(samples);
+  state.counters["solved"] = static_cast<double>(solved);
+  state.counters["deproject_ms"] =
+      benchmark::Counter(deprojection * 1e3, benchmark::Counter::kAvgIterations);
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * samples));
+}
+
 void BM_plan_default_joints(benchmark::State& state) {
   run_joints(state, false);
 }
@@ -199,6 +241,12 @@ BENCHMARK(BM_plan_default_joints)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_plan_default_joints_inverse)
     ->Name("BM_Plan/default_scene_joints_inverse")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_plan_depth_joints)
+    ->Name("BM_Plan/depth_joints")
+    ->ArgNames({"view"})
+    ->Arg(1)
+    ->Arg(0)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_plan_default_dense)
     ->Name("BM_Plan/default_scene_dense")

@@ -16,6 +16,10 @@
 //                             (counters: the two parts, the first chunk's geometry and start
 //                             branch choice; approach_chunk_ms: the second next(), untimed);
 //                             S: the auto region's lattice stride
+//      depth/view:V           the same (10 ms, stride 4) from the frame a depth camera delivers,
+//                             the default scene at 1 mm depth units: V = 1 plans the DepthView
+//                             of the image itself, V = 0 deprojects it to a cloud first (what
+//                             a cloud-only planner costs; its baseline)
 //      plan_everything_first  plan_frame + start candidates + time_parameterize of the whole
 //                             back (counters: the two parts)
 //      segmented_total        prepare() + every next() (the whole back, chunk by chunk)
@@ -346,6 +350,53 @@ void first_command_segmented(benchmark::State& state) {
   state.counters["approach_chunk_ms"] = benchmark::Counter(approach * 1e3, avg);
 }
 
+// The default scene as a D435 delivers it: 16-bit depth at 1 mm.
+const scrubplan::DepthImage& default_depth() {
+  static const scrubplan::DepthImage image =
+      scrubplan::quantize_depth(default_scene().cloud, 0.001);
+  return image;
+}
+
+// The first command from the depth image: planned on its DepthView (view = 1) or on the cloud
+// deprojected from it inside the timed region (view = 0, the baseline).
+void first_command_depth(benchmark::State& state) {
+  const bool view = state.range(0) != 0;
+  const auto& image = default_depth();
+  const auto K = scrubplan::PinholeIntrinsics<double>::d435_like();
+  auto o = run_plan_options();
+  o.auto_region.stride = 4;
+  const auto to = run_timing_options();
+  double prepare = 0, deprojection = 0;
+  const auto first = [&](const auto& source) {
+    using Source = std::decay_t<decltype(source)>;
+    scrubplan::SegmentedPlanner<double, Source> planner(source, o, rm65_b(), to);
+    if (!planner.prepare()) return std::string(planner.message());
+    const auto chunk = planner.next();
+    if (!chunk || chunk->setpoints.empty()) return "first chunk: " + planner.message();
+    benchmark::DoNotOptimize(chunk->setpoints.front().q.data());
+    prepare += planner.prepare_seconds();
+    return std::string();
+  };
+  for (auto _ : state) {
+    std::string failed;
+    if (view) {
+      failed = first(scrubplan::DepthView<double>(image, K, 0.001));
+    } else {
+      const auto t0 = clock_type::now();
+      const auto cloud = scrubplan::deproject(image, K, 0.001);
+      deprojection += std::chrono::duration<double>(clock_type::now() - t0).count();
+      failed = first(cloud);
+    }
+    if (!failed.empty()) {
+      state.SkipWithError(failed.c_str());
+      return;
+    }
+  }
+  const auto avg = benchmark::Counter::kAvgIterations;
+  state.counters["deproject_ms"] = benchmark::Counter(deprojection * 1e3, avg);
+  state.counters["prepare_ms"] = benchmark::Counter(prepare * 1e3, avg);
+}
+
 std::vector<Eigen::VectorXd> start_candidates(
     const std::vector<scrubplan::PathFrames<double>>& frames,
     const scrubplan::TimingOptions<double>& to) {
@@ -471,6 +522,12 @@ BENCHMARK(first_command_segmented)
     ->Name("BM_FirstCommand/segmented_2ms")
     ->ArgNames({"period_us", "stride"})
     ->Args({2000, 1})
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(first_command_depth)
+    ->Name("BM_FirstCommand/depth")
+    ->ArgNames({"view"})
+    ->Arg(1)
+    ->Arg(0)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(first_command_whole)
     ->Name("BM_FirstCommand/plan_everything_first")

@@ -194,3 +194,69 @@ TEST_CASE("plan_frame reports expected failures as statuses") {
   CHECK(scrubplan::plan_frame(empty, scrubplan::PlanOptions<double>{}).status ==
         scrubplan::PlanStatus::no_region);
 }
+
+TEST_CASE("plan_frame from a DepthView is the plan of its deprojected cloud, bit for bit") {
+  // The analytic back quantized to 0.1 mm, as a depth camera delivers it.
+  const auto K = camera();
+  const auto scene = scrubplan::test::ray_cast(K, kBack);
+  scrubplan::DepthImage image{K.width, K.height, std::vector<std::uint16_t>(K.width * K.height, 0)};
+  for (std::size_t i = 0; i < image.data.size(); ++i) {
+    if (scene.cloud.valid(i)) {
+      image.data[i] = std::uint16_t(std::lround(scene.cloud.points[i].z() / 1e-4));
+    }
+  }
+  const scrubplan::DepthView<double> view(image, K, 1e-4);
+  const auto cloud = scrubplan::deproject(image, K, 1e-4);
+  Eigen::Isometry3d base_T_camera = Eigen::Isometry3d::Identity();
+  base_T_camera.linear() = Eigen::AngleAxisd(-M_PI / 2, Eigen::Vector3d::UnitX()).matrix();
+  base_T_camera.translation() << 0.4, 0.1, 0.9;
+  struct Case {
+    const char* name;
+    scrubplan::PlanOptions<double> o;
+  };
+  std::vector<Case> cases;
+  cases.push_back({"rect, dual triangulation", roi_options()});
+  auto automatic = roi_options();
+  automatic.region = scrubplan::RegionMode::automatic;
+  automatic.auto_region.stride = 4;
+  automatic.box =
+      Eigen::AlignedBox3d(Eigen::Vector3d(-0.15, -0.2, 0.5), Eigen::Vector3d(0.15, 0.2, 1.0));
+  automatic.base_T_camera = base_T_camera;
+  cases.push_back({"automatic, stride 4, crop box", automatic});
+  auto dense = automatic;
+  dense.normals = scrubplan::GridNormalMethod::dense;  // the view's intrinsics, smoothed
+  cases.push_back({"dense, smoothed", dense});
+  dense.dense.smoothing = 0;
+  dense.intrinsics = K;
+  cases.push_back({"dense, unsmoothed", dense});
+  auto box = roi_options();
+  box.region = scrubplan::RegionMode::box;
+  box.box = automatic.box.transformed(base_T_camera);
+  box.box_in_base = true;
+  box.base_T_camera = base_T_camera;
+  box.normals = scrubplan::GridNormalMethod::pca;
+  box.scan.orientation = scrubplan::LineOrientation::horizontal;
+  cases.push_back({"box in the base, horizontal lines, pca", box});
+  for (const auto& c : cases) {
+    CAPTURE(c.name);
+    const auto a = scrubplan::plan_frame(view, c.o);
+    const auto b = scrubplan::plan_frame(cloud, c.o);
+    REQUIRE(a.ok());
+    REQUIRE(b.ok());
+    CHECK(a.region.mask == b.region.mask);
+    REQUIRE(a.frames.size() == b.frames.size());
+    CHECK(a.frames.size() >= 5);
+    std::size_t poses = 0;
+    for (std::size_t i = 0; i < a.frames.size(); ++i) {
+      CHECK(a.normals.normals[i] == b.normals.normals[i]);
+      const auto &x = a.frames[i].samples, &y = b.frames[i].samples;
+      REQUIRE(x.size() == y.size());
+      for (std::size_t k = 0; k < x.size(); ++k) {
+        REQUIRE(x[k].has_pose == y[k].has_pose);
+        poses += x[k].has_pose ? 1 : 0;
+        CHECK(x[k].base_T_flange.matrix() == y[k].base_T_flange.matrix());
+      }
+    }
+    CHECK(poses > 200);
+  }
+}

@@ -248,3 +248,47 @@ TEST_CASE(
   scrubplan::AutoRegionRows<double> none(empty);
   CHECK_THROWS_AS(scrubplan::ScanLineExtractor<double>(empty, none), scrubplan::Error);
 }
+
+TEST_CASE("scan lines from a DepthView are those of its deprojected cloud, bit for bit") {
+  // The analytic back quantized to 0.1 mm, as a depth camera delivers it.
+  const auto K = camera();
+  const auto scene = scrubplan::test::ray_cast(K, kBack);
+  scrubplan::DepthImage image{K.width, K.height, std::vector<std::uint16_t>(K.width * K.height, 0)};
+  for (std::size_t i = 0; i < image.data.size(); ++i) {
+    if (scene.cloud.valid(i))
+      image.data[i] = std::uint16_t(std::lround(scene.cloud.points[i].z() / 1e-4));
+  }
+  const scrubplan::DepthView<double> view(image, K, 1e-4);
+  const auto cloud = scrubplan::deproject(image, K, 1e-4);
+  const auto region = scrubplan::region_from_rect(cloud, {60, 40, 260, 200});
+  REQUIRE(region.count > 20000);
+  Eigen::Isometry3d base_T_camera = Eigen::Isometry3d::Identity();
+  base_T_camera.linear() = Eigen::AngleAxisd(-M_PI / 2, Eigen::Vector3d::UnitX()).matrix();
+  for (const auto orientation :
+       {scrubplan::LineOrientation::image_rows, scrubplan::LineOrientation::horizontal}) {
+    CAPTURE(int(orientation));
+    scrubplan::ScanLineOptions<double> o;
+    o.lines = 7;
+    o.serpentine = true;
+    o.orientation = orientation;
+    o.frame_T_camera = base_T_camera;
+    const auto a = scrubplan::extract_scan_lines(view, region, o);
+    const auto b = scrubplan::extract_scan_lines(cloud, region, o);
+    REQUIRE(a.lines.size() == 7);
+    REQUIRE(b.lines.size() == a.lines.size());
+    CHECK(a.dropped.size() == b.dropped.size());
+    for (std::size_t i = 0; i < a.lines.size(); ++i) {
+      const auto &x = a.lines[i], &y = b.lines[i];
+      CHECK(x.level == y.level);
+      CHECK(x.reversed == y.reversed);
+      CHECK(x.raw == y.raw);
+      CHECK(x.data == y.data);
+      REQUIRE(x.samples.samples.size() == y.samples.samples.size());
+      for (std::size_t k = 0; k < x.samples.samples.size(); ++k) {
+        CHECK(x.samples.samples[k].point == y.samples.samples[k].point);
+        CHECK(x.samples.samples[k].s == y.samples.samples[k].s);
+      }
+      CHECK(x.error.max == y.error.max);
+    }
+  }
+}

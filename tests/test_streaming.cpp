@@ -572,6 +572,48 @@ TEST_CASE("SegmentedPlanner: same frames as plan_frame, continuous chunks within
   CHECK(q.front().isApprox(whole_tp.setpoints.front().q, 1e-9));
 }
 
+TEST_CASE("SegmentedPlanner over a DepthView: the chunks of its deprojected cloud, bit for bit",
+          "[streaming][segments][planner]") {
+  // The default scene as a D435 delivers it (1 mm depth units), planned from the image itself
+  // and from its deprojected cloud; segments of 8 data points, so that the joins are exercised.
+  auto sc = robot_scene(6);
+  const auto K = PinholeIntrinsics<double>::d435_like();
+  const DepthImage image = quantize_depth(sc.cloud, 0.001);
+  const DepthView<double> view(image, K, 0.001);
+  const auto cloud = deproject(image, K, 0.001);
+  const auto arm = Arm<double>::from_rm65(rm65::rm65_b());
+  for (const int smoothing : {4, 0}) {  // the dense normals' two paths (smoothed, per pixel)
+    CAPTURE(smoothing);
+    auto o = sc.plan;
+    o.dense.smoothing = smoothing;
+    SegmentedPlanner<double, DepthView<double>> a(view, o, arm, sc.timing, SegmentOptions{8, 3});
+    SegmentedPlanner<double> b(cloud, o, arm, sc.timing, SegmentOptions{8, 3});
+    REQUIRE(a.prepare());
+    REQUIRE(b.prepare());
+    std::size_t chunks = 0, setpoints = 0;
+    while (true) {
+      auto x = a.next();
+      auto y = b.next();
+      REQUIRE(bool(x) == bool(y));
+      if (!x) break;
+      ++chunks;
+      CHECK(x->line == y->line);
+      REQUIRE(x->setpoints.size() == y->setpoints.size());
+      for (std::size_t k = 0; k < x->setpoints.size(); ++k) {
+        CHECK(x->setpoints[k].t == y->setpoints[k].t);
+        CHECK(x->setpoints[k].q == y->setpoints[k].q);
+      }
+      setpoints += x->setpoints.size();
+    }
+    CHECK(a.status() == SegmentedStatus::ok);
+    CHECK(b.status() == SegmentedStatus::ok);
+    CHECK(a.line_count() == b.line_count());
+    CHECK(a.line_count() >= 5);
+    CHECK(chunks == a.line_count() + 2);  // the start joints, the approach, a chunk per line
+    CHECK(setpoints > 1000);
+  }
+}
+
 TEST_CASE("SegmentedPlanner: the start branch is what following every IK solution in full picks",
           "[streaming][segments][planner]") {
   // Brute force, independently of the planner's probe and branch and bound: every solution of

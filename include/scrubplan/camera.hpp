@@ -141,6 +141,8 @@ class DepthView {
   /// The ray of column u, (u − cx)/fx, and of row v, (v − cy)/fy.
   Scalar ray_x(std::size_t u) const { return ray_x_[u]; }
   Scalar ray_y(std::size_t v) const { return ray_y_[v]; }
+  /// The column rays, width of them.
+  const Scalar* rays_x() const { return ray_x_.data(); }
 
  private:
   const DepthImage* image_;

@@ -191,9 +191,9 @@ GridNormals<Scalar> read_at_samples(
 // read at each sample's pixel (read_at_samples). Without smoothing each normal depends on its
 // pixel's neighbours alone, so it is computed at the pixels read only (the same arithmetic as
 // over the whole bounds, a few pixels per sample instead of every pixel of the bounds).
-template <typename Scalar>
+template <typename Scalar, typename Source>
 GridNormals<Scalar> dense_at_samples(
-    const PointCloud<Scalar>& cloud, const PixelRect& bounds,
+    const Source& cloud, const PixelRect& bounds,
     const std::vector<Eigen::Matrix<Scalar, 3, Eigen::Dynamic>>& grid,
     const PinholeIntrinsics<Scalar>& K, DenseNormalOptions<Scalar> d) {
   d.viewpoint.setZero();
@@ -207,8 +207,20 @@ GridNormals<Scalar> dense_at_samples(
         return 0;
       }
       const std::size_t at = std::size_t(v) * W + std::size_t(u);
-      if (!PointCloud<Scalar>::is_valid(cloud.points[at])) return 0;
-      return dual_at_pixel(cloud.points, W, H, std::size_t(u), std::size_t(v), r, d, n);
+      if constexpr (std::is_same_v<Source, PointCloud<Scalar>>) {
+        if (!PointCloud<Scalar>::is_valid(cloud.points[at])) return 0;
+        return dual_at_pixel(cloud.points, W, H, std::size_t(u), std::size_t(v), r, d, n);
+      } else {  // dual_at_pixel's arithmetic on the source's points
+        if (!cloud.valid(at)) return 0;
+        Eigen::Matrix<Scalar, 3, 1> sum;
+        const int used = dual_sum_at(cloud, std::size_t(u), std::size_t(v), r, d, sum);
+        if (used == 0 ||
+            !orient_and_normalize(sum, cloud.point(std::size_t(u), std::size_t(v)), d.viewpoint)) {
+          return 0;
+        }
+        n = sum;
+        return used;
+      }
     });
   }
   // Work on a crop: the bounds and the margin its pixels' neighbours and
@@ -221,7 +233,7 @@ GridNormals<Scalar> dense_at_samples(
   PointCloud<Scalar> crop(cu1 - cu0, cv1 - cv0);
   for (std::size_t v = cv0; v < cv1; ++v) {
     for (std::size_t u = cu0; u < cu1; ++u) {
-      crop.points[(v - cv0) * crop.width + (u - cu0)] = cloud.points[v * cloud.width + u];
+      crop.points[(v - cv0) * crop.width + (u - cu0)] = cloud.point(u, v);
     }
   }
   d.u_begin = bounds.u0 - cu0;
@@ -272,17 +284,31 @@ AutoRegionOptions<Scalar> auto_region_options(const PlanOptions<Scalar>& o) {
   return ao;
 }
 
+// The intrinsics the dense normals read samples with: the options', else a depth view's own,
+// else estimated from the cloud.
+template <typename Scalar>
+std::optional<PinholeIntrinsics<Scalar>> intrinsics_of(const PointCloud<Scalar>& cloud,
+                                                       const PlanOptions<Scalar>& o) {
+  return o.intrinsics ? o.intrinsics : estimate_intrinsics(cloud);
+}
+template <typename Scalar>
+std::optional<PinholeIntrinsics<Scalar>> intrinsics_of(const DepthView<Scalar>& depth,
+                                                       const PlanOptions<Scalar>& o) {
+  return o.intrinsics ? o.intrinsics : depth.intrinsics();
+}
+
 }  // namespace detail
 
-/// Step 1 of plan_frame: the region of `o` (automatic, rect or box) over the cloud; nullopt
-/// with `why` set when there is none or it holds no valid point.
-template <typename Scalar>
-std::optional<RegionMask> plan_region(const PointCloud<Scalar>& camera_cloud,
-                                      const PlanOptions<Scalar>& o, std::string& why) {
+/// Step 1 of plan_frame: the region of `o` (automatic, rect or box) over the cloud (a
+/// PointCloud or a DepthView); nullopt with `why` set when there is none or it holds no valid
+/// point.
+template <typename Scalar, typename Source>
+std::optional<RegionMask> plan_region(const Source& camera_cloud, const PlanOptions<Scalar>& o,
+                                      std::string& why) {
   RegionMask region;
   switch (o.region) {
     case RegionMode::automatic: {
-      AutoRegion a = auto_region(camera_cloud, detail::auto_region_options(o));
+      AutoRegion a = detail::auto_region<Scalar>(camera_cloud, detail::auto_region_options(o));
       if (!a.region) {
         why = a.message;
         return std::nullopt;
@@ -305,9 +331,10 @@ std::optional<RegionMask> plan_region(const PointCloud<Scalar>& camera_cloud,
   return region;
 }
 
-/// Plans one frame (see the file comment). `camera_cloud` is organized, in the camera frame.
-template <typename Scalar>
-Plan<Scalar> plan_frame(const PointCloud<Scalar>& camera_cloud, const PlanOptions<Scalar>& o) {
+namespace detail {
+
+template <typename Scalar, typename Source>
+Plan<Scalar> plan_frame(const Source& camera_cloud, const PlanOptions<Scalar>& o) {
   using clock = std::chrono::steady_clock;
   const auto seconds = [](clock::time_point a, clock::time_point b) {
     return std::chrono::duration<double>(b - a).count();
@@ -345,7 +372,7 @@ Plan<Scalar> plan_frame(const PointCloud<Scalar>& camera_cloud, const PlanOption
   GridNormalOptions<Scalar> no = o.normal_options;
   no.viewpoint.setZero();  // camera-frame data: the camera centre is the origin
   if (o.normals == GridNormalMethod::dense) {
-    const auto K = o.intrinsics ? o.intrinsics : estimate_intrinsics(camera_cloud);
+    const auto K = detail::intrinsics_of(camera_cloud, o);
     if (!K) {
       plan.status = PlanStatus::no_intrinsics;
       plan.message =
@@ -380,6 +407,22 @@ Plan<Scalar> plan_frame(const PointCloud<Scalar>& camera_cloud, const PlanOption
   plan.timings.frames = seconds(t3, t4);
   plan.timings.total = seconds(t0, t4);
   return plan;
+}
+
+}  // namespace detail
+
+/// Plans one frame (see the file comment). `camera_cloud` is organized, in the camera frame.
+template <typename Scalar>
+Plan<Scalar> plan_frame(const PointCloud<Scalar>& camera_cloud, const PlanOptions<Scalar>& o) {
+  return detail::plan_frame<Scalar>(camera_cloud, o);
+}
+
+/// Plans one frame straight from the camera's depth image: the plan of its deprojected cloud,
+/// bit for bit, without making the cloud (see DepthView). Dense normals use the view's
+/// intrinsics unless the options give others.
+template <typename Scalar>
+Plan<Scalar> plan_frame(const DepthView<Scalar>& depth, const PlanOptions<Scalar>& o) {
+  return detail::plan_frame<Scalar>(depth, o);
 }
 
 }  // namespace scrubplan

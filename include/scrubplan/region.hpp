@@ -193,8 +193,21 @@ struct PairTests {
   // each pixel, zn the node's depth.
   int operator()(const double* p, __m128d zn, __m128d thr) const {
     const __m128d a = _mm_loadu_pd(p), b = _mm_loadu_pd(p + 2), c = _mm_loadu_pd(p + 4);
-    const __m128d x = _mm_shuffle_pd(a, b, 2), y = _mm_shuffle_pd(a, c, 1),
-                  z = _mm_shuffle_pd(b, c, 2);
+    return test(_mm_shuffle_pd(a, b, 2), _mm_shuffle_pd(a, c, 1), _mm_shuffle_pd(b, c, 2), zn, thr);
+  }
+  // The same for two consecutive pixels of a depth image: raw values d (2 × 16 bits), metres per
+  // unit, the pixels' column rays and their row's ray — DepthView::point's arithmetic, NaN where
+  // d = 0, so each bit is the cloud's.
+  int operator()(const std::uint16_t* d, __m128d scale, const double* ray_x, __m128d ray_y,
+                 __m128d zn, __m128d thr) const {
+    const __m128d raw = _mm_set_pd(double(d[1]), double(d[0]));
+    const __m128d none = _mm_cmpeq_pd(raw, _mm_setzero_pd());
+    const __m128d z =
+        _mm_or_pd(_mm_andnot_pd(none, _mm_mul_pd(raw, scale)),
+                  _mm_and_pd(none, _mm_set1_pd(std::numeric_limits<double>::quiet_NaN())));
+    return test(_mm_mul_pd(z, _mm_loadu_pd(ray_x)), _mm_mul_pd(z, ray_y), z, zn, thr);
+  }
+  int test(__m128d x, __m128d y, __m128d z, __m128d zn, __m128d thr) const {
     const __m128d sign = _mm_set1_pd(-0.0), zero = _mm_setzero_pd();
     __m128d ok = _mm_cmple_pd(_mm_andnot_pd(sign, _mm_sub_pd(z, zn)), thr);
     ok = _mm_and_pd(ok, _mm_and_pd(_mm_cmpge_pd(z, near), _mm_cmple_pd(z, far)));
@@ -246,6 +259,7 @@ class AutoRegionRows {
   // A double cloud's fill tests two pixels at a time (SSE2); a depth view reads 16-bit depths.
   static constexpr bool kDepth = std::is_same_v<Source, DepthView<Scalar>>;
   static constexpr bool kPairs = std::is_same_v<Source, PointCloud<double>>;
+  static constexpr bool kDepthPairs = std::is_same_v<Source, DepthView<double>>;
   static_assert(kDepth || std::is_same_v<Source, PointCloud<Scalar>>,
                 "AutoRegionRows: the source is a PointCloud<Scalar> or a DepthView<Scalar>");
 
@@ -456,7 +470,7 @@ class AutoRegionRows {
     bw_ = bw;
     bh_ = bh;
 #if defined(__SSE2__)
-    if constexpr (kPairs) {
+    if constexpr (kPairs || kDepthPairs) {
       pair_.near = _mm_set1_pd(near);
       pair_.far = _mm_set1_pd(far);
       pair_.has_box = has_box;
@@ -549,34 +563,55 @@ class AutoRegionRows {
     const std::size_t b = nb - bb0_, vn = nb * s;
     const std::size_t dv = v > vn ? v - vn : vn - v;
     for (std::size_t du = 0; du <= s + 1; ++du) chebyshev_[du] = Scalar(std::max(du, dv));
-    std::size_t first = W, last = 0;
-    for (std::size_t a = 0, k = b * bw_; a < bw_; ++a, ++k) {
-      if (!keep_[k]) continue;
-      const std::size_t un = (ba0_ + a) * s;
+    // Locals for everything the loops read: the mask's byte stores may alias any member.
+    std::uint8_t* const out = mask_.mask.data() + v * W;
+    const std::uint8_t* const keep = keep_.data() + b * bw_;
+    const Scalar* const depth = depth_.data() + b * bw_;
+    const Scalar* const cheb = chebyshev_.data();
+    const std::size_t ba0 = ba0_, A = A_;
+    std::size_t first = W, last = 0, count = 0;
+#if defined(__SSE2__)
+    [[maybe_unused]] const double* row_points = nullptr;
+    [[maybe_unused]] const std::uint16_t* row_depth = nullptr;
+    [[maybe_unused]] const double* rays = nullptr;
+    [[maybe_unused]] __m128d scale2 = _mm_setzero_pd(), ray_y2 = _mm_setzero_pd();
+    if constexpr (kPairs) row_points = cloud_.points[v * W].data();
+    if constexpr (kDepthPairs) {
+      row_depth = cloud_.image().data.data() + v * W;
+      rays = cloud_.rays_x();
+      scale2 = _mm_set1_pd(cloud_.depth_scale());
+      ray_y2 = _mm_set1_pd(cloud_.ray_y(v));
+    }
+#endif
+    for (std::size_t a = 0; a < bw_; ++a) {
+      if (!keep[a]) continue;
+      const std::size_t un = (ba0 + a) * s;
       if (s == 1) {  // the node is the pixel, and it passed every test
         mask_.mask[vn * W + un] = 1;
-        ++mask_.count;
+        ++count;
         first = std::min(first, un);
         last = un + 1;
         continue;
       }
-      const Scalar zn = depth_[k], per_pixel = jump_abs_ + jump_rel_ * zn;
-      const auto cu = cell_of(ba0_ + a, A_, W);
+      const Scalar zn = depth[a], per_pixel = jump_abs_ + jump_rel_ * zn;
+      const auto cu = cell_of(ba0 + a, A, W);
       std::size_t u = cu.first;
 #if defined(__SSE2__)
-      if constexpr (kPairs) {
-        const Point* P = cloud_.points.data();
+      if constexpr (kPairs || kDepthPairs) {
         const __m128d zn2 = _mm_set1_pd(zn);
         for (; u + 2 <= cu.second; u += 2) {
           const std::size_t du0 = u > un ? u - un : un - u,
                             du1 = u + 1 > un ? u + 1 - un : un - u - 1;
-          const std::size_t j = v * W + u;
-          const int bits =
-              pair_(P[j].data(), zn2,
-                    _mm_set_pd(chebyshev_[du1] * per_pixel, chebyshev_[du0] * per_pixel));
-          mask_.mask[j] = std::uint8_t(bits & 1);
-          mask_.mask[j + 1] = std::uint8_t(bits >> 1);
-          mask_.count += std::size_t((bits & 1) + (bits >> 1));
+          const __m128d thr = _mm_set_pd(cheb[du1] * per_pixel, cheb[du0] * per_pixel);
+          int bits = 0;
+          if constexpr (kPairs) {
+            bits = pair_(row_points + 3 * u, zn2, thr);
+          } else {
+            bits = pair_(row_depth + u, scale2, rays + u, ray_y2, zn2, thr);
+          }
+          out[u] = std::uint8_t(bits & 1);
+          out[u + 1] = std::uint8_t(bits >> 1);
+          count += std::size_t((bits & 1) + (bits >> 1));
           if (bits) {
             first = std::min(first, (bits & 1) ? u : u + 1);
             last = std::max(last, (bits & 2) ? u + 2 : u + 1);
@@ -585,16 +620,17 @@ class AutoRegionRows {
       }
 #endif
       for (; u < cu.second; ++u) {
-        const std::size_t du = u > un ? u - un : un - u, j = v * W + u;
+        const std::size_t du = u > un ? u - un : un - u;
         const Point p = cloud_.point(u, v);
         // Continuity with the node (NaN fails it) and the cheap tests.
-        const bool ok = (std::abs(p.z() - zn) <= chebyshev_[du] * per_pixel) & passes(p);
-        mask_.mask[j] = ok ? 1 : 0;
-        mask_.count += ok ? 1 : 0;
+        const bool ok = (std::abs(p.z() - zn) <= cheb[du] * per_pixel) & passes(p);
+        out[u] = ok ? 1 : 0;
+        count += ok ? 1 : 0;
         first = std::min(first, ok ? u : W);
         last = std::max(last, ok ? u + 1 : 0);
       }
     }
+    mask_.count += count;
     if (last == 0) return false;
     row_has_[v] = 1;
     filled_.u0 = std::min(filled_.u0, first);

@@ -209,15 +209,16 @@ Eigen::Matrix<Scalar, 3, Eigen::Dynamic> longest_piece(
 /// comment): the constructor places the levels, each next() extracts the next kept line (the
 /// ones before it that are dropped are reported in dropped()), nullopt after the last. A caller
 /// that needs line 0 before the others (segmented planning: the first command) takes it alone.
-/// Keeps references to the cloud and the region.
-template <typename Scalar>
+/// `Source` is the organized cloud: a PointCloud<Scalar>, or a DepthView<Scalar> (the lines of
+/// its deprojected cloud, bit for bit). Keeps references to the cloud and the region.
+template <typename Scalar, typename Source = PointCloud<Scalar>>
 class ScanLineExtractor {
  public:
   using Point = Eigen::Matrix<Scalar, 3, 1>;
 
   /// @throws scrubplan::Error for a cloud that is not organized, a region of another size, or
   ///         options out of range (no lines, spacing or step ≤ 0, an even median window).
-  ScanLineExtractor(const PointCloud<Scalar>& cloud, const RegionMask& region,
+  ScanLineExtractor(const Source& cloud, const RegionMask& region,
                     ScanLineOptions<Scalar> options = {})
       : cloud_(cloud), region_(region), o_(std::move(options)) {
     init();
@@ -228,7 +229,7 @@ class ScanLineExtractor {
   /// lines, which read the whole mask, fill every row first. The lines are those of the
   /// complete region. Keeps a reference to `region_rows`.
   /// @throws scrubplan::Error as above, or if `region_rows` holds no region.
-  ScanLineExtractor(const PointCloud<Scalar>& cloud, AutoRegionRows<Scalar>& region_rows,
+  ScanLineExtractor(const Source& cloud, AutoRegionRows<Scalar, Source>& region_rows,
                     ScanLineOptions<Scalar> options = {})
       : cloud_(cloud), region_(region_rows.mask()), o_(std::move(options)), rows_(&region_rows) {
     detail::require(region_rows.ok(), "extract_scan_lines: no region (", region_rows.message(),
@@ -281,11 +282,13 @@ class ScanLineExtractor {
       levels_.erase(std::unique(levels_.begin(), levels_.end()), levels_.end());
     } else {
       Scalar lo = std::numeric_limits<Scalar>::infinity(), hi = -lo;
-      for (std::size_t i = 0; i < cloud.size(); ++i) {
-        if (!region.mask[i]) continue;
-        const Scalar h = height_of(cloud.points[i]);
-        lo = std::min(lo, h);
-        hi = std::max(hi, h);
+      for (std::size_t v = 0, i = 0; v < cloud.height; ++v) {
+        for (std::size_t u = 0; u < cloud.width; ++u, ++i) {
+          if (!region.mask[i]) continue;
+          const Scalar h = height_of(cloud.point(u, v));
+          lo = std::min(lo, h);
+          hi = std::max(hi, h);
+        }
       }
       // Top to bottom (decreasing height), like image rows; inset half a spacing from the ends.
       const Scalar gap = (hi - lo) / Scalar(o.lines);
@@ -307,15 +310,15 @@ class ScanLineExtractor {
       const auto v = static_cast<std::size_t>(level);
       if (rows_) rows_->fill_row(v);
       for (std::size_t u = region.bounds.u0; u < region.bounds.u1; ++u) {
-        if (region.mask[v * W + u]) raw_.push_back(cloud.points[v * W + u]);
+        if (region.mask[v * W + u]) raw_.push_back(cloud.point(u, v));
       }
     } else {
       for (std::size_t u = region.bounds.u0; u < region.bounds.u1; ++u) {
         for (std::size_t v = region.bounds.v0; v + 1 < region.bounds.v1; ++v) {
           const std::size_t a = v * W + u, b = a + W;
           if (!region.mask[a] || !region.mask[b]) continue;
-          const Point& pa = cloud.points[a];
-          const Point& pb = cloud.points[b];
+          const Point pa = cloud.point(u, v);
+          const Point pb = cloud.point(u, v + 1);
           if (std::abs(pa.z() - pb.z()) > o.max_depth_jump) continue;
           const Scalar ha = height_of(pa) - level, hb = height_of(pb) - level;
           if ((ha > Scalar(0)) == (hb > Scalar(0)) || ha == hb) continue;
@@ -364,15 +367,27 @@ class ScanLineExtractor {
     return line;
   }
 
-  const PointCloud<Scalar>& cloud_;
+  const Source& cloud_;
   const RegionMask& region_;
   ScanLineOptions<Scalar> o_;
   std::vector<Scalar> levels_;
   std::size_t cursor_ = 0, kept_ = 0;
   std::vector<DroppedLine> dropped_;
   std::vector<Point> raw_;
-  AutoRegionRows<Scalar>* rows_ = nullptr;  // the region filled on demand, if any
+  AutoRegionRows<Scalar, Source>* rows_ = nullptr;  // the region filled on demand, if any
 };
+
+namespace detail {
+
+template <typename Scalar, typename Extractor>
+ScanLines<Scalar> all_lines(Extractor&& x) {
+  ScanLines<Scalar> out;
+  while (auto line = x.next()) out.lines.push_back(std::move(*line));
+  out.dropped = x.dropped();
+  return out;
+}
+
+}  // namespace detail
 
 /// Scan lines over `region` of `cloud` (camera frame), all of them. See the file comment.
 /// @throws scrubplan::Error for a cloud that is not organized, a region of another size, or
@@ -380,11 +395,14 @@ class ScanLineExtractor {
 template <typename Scalar>
 ScanLines<Scalar> extract_scan_lines(const PointCloud<Scalar>& cloud, const RegionMask& region,
                                      const ScanLineOptions<Scalar>& o = {}) {
-  ScanLineExtractor<Scalar> x(cloud, region, o);
-  ScanLines<Scalar> out;
-  while (auto line = x.next()) out.lines.push_back(std::move(*line));
-  out.dropped = x.dropped();
-  return out;
+  return detail::all_lines<Scalar>(ScanLineExtractor<Scalar>(cloud, region, o));
+}
+
+/// The same lines straight from a depth image (bit for bit those of its deprojected cloud).
+template <typename Scalar>
+ScanLines<Scalar> extract_scan_lines(const DepthView<Scalar>& depth, const RegionMask& region,
+                                     const ScanLineOptions<Scalar>& o = {}) {
+  return detail::all_lines<Scalar>(ScanLineExtractor<Scalar, DepthView<Scalar>>(depth, region, o));
 }
 
 /// The sample points of every line (the input of the grid normal estimators).

@@ -202,8 +202,10 @@ inline const char* to_string(SegmentedStatus s) {
 }
 
 /// The segmented planner of one frame: prepare() once, then next() until it returns nullopt.
+/// `Source` is the organized cloud: a PointCloud<Scalar>, or a DepthView<Scalar> (the camera's
+/// depth image, planned without deprojecting it: the same chunks, bit for bit).
 /// Not thread-safe; the producer thread owns it. Keeps references to the cloud and the arm.
-template <typename Scalar>
+template <typename Scalar, typename Source = PointCloud<Scalar>>
 class SegmentedPlanner {
  public:
   using Vec = Eigen::VectorX<Scalar>;
@@ -211,9 +213,8 @@ class SegmentedPlanner {
   /// Dense normals are computed per line on the band of image rows its samples cover (plus the
   /// estimator's reach), so they equal plan_frame's at the samples.
   /// @throws scrubplan::Error if the segment options are invalid.
-  SegmentedPlanner(const PointCloud<Scalar>& camera_cloud, PlanOptions<Scalar> plan,
-                   const Arm<Scalar>& arm, TimingOptions<Scalar> timing,
-                   SegmentOptions segments = {})
+  SegmentedPlanner(const Source& camera_cloud, PlanOptions<Scalar> plan, const Arm<Scalar>& arm,
+                   TimingOptions<Scalar> timing, SegmentOptions segments = {})
       : cloud_(camera_cloud),
         plan_(std::move(plan)),
         arm_(arm),
@@ -243,7 +244,7 @@ class SegmentedPlanner {
       region_ = std::move(*region);
     }
     if (o.normals == GridNormalMethod::dense) {
-      K_ = o.intrinsics ? o.intrinsics : estimate_intrinsics(cloud_);
+      K_ = detail::intrinsics_of(cloud_, o);
       if (!K_) {
         return fail(
             SegmentedStatus::no_intrinsics,
@@ -666,7 +667,7 @@ class SegmentedPlanner {
     return i < lines_.lines.size();
   }
 
-  const PointCloud<Scalar>& cloud_;
+  const Source& cloud_;
   PlanOptions<Scalar> plan_;
   const Arm<Scalar>& arm_;
   TimingOptions<Scalar> timing_;
@@ -675,8 +676,8 @@ class SegmentedPlanner {
   // The region: filled row by row as the lines need it (automatic), or whole (rect, box).
   const RegionMask& region() const { return region_rows_ ? region_rows_->mask() : region_; }
   RegionMask region_;
-  std::optional<AutoRegionRows<Scalar>> region_rows_;
-  std::optional<ScanLineExtractor<Scalar>> extractor_;  // over region()
+  std::optional<AutoRegionRows<Scalar, Source>> region_rows_;
+  std::optional<ScanLineExtractor<Scalar, Source>> extractor_;  // over region()
   std::optional<PinholeIntrinsics<Scalar>> K_;
   std::vector<std::optional<SegmentedSampling<Scalar>>> sampled_;
   std::vector<DroppedLine> dropped_;
