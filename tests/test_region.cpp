@@ -473,7 +473,9 @@ TEST_CASE("auto_region on a DepthView is the region of its deprojected cloud, bi
                                                                    Eigen::Vector3d(0.4, 0.4, 1.2));
     int regions = 0;
     for (const int stride : {1, 3, 4}) {
-      for (const int crop : {0, 1, 2}) {  // none, in the camera frame, in the base frame
+      // Crop: none, in the camera frame, in the base frame, reaching behind the camera (the
+      // view reads only the nodes the box projects to, except in the last case).
+      for (const int crop : {0, 1, 2, 3}) {
         CAPTURE(stride, crop);
         scrubplan::AutoRegionOptions<double> o;
         o.stride = stride;
@@ -481,6 +483,10 @@ TEST_CASE("auto_region on a DepthView is the region of its deprojected cloud, bi
         if (crop == 2) {
           o.box = box.transformed(base_T_camera);
           o.box_frame_T_camera = base_T_camera;
+        }
+        if (crop == 3) {
+          o.box = box;
+          o.box->min().z() = -0.5;
         }
         const auto a = scrubplan::auto_region(view, o);
         const auto b = scrubplan::auto_region(cloud, o);
@@ -499,7 +505,28 @@ TEST_CASE("auto_region on a DepthView is the region of its deprojected cloud, bi
       }
     }
     // Every case found a region (a test that compares two empty results proves nothing).
-    CHECK(regions == 9);
+    CHECK(regions == 12);
+  }
+}
+
+TEST_CASE("auto_region on a DepthView: a crop box beside the view finds nothing, as the cloud") {
+  const auto frames = depth_frames();
+  const auto& f = frames[0];
+  const scrubplan::DepthView<double> view(f.image, f.K, f.scale);
+  const auto cloud = scrubplan::deproject(f.image, f.K, f.scale);
+  // Entirely outside the field of view (left of it), and in front of the camera but empty.
+  for (const auto& box :
+       {Eigen::AlignedBox3d(Eigen::Vector3d(-9, -0.2, 0.5), Eigen::Vector3d(-8, 0.2, 1)),
+        Eigen::AlignedBox3d()}) {
+    scrubplan::AutoRegionOptions<double> o;
+    o.stride = 4;
+    o.box = box;
+    const auto a = scrubplan::auto_region(view, o);
+    const auto b = scrubplan::auto_region(cloud, o);
+    CHECK_FALSE(a.region);
+    CHECK_FALSE(b.region);
+    CHECK(a.message == b.message);
+    CHECK(a.message.find("the box") != std::string::npos);
   }
 }
 

@@ -182,6 +182,46 @@ inline void erode(std::vector<std::uint8_t>& mask, std::size_t W, std::size_t H,
   }
 }
 
+// The lattice nodes (u = s·a, v = s·b) of K's image whose pixels a point of `box` (in the frame
+// of frame_T_camera) can project to, as a rectangle of node indices: the bounding rectangle of
+// the box's eight corners projected (a convex solid in front of the camera projects into the
+// hull of its corners), one pixel wider for rounding. Every node when a corner is not in front
+// of the camera.
+template <typename Scalar>
+PixelRect box_nodes(const PinholeIntrinsics<Scalar>& K, const Eigen::AlignedBox<Scalar, 3>& box,
+                    const Eigen::Transform<Scalar, 3, Eigen::Isometry>& frame_T_camera,
+                    std::size_t s) {
+  const std::size_t A = (K.width + s - 1) / s, B = (K.height + s - 1) / s;
+  const PixelRect all{0, 0, A, B};
+  if (box.isEmpty()) return {0, 0, 0, 0};
+  const Eigen::Transform<Scalar, 3, Eigen::Isometry> camera_T_frame = frame_T_camera.inverse();
+  double u_lo = std::numeric_limits<double>::infinity(), u_hi = -u_lo, v_lo = u_lo, v_hi = -u_lo;
+  for (int c = 0; c < 8; ++c) {
+    const Eigen::Matrix<Scalar, 3, 1> p =
+        camera_T_frame * box.corner(typename Eigen::AlignedBox<Scalar, 3>::CornerType(c));
+    if (!(p.z() > Scalar(0)) || !p.allFinite()) return all;
+    const double u = double(K.fx) * double(p.x()) / double(p.z()) + double(K.cx);
+    const double v = double(K.fy) * double(p.y()) / double(p.z()) + double(K.cy);
+    u_lo = std::min(u_lo, u);
+    u_hi = std::max(u_hi, u);
+    v_lo = std::min(v_lo, v);
+    v_hi = std::max(v_hi, v);
+  }
+  // Pixels [⌊lo⌋ − 1, ⌈hi⌉ + 1] → the nodes a with s·a in that range.
+  const auto nodes = [s](double lo, double hi, std::size_t count) {
+    const double first = std::max(0.0, std::floor(lo) - 1.0), last = std::ceil(hi) + 1.0;
+    if (!(last >= 0.0) || !(first < double(count * s)))
+      return std::pair<std::size_t, std::size_t>{0, 0};
+    const auto p0 = std::size_t(first), p1 = std::size_t(std::min(last, double(count * s)));
+    return std::pair<std::size_t, std::size_t>{std::min(count, (p0 + s - 1) / s),
+                                               std::min(count, p1 / s + 1)};
+  };
+  const auto [a0, a1] = nodes(u_lo, u_hi, A);
+  const auto [b0, b1] = nodes(v_lo, v_hi, B);
+  if (a1 <= a0 || b1 <= b0) return {0, 0, 0, 0};
+  return {a0, b0, a1, b1};
+}
+
 #if defined(__SSE2__)
 // The automatic region's per-pixel tests (auto_region's fill: continuity with the node, depth
 // range, finite x and y, the crop box) on two consecutive pixels of a double cloud at once.
@@ -325,8 +365,14 @@ class AutoRegionRows {
     const std::size_t A = (W + s - 1) / s, B = (H + s - 1) / s;
     std::size_t ba0 = A, bb0 = B, ba1 = 0, bb1 = 0;
     std::vector<std::uint8_t> candidate(A * B, 0);
-    for (std::size_t b = 0; b < B; ++b) {
-      for (std::size_t a = 0; a < A; ++a) {
+    // A depth view knows its camera: only the nodes whose pixels the crop box can project to
+    // are read (the others cannot pass the box test).
+    PixelRect scan{0, 0, A, B};
+    if constexpr (kDepth) {
+      if (has_box) scan = detail::box_nodes(cloud.intrinsics(), *o.box, o.box_frame_T_camera, s);
+    }
+    for (std::size_t b = scan.v0; b < scan.v1; ++b) {
+      for (std::size_t a = scan.u0; a < scan.u1; ++a) {
         if (!cheap(a * s, b * s, b * s * W + a * s)) continue;
         candidate[b * A + a] = 1;
         ba0 = std::min(ba0, a);
