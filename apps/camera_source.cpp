@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <limits>
+#include <utility>
 
 #ifdef SCRUBPLAN_HAVE_OPENNI2
 #include <OpenNI.h>
@@ -71,23 +72,23 @@ Frame grab_openni2(const std::string& uri) {
   const double fx = 0.5 * W / std::tan(0.5 * double(depth.getHorizontalFieldOfView()));
   const double fy = 0.5 * H / std::tan(0.5 * double(depth.getVerticalFieldOfView()));
   const double cx = 0.5 * (W - 1), cy = 0.5 * (H - 1);
-  Frame frame;
-  frame.cloud = PointCloud<double>(std::size_t(W), std::size_t(H));
+  // The raw image as it came (planned from directly), and its cloud by scrubplan::deproject.
+  DepthFrame d;
+  d.image.width = std::size_t(W);
+  d.image.height = std::size_t(H);
+  d.image.data.resize(d.image.width * d.image.height);
   const auto* row0 = static_cast<const unsigned char*>(f.getData());
-  const double nan = std::numeric_limits<double>::quiet_NaN();
   for (int v = 0; v < H; ++v) {
     const auto* row = reinterpret_cast<const DepthPixel*>(
         row0 + std::size_t(v) * std::size_t(f.getStrideInBytes()));
-    for (int u = 0; u < W; ++u) {
-      auto& p = frame.cloud.points[std::size_t(v) * std::size_t(W) + std::size_t(u)];
-      if (row[u] == 0) {
-        p.setConstant(nan);
-        continue;
-      }
-      const double z = double(row[u]) * scale;
-      p = Eigen::Vector3d((u - cx) * z / fx, (v - cy) * z / fy, z);
-    }
+    for (int u = 0; u < W; ++u)
+      d.image.data[std::size_t(v) * d.image.width + std::size_t(u)] = row[u];
   }
+  d.K = {std::size_t(W), std::size_t(H), fx, fy, cx, cy};
+  d.scale = scale;
+  Frame frame;
+  frame.cloud = deproject(d.image, d.K, d.scale);
+  frame.depth = std::move(d);
   frame.description = "openni2 " + (uri.empty() ? std::string("device") : uri) + ", " +
                       std::to_string(W) + " x " + std::to_string(H);
   depth.stop();

@@ -165,8 +165,12 @@ Frame load_frame(PlanCli& c) {
     frame.description = c.cloud_path;
   } else if (!c.depth_path.empty()) {
     if (!c.intrinsics) throw BadInput{"--depth needs --intrinsics"};
-    const auto image = value_or_throw(io::read_depth_image(c.depth_path));
+    auto image = value_or_throw(io::read_depth_image(c.depth_path));
     frame.cloud = value_or_throw(io::depth_cloud(image, *c.intrinsics, c.depth_path));
+    DepthFrame d{std::move(image), c.intrinsics->K, c.intrinsics->depth_scale};
+    d.K.width = frame.cloud.width;  // depth_cloud checked a given size against the image's
+    d.K.height = frame.cloud.height;
+    frame.depth = std::move(d);
     frame.description = c.depth_path + " + " + c.intrinsics_path;
   } else {
     // The virtual camera: a given mesh and pose, or the default scene.

@@ -69,14 +69,31 @@ std::array<double, N> parse_list(const std::string& text, const char* what) {
   return v;
 }
 
+/// The 16-bit image of a frame that came as one (--depth, openni2), with its camera.
+struct DepthFrame {
+  DepthImage image;
+  PinholeIntrinsics<double> K;  // sized as the image
+  double scale = 0.001;         // m per unit
+};
+
 /// One depth frame.
 struct Frame {
   PointCloud<double> cloud;                           // organized, camera frame
+  std::optional<DepthFrame> depth;                    // the raw image, when there is one
   std::optional<std::vector<Eigen::Vector3d>> truth;  // per-pixel true normals (virtual)
   std::optional<Eigen::AlignedBox3d> default_crop;    // default scene: the back, camera frame
   std::string description;
   double load_seconds = 0;
 };
+
+/// plan_frame on the frame as it came: its depth image (DepthView, no cloud needed; the same
+/// plan as the cloud's, bit for bit) when it has one, else its cloud.
+inline Plan<double> plan_as_acquired(const Frame& frame, const PlanOptions<double>& o) {
+  if (frame.depth) {
+    return plan_frame(DepthView<double>(frame.depth->image, frame.depth->K, frame.depth->scale), o);
+  }
+  return plan_frame(frame.cloud, o);
+}
 
 /// The planning command line (the option values, then what configure() derives).
 struct PlanCli {

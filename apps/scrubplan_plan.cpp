@@ -56,7 +56,7 @@ int run(int argc, char** argv) {
   const auto& o = c.o;
 
   // ---- plan ----
-  auto plan = scrubplan::plan_frame(frame.cloud, o);
+  auto plan = plan_as_acquired(frame, o);
   if (!plan.ok()) throw BadInput{frame.description + ": " + plan.message};
 
   // ---- joints: setpoints at the controller period ----
@@ -191,8 +191,9 @@ int run(int argc, char** argv) {
 
   // ---- summary ----
   std::printf("scrubplan-plan  %s\n", frame.description.c_str());
-  std::printf("  cloud             %zu x %zu, %zu valid points\n", frame.cloud.width,
-              frame.cloud.height, frame.cloud.valid_count());
+  std::printf("  cloud             %zu x %zu, %zu valid points%s\n", frame.cloud.width,
+              frame.cloud.height, frame.cloud.valid_count(),
+              frame.depth ? " (planned from the 16-bit depth image itself)" : "");
   std::printf("  region            %zu pixels, columns %zu..%zu, rows %zu..%zu\n",
               plan.region.count, plan.region.bounds.u0, plan.region.bounds.u1,
               plan.region.bounds.v0, plan.region.bounds.v1);

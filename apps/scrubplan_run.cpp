@@ -77,7 +77,7 @@ Baseline plan_everything_first(const PlanCli& c, const Frame& frame,
                                const scrubplan::TimingOptions<double>& to) {
   Baseline b;
   const auto t0 = std::chrono::steady_clock::now();
-  auto plan = scrubplan::plan_frame(frame.cloud, c.o);
+  auto plan = plan_as_acquired(frame, c.o);
   b.plan_s = seconds_since(t0);
   if (!plan.ok()) {
     b.message = plan.message;

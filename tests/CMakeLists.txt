@@ -223,7 +223,7 @@ if(TARGET scrubplan-plan)
     "-DEXPECT_STDOUT=20 kept.*dense-dual-triangulation, [0-9]+ without")
   scrubplan_plan_test(app.plan.depth_tiff 0
     "-DARGS=--depth|${_d}/frame_20121214T142256.332395_depth.tiff|--intrinsics|${_d}/frame_20121214T142256.332395.xml|--roi|200,200,440,400|--lines|10|--out|${_plan_dir}/tiff.csv"
-    "-DEXPECT_STDOUT=10 kept")
+    "-DEXPECT_STDOUT=planned from the 16-bit depth image itself.*10 kept")
   scrubplan_plan_test(app.plan.help 0 "-DARGS=--help" "-DEXPECT_STDOUT=metres")
   scrubplan_plan_test(app.plan.missing_cloud 2
     "-DARGS=--cloud|${_plan_dir}/nope.pcd|--out|${_plan_dir}/x1.csv" "-DEXPECT_STDERR=nope.pcd"
