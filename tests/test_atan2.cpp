@@ -5,8 +5,11 @@
 
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <random>
+#include <utility>
 
 namespace {
 
@@ -96,4 +99,48 @@ TEST_CASE("atan2 keeps the standard's special cases") {
   CHECK(std::isnan(atan2(1.0, nan)));
   // Other scalars use std::atan2.
   CHECK(scrubplan::detail::atan2<float>(1.0f, 2.0f) == std::atan2(1.0f, 2.0f));
+}
+
+TEST_CASE("atan2_pair is atan2 on each pair, bit for bit, special cases included") {
+  std::mt19937_64 rng(20261216);
+  std::uniform_real_distribution<double> angle(-M_PI, M_PI);
+  std::uniform_int_distribution<int> exponent(-300, 300);
+  const double inf = std::numeric_limits<double>::infinity(), nan = std::nan("");
+  const double special[] = {0.0, -0.0, inf, -inf, nan, 1e-310, -1e-310, 1.0, -1.0};
+  std::uniform_int_distribution<int> pick(0, 40);
+  const auto draw = [&](double& y, double& x) {
+    const int k = pick(rng);
+    if (k < 9) {  // one coordinate special, about one pair in four
+      y = special[k];
+      x = std::ldexp(1.0, exponent(rng)) * std::cos(angle(rng));
+      if (k % 2) std::swap(x, y);
+      return;
+    }
+    const double th = angle(rng), r = std::ldexp(1.0, exponent(rng)) * (1 + angle(rng) / 8);
+    y = r * std::sin(th);
+    x = r * std::cos(th);
+  };
+  const auto same = [](double a, double b) {
+    std::uint64_t ua, ub;
+    std::memcpy(&ua, &a, 8);
+    std::memcpy(&ub, &b, 8);
+    return ua == ub || (std::isnan(a) && std::isnan(b));
+  };
+  std::size_t differ = 0, special_lanes = 0;
+  for (int i = 0; i < 1'000'000; ++i) {
+    double y0, x0, y1, x1, r0, r1;
+    draw(y0, x0);
+    draw(y1, x1);
+    scrubplan::detail::atan2_pair(y0, x0, y1, x1, r0, r1);
+    differ += same(r0, scrubplan::detail::atan2(y0, x0)) ? 0 : 1;
+    differ += same(r1, scrubplan::detail::atan2(y1, x1)) ? 0 : 1;
+    special_lanes += !std::isfinite(y0 + x0) || y0 == 0 || x0 == 0 ? 1 : 0;
+  }
+  CHECK(differ == 0);
+  CHECK(special_lanes > 100'000);  // the scalar fallback was exercised
+  // Other scalars: std::atan2 on each pair.
+  float f0, f1;
+  scrubplan::detail::atan2_pair(1.0f, 2.0f, -3.0f, -0.5f, f0, f1);
+  CHECK(f0 == std::atan2(1.0f, 2.0f));
+  CHECK(f1 == std::atan2(-3.0f, -0.5f));
 }

@@ -184,8 +184,10 @@ Eigen::Vector3<Scalar> rotation_to_rpy_unchecked(const Eigen::Matrix3<Scalar>& R
   const Scalar yaw = detail::atan2(R(1, 0), R(0, 0));
   // cos yaw, sin yaw without trigonometry: (n_x, n_y) / hypot(n_x, n_y).
   const Scalar cy = R(0, 0) / horizontal, sy = R(1, 0) / horizontal;
-  const Scalar pitch = detail::atan2(-R(2, 0), R(0, 0) * cy + R(1, 0) * sy);
-  const Scalar roll = detail::atan2(R(0, 2) * sy - R(1, 2) * cy, R(1, 1) * cy - R(0, 1) * sy);
+  // Pitch and roll (independent of each other) two at a time, each bit for bit atan2's.
+  Scalar pitch, roll;
+  detail::atan2_pair<Scalar>(-R(2, 0), R(0, 0) * cy + R(1, 0) * sy, R(0, 2) * sy - R(1, 2) * cy,
+                             R(1, 1) * cy - R(0, 1) * sy, pitch, roll);
   return Eigen::Vector3<Scalar>(roll, pitch, yaw);
 }
 

@@ -393,14 +393,16 @@ void ik_arm(const Model<Scalar>& m, const IkPose<Scalar>& p, const IkShoulder<Sc
   // (θ3 = q3 + π/2): cos ψ = −sin(θ2 + q3), sin ψ = cos(θ2 + q3) by the angle sum.
   const Scalar X = a2 + d4 * c3, Y = d4 * s3;
   const Scalar x = u * X + h * Y, y = h * X - u * Y;
-  const Scalar theta2 = scrubplan::detail::atan2(y, x);
   const Scalar r = std::sqrt(x * x + y * y);
   const Scalar c2 = r > Scalar(0) ? x / r : Scalar(1), s2 = r > Scalar(0) ? y / r : Scalar(0);
   const Scalar cpsi = -(s2 * c3 + c2 * s3), spsi = c2 * c3 - s2 * s3;
   const Eigen::Matrix3<Scalar> M = wrist_base<Scalar>(c1, s1, cpsi, spsi).transpose() * p.R;
   const Scalar s5_abs = std::sqrt(M(0, 2) * M(0, 2) + M(1, 2) * M(1, 2));
   const bool wrist_singular = s5_abs <= tol;
-  const Scalar q5_abs = scrubplan::detail::atan2(s5_abs, M(2, 2));
+  // The six angles are independent of one another: θ2 with q5 here, q4 with q6 below, two at a
+  // time (each bit for bit the single atan2).
+  Scalar theta2, q5_abs;
+  scrubplan::detail::atan2_pair<Scalar>(y, x, s5_abs, M(2, 2), theta2, q5_abs);
   // wrist = 0: q5 ≥ 0, (cos q4, sin q4) = (M02, M12)/sin q5; wrist = 1 is (q4 ± π, −q5,
   // q6 ± π), the same M. At the singularity q4 comes from the reference.
   Scalar q4, q6, q6_turned = 0;
@@ -409,14 +411,15 @@ void ik_arm(const Model<Scalar>& m, const IkPose<Scalar>& p, const IkShoulder<Sc
     const Scalar c4 = std::cos(q4), s4 = std::sin(q4);
     const Scalar c5 = std::cos(q5_abs), s5 = std::sin(q5_abs);
     const Scalar n10 = -s4 * M(0, 0) + c4 * M(1, 0), a = c4 * M(0, 0) + s4 * M(1, 0);
-    q6 = scrubplan::detail::atan2(n10, c5 * a - s5 * M(2, 0));
-    q6_turned = scrubplan::detail::atan2(n10, c5 * a + s5 * M(2, 0));  // q5 → −q5, same q4
+    // q5 → −q5 with the same q4 turns q6 into q6_turned.
+    scrubplan::detail::atan2_pair<Scalar>(n10, c5 * a - s5 * M(2, 0), n10, c5 * a + s5 * M(2, 0),
+                                          q6, q6_turned);
   } else {
-    q4 = scrubplan::detail::atan2(M(1, 2), M(0, 2));
     const Scalar c4 = M(0, 2) / s5_abs, s4 = M(1, 2) / s5_abs;
     // q6 from Ry(q5)ᵀ·Rz(q4)ᵀ·M = Rz(q6): consistent with the q4, q5 actually chosen.
-    q6 = scrubplan::detail::atan2(-s4 * M(0, 0) + c4 * M(1, 0),
-                                  M(2, 2) * (c4 * M(0, 0) + s4 * M(1, 0)) - s5_abs * M(2, 0));
+    scrubplan::detail::atan2_pair<Scalar>(
+        M(1, 2), M(0, 2), -s4 * M(0, 0) + c4 * M(1, 0),
+        M(2, 2) * (c4 * M(0, 0) + s4 * M(1, 0)) - s5_abs * M(2, 0), q4, q6);
   }
   const unsigned flags = flags_elbow | (wrist_singular ? Singularity::wrist : 0u);
   for (int wr = 0; wr < 2; ++wr) {

@@ -114,6 +114,71 @@ inline double atan2(double y, double x) {
   return std::copysign(r, y);
 }
 
+#if defined(__SSE2__)
+// atan_kernel on two lanes: the same operations in the same order, so each lane is bit for bit
+// the scalar kernel's.
+inline __m128d atan_kernel_pd(__m128d w) {
+  const auto c = [](double v) { return _mm_set1_pd(v); };
+  const __m128d z = _mm_mul_pd(w, w), z2 = _mm_mul_pd(z, z), z4 = _mm_mul_pd(z2, z2),
+                z8 = _mm_mul_pd(z4, z4);
+  const auto lin = [&](double a, double b) { return _mm_add_pd(c(a), _mm_mul_pd(c(b), z)); };
+  const __m128d q0 =
+      _mm_add_pd(lin(-0.33333333333333332955, 0.19999999999999487945),
+                 _mm_mul_pd(lin(-0.14285714285599187982, 0.11111111100917375127), z2));
+  const __m128d q1 =
+      _mm_add_pd(lin(-0.090909086203225222475, 0.076922947125402844808),
+                 _mm_mul_pd(lin(-0.066664356772359478186, 0.058795784295824248582), z2));
+  const __m128d q2 =
+      _mm_add_pd(lin(-0.052400995079947131128, 0.046280248685701532364),
+                 _mm_mul_pd(lin(-0.038066536720573659072, 0.025006503566489507529), z2));
+  const __m128d q =
+      _mm_add_pd(_mm_add_pd(q0, _mm_mul_pd(q1, z4)),
+                 _mm_mul_pd(_mm_add_pd(q2, _mm_mul_pd(c(-0.0092157920470898591016), z4)), z8));
+  return _mm_add_pd(w, _mm_mul_pd(w, _mm_mul_pd(z, q)));
+}
+#endif
+
+/// atan2 of two independent pairs at once, (y0, x0) → r0 and (y1, x1) → r1: each bit for bit
+/// atan2() above (its operations on two SSE2 lanes; the standard's special cases by the scalar
+/// function), at about the cost of one call.
+inline void atan2_pair(double y0, double x0, double y1, double x1, double& r0, double& r1) {
+#if defined(__SSE2__)
+  const __m128d y = _mm_set_pd(y1, y0), x = _mm_set_pd(x1, x0);
+  const __m128d sign = _mm_set1_pd(-0.0);
+  const __m128d a = _mm_andnot_pd(sign, x), b = _mm_andnot_pd(sign, y);
+  const __m128d sum = _mm_add_pd(a, b);
+  // Both lanes finite and not both zero (NaN fails both comparisons), else the scalar path.
+  const __m128d fine =
+      _mm_and_pd(_mm_cmpgt_pd(sum, _mm_setzero_pd()),
+                 _mm_cmple_pd(sum, _mm_set1_pd(std::numeric_limits<double>::max())));
+  if (_mm_movemask_pd(fine) != 3) {
+    r0 = atan2(y0, x0);
+    r1 = atan2(y1, x1);
+    return;
+  }
+  const auto c = [](double v) { return _mm_set1_pd(v); };
+  const auto negate = [&](__m128d k, __m128d v) { return _mm_xor_pd(_mm_and_pd(k, sign), v); };
+  const __m128d m = _mm_min_pd(a, b), M = _mm_max_pd(a, b);
+  const __m128d high = _mm_cmpge_pd(m, _mm_mul_pd(c(0.5), M));
+  __m128d r = atan_kernel_pd(
+      _mm_div_pd(_mm_sub_pd(m, _mm_and_pd(high, M)), _mm_add_pd(M, _mm_and_pd(high, m))));
+  r = _mm_add_pd(_mm_and_pd(high, c(0.7853981633974483)),
+                 _mm_add_pd(r, _mm_and_pd(high, c(3.061616997868383e-17))));
+  const __m128d swap = _mm_cmpgt_pd(b, a);
+  r = _mm_add_pd(_mm_and_pd(swap, c(1.5707963267948966)),
+                 negate(swap, _mm_sub_pd(r, _mm_and_pd(swap, c(6.123233995736766e-17)))));
+  const __m128d left = _mm_cmpgt_pd(_mm_setzero_pd(), x);
+  r = _mm_add_pd(_mm_and_pd(left, c(3.141592653589793)),
+                 negate(left, _mm_sub_pd(r, _mm_and_pd(left, c(1.2246467991473532e-16)))));
+  r = _mm_or_pd(_mm_andnot_pd(sign, r), _mm_and_pd(sign, y));  // copysign(r, y)
+  r0 = _mm_cvtsd_f64(r);
+  r1 = _mm_cvtsd_f64(_mm_unpackhi_pd(r, r));
+#else
+  r0 = atan2(y0, x0);
+  r1 = atan2(y1, x1);
+#endif
+}
+
 /// The same for any scalar: double by the kernel above, others by std::atan2.
 template <typename Scalar>
 Scalar atan2(Scalar y, Scalar x) {
@@ -122,6 +187,15 @@ Scalar atan2(Scalar y, Scalar x) {
 template <>
 inline double atan2<double>(double y, double x) {
   return atan2(y, x);
+}
+template <typename Scalar>
+void atan2_pair(Scalar y0, Scalar x0, Scalar y1, Scalar x1, Scalar& r0, Scalar& r1) {
+  r0 = std::atan2(y0, x0);
+  r1 = std::atan2(y1, x1);
+}
+template <>
+inline void atan2_pair<double>(double y0, double x0, double y1, double x1, double& r0, double& r1) {
+  atan2_pair(y0, x0, y1, x1, r0, r1);
 }
 
 }  // namespace scrubplan::detail
