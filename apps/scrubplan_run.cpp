@@ -161,7 +161,8 @@ int run(int argc, char** argv) {
   const auto arm = make_arm(arm_spec);
   if (arm.dof() != 6) throw BadInput{arm.name() + ": the RM-65 link streams 6 joints"};
   const auto to = timing_options(c);
-  std::printf("scrubplan-run  %s\n", frame.description.c_str());
+  std::printf("scrubplan-run  %s%s\n", frame.description.c_str(),
+              frame.depth ? " (planned from the 16-bit depth image itself)" : "");
   std::printf("  arm %s, period %.3g ms, scrub speed %.3g m/s, segments of %zu data points\n",
               arm.name().c_str(), c.period_ms, c.speed, segment_points);
   std::string memory = "allocator not tuned (not glibc, or a sanitizer's allocator)";
@@ -177,205 +178,218 @@ int run(int argc, char** argv) {
   if (compare) base = plan_everything_first(c, frame, arm, to);
 
   // ---- segmented: the producer ----
+  // On the frame as it came: its depth image (a DepthView; the same chunks as its cloud's, bit
+  // for bit) or its cloud. The view is made inside the timed start.
   const auto t_start = std::chrono::steady_clock::now();
-  scrubplan::SegmentedPlanner<double> planner(frame.cloud, c.o, arm, to,
-                                              {segment_points, segment_overlap});
-  Progress progress;
-  std::vector<Joints> planned_q;  // written by the producer, read after join
-  const auto tool = c.o.frames.flange_T_tool;
-  double prepare_s = 0, first_chunk_s = 0, first_next_s = 0;
-  // run()'s start: the origin of the time to first command and of first_chunk_s.
-  auto t_run = t_start;
-  std::size_t planned = 0, chunks = 0;
-  const auto produce = [&](auto&& push) {
-    if (!planner.prepare()) return;
-    prepare_s = planner.prepare_seconds();
-    {
-      std::lock_guard<std::mutex> lock(progress.m);
-      progress.lines = planner.line_count();
-    }
-    while (auto chunk = planner.next()) {
-      if (chunks == 0) {
-        first_chunk_s = seconds_since(t_run);
-        first_next_s = chunk->planning_seconds;
+  std::optional<scrubplan::DepthView<double>> view;
+  if (frame.depth) view.emplace(frame.depth->image, frame.depth->K, frame.depth->scale);
+  const scrubplan::SegmentOptions segments{segment_points, segment_overlap};
+  const auto stream_with = [&](auto& planner) -> int {
+    Progress progress;
+    std::vector<Joints> planned_q;  // written by the producer, read after join
+    const auto tool = c.o.frames.flange_T_tool;
+    double prepare_s = 0, first_chunk_s = 0, first_next_s = 0;
+    // run()'s start: the origin of the time to first command and of first_chunk_s.
+    auto t_run = t_start;
+    std::size_t planned = 0, chunks = 0;
+    const auto produce = [&](auto&& push) {
+      if (!planner.prepare()) return;
+      prepare_s = planner.prepare_seconds();
+      {
+        std::lock_guard<std::mutex> lock(progress.m);
+        progress.lines = planner.line_count();
       }
-      ++chunks;
-      for (const auto& sp : chunk->setpoints) {
-        planned_q.emplace_back(sp.q);
-        if (!push(planned_q.back())) return;
-        ++planned;
-      }
-      std::lock_guard<std::mutex> lock(progress.m);
-      progress.chunk_end.push_back(planned);
-      progress.chunk_line.push_back(chunk->line);
-      progress.lines = planner.line_count();  // all of them from the second chunk on
-    }
-    std::lock_guard<std::mutex> lock(progress.m);
-    progress.planning_done = true;
-  };
-
-  scrubplan::StreamReport rep;
-  std::optional<Joints> stop_q;
-  if (dry_run) {
-    // Plan only: the producer into a sink that takes every setpoint at once.
-    scrubplan::NullSink<Joints> null;
-    scrubplan::StreamOptions so;
-    so.period = 1e-6;  // as fast as the planner
-    scrubplan::Stream<scrubplan::NullSink<Joints>> stream(null, so);
-    t_run = std::chrono::steady_clock::now();
-    rep = stream.run(produce);
-  } else {
-    scrubplan::robot::ClientOptions co;
-    co.generation = generation;
-    co.reply_timeout = std::chrono::milliseconds(500);
-    scrubplan::robot::Client client(co);
-    if (const auto s = client.connect(*endpoint); !s.ok()) {
-      throw BadInput{"--robot " + robot_text + ": " + s.describe()};
-    }
-    scrubplan::robot::StreamSinkOptions ko;
-    ko.move_to_start_v = move_v;
-    scrubplan::robot::ClientSink sink(client, ko);
-    scrubplan::StreamOptions so;
-    so.period = to.period;
-    so.start_after = start_after;
-    so.realtime_priority = rt_priority;
-    scrubplan::Stream<scrubplan::robot::ClientSink> stream(sink, so);
-    std::signal(SIGINT, on_sigint);
-    std::atomic<bool> done{false};
-    std::thread monitor([&] {
-      auto next = std::chrono::steady_clock::now() + std::chrono::seconds(1);
-      while (!done.load()) {
-        std::this_thread::sleep_for(std::chrono::milliseconds(20));
-        if (g_interrupted.load()) stream.cancel();
-        if (std::chrono::steady_clock::now() < next) continue;
-        next += std::chrono::seconds(1);
-        const std::size_t sent = stream.sent();
-        std::size_t total = 0, lines = 0;
-        bool all = false;
-        {
-          std::lock_guard<std::mutex> lock(progress.m);
-          total = progress.chunk_end.empty() ? 0 : progress.chunk_end.back();
-          lines = progress.lines;
-          all = progress.planning_done;
+      while (auto chunk = planner.next()) {
+        if (chunks == 0) {
+          first_chunk_s = seconds_since(t_run);
+          first_next_s = chunk->planning_seconds;
         }
-        std::printf(
-            "  [%6.1f s] line %zu of %zu, %zu of %zu%s setpoints sent (%.0f%%), queue %zu\n",
-            seconds_since(t_start), progress.line_of(sent), lines, sent, total, all ? "" : "+",
-            total ? 100.0 * double(sent) / double(total) : 0.0, stream.queue_depth());
-        std::fflush(stdout);
+        ++chunks;
+        for (const auto& sp : chunk->setpoints) {
+          planned_q.emplace_back(sp.q);
+          if (!push(planned_q.back())) return;
+          ++planned;
+        }
+        std::lock_guard<std::mutex> lock(progress.m);
+        progress.chunk_end.push_back(planned);
+        progress.chunk_line.push_back(chunk->line);
+        progress.lines = planner.line_count();  // all of them from the second chunk on
       }
-    });
-    t_run = std::chrono::steady_clock::now();
-    rep = stream.run(produce);
-    done.store(true);
-    monitor.join();
-    stop_q = sink.stop_joints();
-    client.disconnect();  // the simulator flushes its log
-  }
-  const double wall_s = seconds_since(t_start);
+      std::lock_guard<std::mutex> lock(progress.m);
+      progress.planning_done = true;
+    };
 
-  // ---- tracking error against the simulator's executed log ----
-  std::optional<scrubplan::PathDeviation<double>> tracking;
-  std::size_t exec_rows = 0;
-  if (!sim_log.empty() && !dry_run && !planned_q.empty()) {
-    std::optional<std::vector<scrubplan::robot::ExecRecord>> log;
-    for (int attempt = 0; attempt < 40 && !log; ++attempt) {  // the simulator flushes on close
-      auto r = scrubplan::robot::read_exec_log(sim_log);
-      if (r.ok() && !r->empty() && r->back().mode != "canfd") log = std::move(r).value();
-      if (!log) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    scrubplan::StreamReport rep;
+    std::optional<Joints> stop_q;
+    if (dry_run) {
+      // Plan only: the producer into a sink that takes every setpoint at once.
+      scrubplan::NullSink<Joints> null;
+      scrubplan::StreamOptions so;
+      so.period = 1e-6;  // as fast as the planner
+      scrubplan::Stream<scrubplan::NullSink<Joints>> stream(null, so);
+      t_run = std::chrono::steady_clock::now();
+      rep = stream.run(produce);
+    } else {
+      scrubplan::robot::ClientOptions co;
+      co.generation = generation;
+      co.reply_timeout = std::chrono::milliseconds(500);
+      scrubplan::robot::Client client(co);
+      if (const auto s = client.connect(*endpoint); !s.ok()) {
+        throw BadInput{"--robot " + robot_text + ": " + s.describe()};
+      }
+      scrubplan::robot::StreamSinkOptions ko;
+      ko.move_to_start_v = move_v;
+      scrubplan::robot::ClientSink sink(client, ko);
+      scrubplan::StreamOptions so;
+      so.period = to.period;
+      so.start_after = start_after;
+      so.realtime_priority = rt_priority;
+      scrubplan::Stream<scrubplan::robot::ClientSink> stream(sink, so);
+      std::signal(SIGINT, on_sigint);
+      std::atomic<bool> done{false};
+      std::thread monitor([&] {
+        auto next = std::chrono::steady_clock::now() + std::chrono::seconds(1);
+        while (!done.load()) {
+          std::this_thread::sleep_for(std::chrono::milliseconds(20));
+          if (g_interrupted.load()) stream.cancel();
+          if (std::chrono::steady_clock::now() < next) continue;
+          next += std::chrono::seconds(1);
+          const std::size_t sent = stream.sent();
+          std::size_t total = 0, lines = 0;
+          bool all = false;
+          {
+            std::lock_guard<std::mutex> lock(progress.m);
+            total = progress.chunk_end.empty() ? 0 : progress.chunk_end.back();
+            lines = progress.lines;
+            all = progress.planning_done;
+          }
+          std::printf(
+              "  [%6.1f s] line %zu of %zu, %zu of %zu%s setpoints sent (%.0f%%), queue %zu\n",
+              seconds_since(t_start), progress.line_of(sent), lines, sent, total, all ? "" : "+",
+              total ? 100.0 * double(sent) / double(total) : 0.0, stream.queue_depth());
+          std::fflush(stdout);
+        }
+      });
+      t_run = std::chrono::steady_clock::now();
+      rep = stream.run(produce);
+      done.store(true);
+      monitor.join();
+      stop_q = sink.stop_joints();
+      client.disconnect();  // the simulator flushes its log
     }
-    if (!log) {
-      auto r = scrubplan::robot::read_exec_log(sim_log);
-      if (!r.ok()) throw BadInput{"--sim-log: " + r.status().describe()};
-      log = std::move(r).value();
-    }
-    const auto executed = scrubplan::robot::streamed_joints(*log);
-    exec_rows = executed.size();
-    // The planned TCP from the streamed joints, after the run (not on the producer's path).
-    const auto forward = [&arm](const auto& q) { return arm.forward(q); };
-    if (!executed.empty()) {
-      tracking = scrubplan::tcp_path_deviation(forward, tool, planned_q, executed);
-    }
-  }
+    const double wall_s = seconds_since(t_start);
 
-  // ---- report ----
-  const double T = to.period;
-  std::printf("  region + line 0     %.3f ms; %zu lines, %zu chunks, %zu setpoints planned\n",
-              prepare_s * 1e3, planner.line_count(), chunks, planned);
-  if (planner.trimmed_samples() > 0) {
-    std::printf("  out of reach        %zu samples trimmed off the ends of %zu lines\n",
-                planner.trimmed_samples(), planner.trimmed_lines());
-  }
-  print_skipped(planner.skipped(), planner.pieces(), 22);
-  std::printf(
-      "  time to first command %.3f ms (first chunk planned at %.3f ms: region + line 0 %.3f "
-      "ms, start joints %.3f ms; streaming thread awake at %.3f ms)\n",
-      rep.time_to_first_command * 1e3, first_chunk_s * 1e3, prepare_s * 1e3, first_next_s * 1e3,
-      rep.session_start * 1e3);
-  std::printf("  planning            %.3f ms in total on the producer thread (IK calls %zu)\n",
-              rep.producer_busy * 1e3, planner.ik_calls());
-  std::printf("  joint limits        max speed %.1f%%, max acceleration %.1f%% of the limits\n",
-              planner.max_speed_ratio() * 100, planner.max_accel_ratio() * 100);
-  if (!dry_run) {
+    // ---- tracking error against the simulator's executed log ----
+    std::optional<scrubplan::PathDeviation<double>> tracking;
+    std::size_t exec_rows = 0;
+    if (!sim_log.empty() && !dry_run && !planned_q.empty()) {
+      std::optional<std::vector<scrubplan::robot::ExecRecord>> log;
+      for (int attempt = 0; attempt < 40 && !log; ++attempt) {  // the simulator flushes on close
+        auto r = scrubplan::robot::read_exec_log(sim_log);
+        if (r.ok() && !r->empty() && r->back().mode != "canfd") log = std::move(r).value();
+        if (!log) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      }
+      if (!log) {
+        auto r = scrubplan::robot::read_exec_log(sim_log);
+        if (!r.ok()) throw BadInput{"--sim-log: " + r.status().describe()};
+        log = std::move(r).value();
+      }
+      const auto executed = scrubplan::robot::streamed_joints(*log);
+      exec_rows = executed.size();
+      // The planned TCP from the streamed joints, after the run (not on the producer's path).
+      const auto forward = [&arm](const auto& q) { return arm.forward(q); };
+      if (!executed.empty()) {
+        tracking = scrubplan::tcp_path_deviation(forward, tool, planned_q, executed);
+      }
+    }
+
+    // ---- report ----
+    const double T = to.period;
+    std::printf("  region + line 0     %.3f ms; %zu lines, %zu chunks, %zu setpoints planned\n",
+                prepare_s * 1e3, planner.line_count(), chunks, planned);
+    if (planner.trimmed_samples() > 0) {
+      std::printf("  out of reach        %zu samples trimmed off the ends of %zu lines\n",
+                  planner.trimmed_samples(), planner.trimmed_lines());
+    }
+    print_skipped(planner.skipped(), planner.pieces(), 22);
     std::printf(
-        "  motion              %.2f s streaming (%zu setpoints sent, %zu acknowledged, %zu "
-        "periods); wall %.2f s\n",
-        rep.stream_time, rep.sent, rep.acknowledged, rep.periods, wall_s);
-    std::printf(
-        "  real time           %zu underruns, %zu slips, max queue %zu; lateness after the "
-        "deadline p50 %.3f ms, p99 %.3f ms, max %.3f ms (%s)\n",
-        rep.underruns, rep.slips, rep.max_queue_depth, rep.lateness.p50 * 1e3,
-        rep.lateness.p99 * 1e3, rep.lateness.max * 1e3,
-        scrubplan::describe_scheduling(rep).c_str());
-    if (tracking) {
+        "  time to first command %.3f ms (first chunk planned at %.3f ms: region + line 0 %.3f "
+        "ms, start joints %.3f ms; streaming thread awake at %.3f ms)\n",
+        rep.time_to_first_command * 1e3, first_chunk_s * 1e3, prepare_s * 1e3, first_next_s * 1e3,
+        rep.session_start * 1e3);
+    std::printf("  planning            %.3f ms in total on the producer thread (IK calls %zu)\n",
+                rep.producer_busy * 1e3, planner.ik_calls());
+    std::printf("  joint limits        max speed %.1f%%, max acceleration %.1f%% of the limits\n",
+                planner.max_speed_ratio() * 100, planner.max_accel_ratio() * 100);
+    if (!dry_run) {
       std::printf(
-          "  tracking            TCP vs planned path: max %.4f mm, mean %.4f mm (%zu "
-          "executed ticks)\n",
-          tracking->max * 1e3, tracking->mean * 1e3, exec_rows);
+          "  motion              %.2f s streaming (%zu setpoints sent, %zu acknowledged, %zu "
+          "periods); wall %.2f s\n",
+          rep.stream_time, rep.sent, rep.acknowledged, rep.periods, wall_s);
+      std::printf(
+          "  real time           %zu underruns, %zu slips, max queue %zu; lateness after the "
+          "deadline p50 %.3f ms, p99 %.3f ms, max %.3f ms (%s)\n",
+          rep.underruns, rep.slips, rep.max_queue_depth, rep.lateness.p50 * 1e3,
+          rep.lateness.p99 * 1e3, rep.lateness.max * 1e3,
+          scrubplan::describe_scheduling(rep).c_str());
+      if (tracking) {
+        std::printf(
+            "  tracking            TCP vs planned path: max %.4f mm, mean %.4f mm (%zu "
+            "executed ticks)\n",
+            tracking->max * 1e3, tracking->mean * 1e3, exec_rows);
+      }
     }
-  }
-  if (compare && base.ok) {
-    const double motion_s = double(planned > 0 ? planned - 1 : 0) * T;
-    const double seg_first =
-        rep.time_to_first_command > 0 ? rep.time_to_first_command : first_chunk_s;
-    std::printf("  Table 1             segmented | plan everything first | paper (s): yes | no\n");
-    std::printf("    before motion     %9.3f ms | %9.3f ms | 4.21 | 20.23\n", seg_first * 1e3,
-                (base.plan_s + base.timing_s) * 1e3);
-    std::printf("    path extraction   %9.3f ms | %9.3f ms | 4.65 | 18.89\n",
-                (prepare_s + planner.geometry_seconds()) * 1e3, base.plan_s * 1e3);
-    std::printf("    joint planning    %9.3f ms | %9.3f ms | #    | 50\n",
-                (planner.planning_seconds() - planner.geometry_seconds()) * 1e3,
-                base.timing_s * 1e3);
-    std::printf("    to completion     %9.3f s  | %9.3f s  | 58.86 | 80.12\n", seg_first + motion_s,
-                base.plan_s + base.timing_s + base.duration);
-  } else if (compare) {
-    std::printf("  Table 1             plan everything first failed: %s\n", base.message.c_str());
-  }
+    if (compare && base.ok) {
+      const double motion_s = double(planned > 0 ? planned - 1 : 0) * T;
+      const double seg_first =
+          rep.time_to_first_command > 0 ? rep.time_to_first_command : first_chunk_s;
+      std::printf(
+          "  Table 1             segmented | plan everything first | paper (s): yes | no\n");
+      std::printf("    before motion     %9.3f ms | %9.3f ms | 4.21 | 20.23\n", seg_first * 1e3,
+                  (base.plan_s + base.timing_s) * 1e3);
+      std::printf("    path extraction   %9.3f ms | %9.3f ms | 4.65 | 18.89\n",
+                  (prepare_s + planner.geometry_seconds()) * 1e3, base.plan_s * 1e3);
+      std::printf("    joint planning    %9.3f ms | %9.3f ms | #    | 50\n",
+                  (planner.planning_seconds() - planner.geometry_seconds()) * 1e3,
+                  base.timing_s * 1e3);
+      std::printf("    to completion     %9.3f s  | %9.3f s  | 58.86 | 80.12\n",
+                  seg_first + motion_s, base.plan_s + base.timing_s + base.duration);
+    } else if (compare) {
+      std::printf("  Table 1             plan everything first failed: %s\n", base.message.c_str());
+    }
 
-  if (planner.status() != scrubplan::SegmentedStatus::ok) {
-    throw Unreachable{planner.message() + " (the arm stopped at rest after " +
-                      std::to_string(rep.sent) + " setpoints)"};
-  }
-  if (rep.status != scrubplan::StreamStatus::ok) {
-    std::string where;
-    if (stop_q) {
-      char buf[160];
-      std::snprintf(
-          buf, sizeof buf, "; the arm stopped at q = [%.4f, %.4f, %.4f, %.4f, %.4f, %.4f] rad",
-          (*stop_q)[0], (*stop_q)[1], (*stop_q)[2], (*stop_q)[3], (*stop_q)[4], (*stop_q)[5]);
-      where = buf;
+    if (planner.status() != scrubplan::SegmentedStatus::ok) {
+      throw Unreachable{planner.message() + " (the arm stopped at rest after " +
+                        std::to_string(rep.sent) + " setpoints)"};
     }
-    std::fprintf(
-        stderr,
-        "scrubplan-run: stream %s: %s; slow stop %s; last acknowledged setpoint %s of "
-        "%zu sent (line %zu of %zu)%s\n",
-        scrubplan::to_string(rep.status), rep.message.c_str(),
-        rep.stop_confirmed ? "confirmed" : (rep.stop_sent ? "sent, unconfirmed" : "not sent"),
-        rep.last_acknowledged() ? std::to_string(*rep.last_acknowledged()).c_str() : "none",
-        rep.sent, progress.line_of(rep.acknowledged), planner.line_count(), where.c_str());
-    return 4;
+    if (rep.status != scrubplan::StreamStatus::ok) {
+      std::string where;
+      if (stop_q) {
+        char buf[160];
+        std::snprintf(
+            buf, sizeof buf, "; the arm stopped at q = [%.4f, %.4f, %.4f, %.4f, %.4f, %.4f] rad",
+            (*stop_q)[0], (*stop_q)[1], (*stop_q)[2], (*stop_q)[3], (*stop_q)[4], (*stop_q)[5]);
+        where = buf;
+      }
+      std::fprintf(
+          stderr,
+          "scrubplan-run: stream %s: %s; slow stop %s; last acknowledged setpoint %s of "
+          "%zu sent (line %zu of %zu)%s\n",
+          scrubplan::to_string(rep.status), rep.message.c_str(),
+          rep.stop_confirmed ? "confirmed" : (rep.stop_sent ? "sent, unconfirmed" : "not sent"),
+          rep.last_acknowledged() ? std::to_string(*rep.last_acknowledged()).c_str() : "none",
+          rep.sent, progress.line_of(rep.acknowledged), planner.line_count(), where.c_str());
+      return 4;
+    }
+    return 0;
+  };
+  if (view) {
+    scrubplan::SegmentedPlanner<double, scrubplan::DepthView<double>> planner(*view, c.o, arm, to,
+                                                                              segments);
+    return stream_with(planner);
   }
-  return 0;
+  scrubplan::SegmentedPlanner<double> planner(frame.cloud, c.o, arm, to, segments);
+  return stream_with(planner);
 }
 
 }  // namespace

@@ -224,6 +224,12 @@ if(TARGET scrubplan-plan)
   scrubplan_plan_test(app.plan.depth_tiff 0
     "-DARGS=--depth|${_d}/frame_20121214T142256.332395_depth.tiff|--intrinsics|${_d}/frame_20121214T142256.332395.xml|--roi|200,200,440,400|--lines|10|--out|${_plan_dir}/tiff.csv"
     "-DEXPECT_STDOUT=planned from the 16-bit depth image itself.*10 kept")
+  # The same frame on the RM-65-B without a placement (the base is the camera): a travel passes
+  # by the J1 axis, where the joint speeds hold the tool almost still — a clear failure, not a
+  # motion of unbounded length (which once ran out of memory).
+  scrubplan_plan_test(app.plan.depth_tiff_robot_too_long 3
+    "-DARGS=--depth|${_d}/frame_20121214T142256.332395_depth.tiff|--intrinsics|${_d}/frame_20121214T142256.332395.xml|--robot|rm65-b|--out|${_plan_dir}/tiff_robot.csv"
+    "-DEXPECT_STDERR=unreachable: RM65-B: the motion would take [0-9.e+]+ s \\(more than max_duration")
   scrubplan_plan_test(app.plan.help 0 "-DARGS=--help" "-DEXPECT_STDOUT=metres")
   scrubplan_plan_test(app.plan.missing_cloud 2
     "-DARGS=--cloud|${_plan_dir}/nope.pcd|--out|${_plan_dir}/x1.csv" "-DEXPECT_STDERR=nope.pcd"
@@ -399,6 +405,11 @@ if(TARGET scrubplan-run AND TARGET rm65-sim)
   # Plan both ways on the default scene (no robot): the Table 1 comparison.
   scrubplan_run_test(app.run.dry_run 0 "-DARGS=--dry-run"
     "-DEXPECT_STDOUT=20 lines, 22 chunks, [0-9]+ setpoints planned.*out of reach +[0-9]+ samples trimmed.*time to first command.*Table 1.*before motion.*to completion")
+  # A depth image planned from itself (the segmented planner on its DepthView); the baseline on
+  # this placement fails as too long (see app.plan.depth_tiff_robot_too_long), reported in Table 1.
+  scrubplan_run_test(app.run.dry_run_depth 0
+    "-DARGS=--camera|file:${_d}/frame_20121214T142256.332395_depth.tiff|--intrinsics|${_d}/frame_20121214T142256.332395.xml|--dry-run"
+    "-DEXPECT_STDOUT=planned from the 16-bit depth image itself.*time to first command.*plan everything first failed: the motion would take")
   scrubplan_run_test(app.run.unreachable 3
     "-DARGS=--dry-run|--lines|6|--base-T-camera|${_plan_dir}/far_pose.json"
     "-DEXPECT_STDERR=unreachable: no line within the arm's reach: every sample of 6 lines trimmed")

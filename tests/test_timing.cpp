@@ -229,6 +229,33 @@ TEST_CASE("joint limits slow the path down locally, the checks stay within the l
   CHECK(vmax <= 0.1 * kR * o.speed_margin * 1.01);
 }
 
+TEST_CASE("a motion the joint limits hold almost still fails as too long, allocating nothing") {
+  const auto lines = cylinder_lines(2, 0.1, 0.002, true);
+  auto o = options(0.01);
+  auto crawl = gantry_limits();
+  // The wrist pitch at 1e-9 rad/s: the scrub would crawl at ≈ 1.8e-10 m/s, ≈ 10⁹ s for the
+  // 0.2 m of skin, 10¹¹ setpoints at 10 ms (without the bound: std::bad_alloc, or worse).
+  crawl.max_speed[4] = 1e-9;
+  const auto slow = scrubplan::time_parameterize(lines, Gantry{}, crawl, o);
+  CHECK(slow.status == scrubplan::TimingStatus::too_long);
+  CHECK(slow.setpoints.empty());
+  CHECK(slow.duration > 1e8);
+  CHECK(slow.failed_phase == scrubplan::Phase::scrub);  // the slowest node is on the skin
+  CHECK_THAT(slow.message, Catch::Contains("max_duration") && Catch::Contains("m/s"));
+  CHECK(std::string(scrubplan::to_string(slow.status)) == "too long");
+  // The bound itself: the normal motion passes under the default hour and fails under 1 s.
+  const auto fast = scrubplan::time_parameterize(lines, Gantry{}, gantry_limits(), o);
+  REQUIRE(fast.ok());
+  CHECK(fast.duration > 1.0);
+  o.max_duration = 1.0;
+  const auto bounded = scrubplan::time_parameterize(lines, Gantry{}, gantry_limits(), o);
+  CHECK(bounded.status == scrubplan::TimingStatus::too_long);
+  CHECK(bounded.duration == Approx(fast.duration).epsilon(1e-9));
+  o.max_duration = 0;
+  CHECK_THROWS_AS(scrubplan::time_parameterize(lines, Gantry{}, gantry_limits(), o),
+                  scrubplan::Error);
+}
+
 TEST_CASE("a straight hop that would cut toward the body is lifted to keep the standoff") {
   // Not serpentine: each line ends at x = +w and the next starts at x = −w. The straight chord
   // between the two standoff points passes within R + standoff − (R + s)(1 − cos φ) of the axis.

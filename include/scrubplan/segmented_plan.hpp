@@ -178,7 +178,8 @@ enum class SegmentedStatus {
   no_intrinsics,
   unreachable,
   discontinuous,
-  bad_press
+  bad_press,
+  too_long  ///< a line's motion would take longer than TimingOptions::max_duration
 };
 
 inline const char* to_string(SegmentedStatus s) {
@@ -197,6 +198,8 @@ inline const char* to_string(SegmentedStatus s) {
       return "discontinuous";
     case SegmentedStatus::bad_press:
       return "press out of range";
+    case SegmentedStatus::too_long:
+      return "too long";
   }
   return "unknown";
 }
@@ -380,6 +383,7 @@ class SegmentedPlanner {
     if (tp.status != TimingStatus::ok) {
       status_ = tp.status == TimingStatus::unreachable     ? SegmentedStatus::unreachable
                 : tp.status == TimingStatus::discontinuous ? SegmentedStatus::discontinuous
+                : tp.status == TimingStatus::too_long      ? SegmentedStatus::too_long
                                                            : SegmentedStatus::bad_press;
       message_ = "line " + std::to_string(i) + ": " + tp.message;
       return std::nullopt;

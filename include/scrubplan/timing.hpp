@@ -154,6 +154,11 @@ struct TimingOptions {
   /// fine node, against the nearest contact sample's normal); otherwise the next piece's first
   /// sample is skipped (SkipReason::unreachable) and the travel tried to the one after.
   Scalar joint_travel_clearance = Scalar(0.5);
+  /// A motion that would take longer than this (s) fails (TimingStatus::too_long, at its slowest
+  /// node) instead of allocating its setpoints: where the joint speed limits hold the tool almost
+  /// still (near a singularity) the duration, and the setpoint count, have no bound. An hour by
+  /// default: no scrubbing pass takes that long.
+  Scalar max_duration = Scalar(3600);
 };
 
 /// One joint setpoint at the controller period.
@@ -176,6 +181,7 @@ enum class TimingStatus {
   unreachable,    ///< IK failed at (line, index)
   discontinuous,  ///< the IK jumped between neighbouring nodes (branch flip) near (line, index)
   press_out_of_range,  ///< a setpoint in contact outside [0, brush range]
+  too_long,            ///< the motion would take longer than TimingOptions::max_duration
 };
 
 inline const char* to_string(TimingStatus s) {
@@ -190,6 +196,8 @@ inline const char* to_string(TimingStatus s) {
       return "discontinuous";
     case TimingStatus::press_out_of_range:
       return "press out of range";
+    case TimingStatus::too_long:
+      return "too long";
   }
   return "unknown";
 }
@@ -561,6 +569,8 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
                   "time_parameterize: joint_travel_clearance must be in [0, 1] (a fraction of the "
                   "standoff), got ",
                   o.joint_travel_clearance);
+  detail::require(o.max_duration > 0, "time_parameterize: max_duration must be > 0 s, got ",
+                  o.max_duration);
   (void)fk;
   const Scalar d = o.tool.tool_length;
   const Scalar brush = ToolGeometry<Scalar>::max_press_depth;
@@ -1190,6 +1200,30 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
       }
     }
     out.duration = t;
+    if (!(t <= o.max_duration)) {
+      // Where the motion crawls: the node interval that takes longest.
+      std::size_t sp = 0, sk = 0;
+      Scalar longest = -1, speed = 0;
+      for (std::size_t p = 0; p < fine.size(); ++p) {
+        for (std::size_t k = 1; k < fine[p].size(); ++k) {
+          const Scalar ds = fine[p][k].sigma - fine[p][k - 1].sigma;
+          const Scalar vs = fine[p][k].v + fine[p][k - 1].v;
+          const Scalar dt = ds > 0 && vs > 0 ? Scalar(2) * ds / vs : Scalar(0);
+          if (dt > longest || longest < 0) {
+            longest = dt;
+            speed = vs / Scalar(2);
+            sp = p;
+            sk = k;
+          }
+        }
+      }
+      char what[200];
+      std::snprintf(what, sizeof what,
+                    "the motion would take %.4g s (more than max_duration, %.4g s: %.3g setpoints "
+                    "at the period); the joint speed limits hold the tool to %.3g m/s here",
+                    double(t), double(o.max_duration), double(t / o.period), double(speed));
+      return fail(TimingStatus::too_long, *fine[sp][sk].key, what);
+    }
     prev.reset();
     std::size_t c = 0;
     const std::size_t steps = static_cast<std::size_t>(std::floor(t / o.period));
