@@ -475,6 +475,17 @@ int dual_sum_at(const Source& src, std::size_t u, std::size_t v, std::size_t r,
   return four_triangles(P, nb, have, sum);
 }
 
+// dual_at_pixel over any organized source with point(u, v): the same arithmetic.
+template <typename Source, typename Scalar>
+int dual_at(const Source& src, std::size_t u, std::size_t v, std::size_t r,
+            const DenseNormalOptions<Scalar>& options, Eigen::Matrix<Scalar, 3, 1>& n) {
+  Eigen::Matrix<Scalar, 3, 1> sum;
+  const int used = dual_sum_at(src, u, v, r, options, sum);
+  if (used == 0 || !orient_and_normalize(sum, src.point(u, v), options.viewpoint)) return 0;
+  n = sum;
+  return used;
+}
+
 // The dense dual-triangulation normal at valid pixel (u, v): the sum above, unit and oriented
 // toward options.viewpoint. Returns the triangles used (0: no normal, n untouched).
 template <typename Scalar>

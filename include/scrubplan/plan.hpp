@@ -210,16 +210,9 @@ GridNormals<Scalar> dense_at_samples(
       if constexpr (std::is_same_v<Source, PointCloud<Scalar>>) {
         if (!PointCloud<Scalar>::is_valid(cloud.points[at])) return 0;
         return dual_at_pixel(cloud.points, W, H, std::size_t(u), std::size_t(v), r, d, n);
-      } else {  // dual_at_pixel's arithmetic on the source's points
+      } else {
         if (!cloud.valid(at)) return 0;
-        Eigen::Matrix<Scalar, 3, 1> sum;
-        const int used = dual_sum_at(cloud, std::size_t(u), std::size_t(v), r, d, sum);
-        if (used == 0 ||
-            !orient_and_normalize(sum, cloud.point(std::size_t(u), std::size_t(v)), d.viewpoint)) {
-          return 0;
-        }
-        n = sum;
-        return used;
+        return dual_at(cloud, std::size_t(u), std::size_t(v), r, d, n);
       }
     });
   }

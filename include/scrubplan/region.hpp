@@ -199,9 +199,9 @@ PixelRect box_nodes(const PinholeIntrinsics<Scalar>& K, const Eigen::AlignedBox<
   for (int c = 0; c < 8; ++c) {
     const Eigen::Matrix<Scalar, 3, 1> p =
         camera_T_frame * box.corner(typename Eigen::AlignedBox<Scalar, 3>::CornerType(c));
-    if (!(p.z() > Scalar(0)) || !p.allFinite()) return all;
-    const double u = double(K.fx) * double(p.x()) / double(p.z()) + double(K.cx);
-    const double v = double(K.fy) * double(p.y()) / double(p.z()) + double(K.cy);
+    const auto uv = K.project(p);  // nullopt behind the camera or non-finite
+    if (!uv) return all;
+    const double u = double((*uv)(0)), v = double((*uv)(1));
     u_lo = std::min(u_lo, u);
     u_hi = std::max(u_hi, u);
     v_lo = std::min(v_lo, v);
