@@ -373,6 +373,9 @@ target_compile_definitions(test_arm PRIVATE SCRUBPLAN_DATA_DIR="${PROJECT_SOURCE
 # ---- streaming: FIFO, two-thread streamer, segmented planner, stream into the simulator -------
 scrubplan_add_test(test_streaming scrubplan::robot scrubplan::io)
 target_compile_definitions(test_streaming PRIVATE SCRUBPLAN_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+# The crash-point sweep (issue 21): a fault at every message index, both generations. Not in the
+# threads label (TSan): its races are test_streaming's; the asan preset sweeps every 3rd index.
+scrubplan_add_test(test_fault_sweep scrubplan::robot)
 
 # ---- scrubplan-run (issue 5 §4): dry runs, bad input, and runs against rm65-sim on loopback ---
 if(TARGET scrubplan-run AND TARGET rm65-sim)

@@ -35,11 +35,16 @@
 // reply. Then the stream stops sending, calls sink.stop() (a slow stop), stops the producer and
 // reports: the error, the number of setpoints sent, the number the receiver acknowledged
 // (sink.acknowledged(): a prefix of the sent ones) and so the index of the last acknowledged
-// setpoint, and whether the stop was confirmed. Nothing is re-sent after a failure.
+// setpoint, and whether the stop was confirmed. Nothing is re-sent after a failure. Every failure
+// and every cancel ends in sink.stop(), also before the first setpoint was sent: a sink's first
+// send may have started a planned move that failed or was cancelled midway, and the stop of an
+// arm at rest costs one request and confirms where it is.
 //
 // Counters: time to first command (from run() to the first send), the producer's busy time, the
 // largest queue depth, underruns, and the lateness of every send after its deadline (p50, p99,
-// max). Cancel from another thread with cancel(): the stream then stops like after a failure.
+// max). Cancel from another thread with cancel(): the stream then stops like after a failure; a
+// sink with a member `void interrupt()` (thread-safe) is also interrupted, so that a send blocked
+// in a planned move returns at once (ClientSink's move to the start).
 //
 // Sink (any type with these members; called from the streaming thread only):
 //   std::optional<SinkError> send(std::size_t index, const Joints& q);
@@ -47,6 +52,7 @@
 //   std::optional<SinkError> finish(double timeout_s);  // after the last setpoint: wait for acks
 //   std::size_t acknowledged() const;               // setpoints the receiver confirmed (prefix)
 //   bool stop();                                    // slow stop; true when confirmed
+//   void interrupt();     // optional, thread-safe: make a blocked send() return (cancel())
 #pragma once
 
 #include <Eigen/Core>
@@ -65,6 +71,7 @@
 #include <optional>
 #include <string>
 #include <thread>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -139,6 +146,13 @@ inline std::chrono::steady_clock::duration steady_duration(
   return std::chrono::duration_cast<std::chrono::steady_clock::duration>(
       std::chrono::duration<double>(std::max(0.0, std::min(seconds, most))));
 }
+
+/// Whether a sink has `void interrupt()` (Stream::cancel() calls it).
+template <typename Sink, typename = void>
+struct has_interrupt : std::false_type {};
+template <typename Sink>
+struct has_interrupt<Sink, std::void_t<decltype(std::declval<Sink&>().interrupt())>>
+    : std::true_type {};
 
 /// A spin-wait hint to the CPU.
 inline void cpu_relax() {
@@ -345,8 +359,12 @@ class Stream {
     worker_.join();
   }
 
-  /// Asks the stream to stop (thread-safe): it slow-stops the sink and reports cancelled.
-  void cancel() { cancel_.store(true, std::memory_order_release); }
+  /// Asks the stream to stop (thread-safe): it slow-stops the sink and reports cancelled. A sink
+  /// with `interrupt()` is interrupted too (a send blocked in a planned move returns).
+  void cancel() {
+    cancel_.store(true, std::memory_order_release);
+    if constexpr (detail::has_interrupt<Sink>::value) sink_.interrupt();
+  }
 
   /// The queue's current depth (thread-safe snapshot).
   std::size_t queue_depth() const { return queue_.size(); }
@@ -470,7 +488,7 @@ class Stream {
       stopping_.store(true, std::memory_order_release);
       // Before the stop: a reconnect to stop may reset the sink's acknowledgement counters.
       r.acknowledged = std::min(sink_.acknowledged(), r.sent);
-      if (failed && r.sent > 0) {
+      if (failed) {  // also with nothing sent: the first send may have moved the arm
         r.stop_sent = true;
         r.stop_confirmed = sink_.stop();
       }
@@ -528,10 +546,8 @@ class Stream {
       } catch (...) {
         r.message = "unknown exception";
       }
-      if (r.sent > 0) {
-        r.stop_sent = true;
-        r.stop_confirmed = sink_.stop();
-      }
+      r.stop_sent = true;
+      r.stop_confirmed = sink_.stop();
     }
     return r;
   }

@@ -141,6 +141,7 @@ struct Client::Impl {
 
   void on_pass_through_reply(const Joints& q, int arm_err) {
     ++pt.frames_acked;
+    if (arm_err == 0 && pt.frames_confirmed + 1 == pt.frames_acked) ++pt.frames_confirmed;
     pt.last_feedback = q;
     pt.last_arm_err = arm_err;
     if (arm_err != 0 && sticky.ok()) {

@@ -350,6 +350,10 @@ std::uint16_t SimServer::port() const {
   return impl_->bound_port;
 }
 
+std::chrono::steady_clock::time_point SimServer::start_time() const {
+  return impl_->t0;  // set in start(), before the thread: read-only afterwards
+}
+
 void SimServer::stop() {
   if (impl_->running.exchange(false) && impl_->thread.joinable()) impl_->thread.join();
   impl_->drop_client();
