@@ -139,7 +139,8 @@ struct SimCore::Impl {
   std::string last_mode = "idle";
   Joints last_logged;
   SimCounters counters;
-  std::vector<std::string> out;  // replies and pushes of the current call
+  std::vector<SimOutput> out;  // replies and pushes of the current call
+  std::string last_command;    // the command name of the message handled last ("" if none)
 
   explicit Impl(SimConfig c) : cfg(std::move(c)) {
     detail::require(cfg.arm != nullptr, "SimCore: config.arm is required");
@@ -212,16 +213,18 @@ struct SimCore::Impl {
   }
 
   // ---- replies ----
-  void reply(const json& j) { out.push_back(j.dump()); }
+  void reply(const json& j) { out.push_back({j.dump(), false}); }
   void ack(const std::string& command, const char* key, bool value) {
     reply(json{{"command", command}, {key, value}});
   }
   void push_trajectory(bool arrived) {
     ++counters.pushes;
-    reply(json{{"state", "current_trajectory_state"},
-               {"trajectory_state", arrived},
-               {"device", 0},
-               {"trajectory_connect", 0}});
+    out.push_back({json{{"state", "current_trajectory_state"},
+                        {"trajectory_state", arrived},
+                        {"device", 0},
+                        {"trajectory_connect", 0}}
+                       .dump(),
+                   true});
   }
   json err_fields(json j) const {
     std::vector<int> errs;
@@ -599,6 +602,7 @@ struct SimCore::Impl {
   void handle(std::string_view text, double t, std::uint64_t seq, int injected) {
     advance(t);
     ++counters.messages;
+    last_command.clear();
     const json j = json::parse(text.begin(), text.end(), nullptr, false);
     const json* c = j.is_object() ? wirejson::member(j, "command") : nullptr;
     if (c == nullptr || !c->is_string()) {
@@ -606,6 +610,7 @@ struct SimCore::Impl {
       return;
     }
     const std::string name = c->get<std::string>();
+    last_command = name;
     const bool motion = name == "movej" || name == "movel";
     if (injected != 0) {  // the controller raises the error; motion stops
       arm_err = latched = injected;
@@ -661,17 +666,32 @@ struct SimCore::Impl {
 SimCore::SimCore(SimConfig config) : impl_(std::make_unique<Impl>(std::move(config))) {}
 SimCore::~SimCore() = default;
 
+namespace {
+std::vector<std::string> texts(std::vector<SimOutput> out) {
+  std::vector<std::string> v;
+  v.reserve(out.size());
+  for (SimOutput& o : out) v.push_back(std::move(o.text));
+  return v;
+}
+}  // namespace
+
 std::vector<std::string> SimCore::handle(std::string_view message, double t, std::uint64_t seq,
                                          int injected_error) {
+  return texts(handle_tagged(message, t, seq, injected_error));
+}
+
+std::vector<SimOutput> SimCore::handle_tagged(std::string_view message, double t, std::uint64_t seq,
+                                              int injected_error, std::string* command) {
   impl_->out.clear();
   impl_->handle(message, t, seq, injected_error);
+  if (command != nullptr) *command = impl_->last_command;
   return std::move(impl_->out);
 }
 
 std::vector<std::string> SimCore::advance(double t) {
   impl_->out.clear();
   impl_->advance(t);
-  return std::move(impl_->out);
+  return texts(std::move(impl_->out));
 }
 
 Joints SimCore::joints() const {

@@ -54,7 +54,11 @@ enum class StateForm {
 };
 
 /// Injectable faults of SimServer. Messages are counted from 1 over the server's lifetime (all
-/// connections), framing errors included. 0 disables a fault.
+/// connections), framing errors included. 0 disables a fault. With several clients the faults
+/// act on the motion session (see SimServer): drop_after, stall_after, ack_delay_seconds and
+/// split_replies on it (before any motion command, or once it has closed: drop and stall on the
+/// sender of message N, delays and splits on every session); malformed_reply_at and error_at on
+/// message K itself, whoever sent it; the hold stops the whole server.
 struct SimFaults {
   std::uint64_t drop_after = 0;    ///< close the link after handling message N (its replies sent)
   std::uint64_t stall_after = 0;   ///< after message N: stop reading and answering
@@ -89,6 +93,9 @@ struct SimConfig {
   double low_follow_time_constant_s = 0.05;
   double max_frame_interval_s = 0.1;  ///< high follow: longest interval used to pace one setpoint
   std::size_t max_message_bytes = 16384;
+  /// SimServer: clients served at once (≥ 1); a connection beyond it is closed at once and
+  /// counted (SimCounters::refused). RealMan documents no bound for the controller (PROTOCOL.md).
+  std::size_t max_clients = 8;
   std::string exec_log_path;     ///< CSV of executed motion (t, mode, joints, flange pose); "" none
   std::string command_log_path;  ///< CSV of received motion commands; "" none
   bool keep_logs_in_memory = true;
@@ -138,10 +145,18 @@ struct SimCounters {
   std::uint64_t malformed = 0;       ///< not JSON, not an object, or without a "command" string
   std::uint64_t bad_arguments = 0;   ///< known command, arguments of the wrong shape
   std::uint64_t unknown = 0;         ///< unknown command names (no reply)
-  std::uint64_t connections = 0;
+  std::uint64_t connections = 0;     ///< connections served (SimServer)
+  std::uint64_t refused = 0;         ///< connections closed at once: max_clients were open
   std::uint64_t pushes = 0;
   std::uint64_t pass_through = 0;  ///< movej_canfd / movep_canfd frames accepted
   std::uint64_t late_reads = 0;    ///< frames read ≥ 1 ms after the kernel received them
+};
+
+/// One output of SimCore::handle_tagged: a reply to the message handled, or a push
+/// (current_trajectory_state: a planned move ended), which SimServer sends to the motion session.
+struct SimOutput {
+  std::string text;  ///< without CRLF
+  bool push = false;
 };
 
 /// The controller without sockets. Not thread-safe (SimServer serialises access).
@@ -158,6 +173,10 @@ class SimCore {
   /// raise that code instead of executing. Returns the replies and pushes (without CRLF).
   std::vector<std::string> handle(std::string_view message, double t, std::uint64_t seq = 0,
                                   int injected_error = 0);
+  /// handle() with each output tagged as reply or push, in the same order; `command` (if not
+  /// null) gets the message's command name ("" when it has none).
+  std::vector<SimOutput> handle_tagged(std::string_view message, double t, std::uint64_t seq = 0,
+                                       int injected_error = 0, std::string* command = nullptr);
   /// Advances the arm to time t (s); returns the pushes (current_trajectory_state).
   std::vector<std::string> advance(double t);
 
@@ -179,21 +198,29 @@ class SimCore {
   std::unique_ptr<Impl> impl_;
 };
 
-/// SimCore behind a TCP listener. One client at a time: a new connection replaces the old one
-/// (a controller whose previous peer vanished). Runs its own thread; every public call is
-/// thread-safe.
+/// SimCore behind a TCP listener, serving up to SimConfig::max_clients connections at once
+/// (more are closed at once and counted), each with its own framing, pending messages and output
+/// queue: a new connection never ends another's session, and each reply goes to the connection
+/// that asked. All connections share the one arm. The *motion session* is the connection that
+/// sent the latest motion command (movej, movel, movej_canfd, movep_canfd, set_arm_stop,
+/// set_arm_slow_stop, set_arm_pause, set_arm_continue — accepted or not): the pushes
+/// (current_trajectory_state) go to it, and to no one once it has closed; the 2nd-generation
+/// reply to a pass-through frame is a reply, so it goes to the frame's sender. Messages of all
+/// connections are handled in arrival order on one clock. Runs its own thread (one poll() over
+/// the listener and every connection); every public call is thread-safe. docs/PROTOCOL.md §3.
 ///
 /// Arrival times: a real controller runs on its own CPU and executes a frame from when it
 /// arrives; this thread shares the machine and may run late (a loaded machine, a VM whose vCPU
 /// the host does not run for tens of milliseconds), and would then read several frames at once
-/// and chase the newest. So the client socket has SO_TIMESTAMPNS on and each message is handled
+/// and chase the newest. So every client socket has SO_TIMESTAMPNS on and each message is handled
 /// at the time the kernel received it: a read's stamp is its newest bytes' receive time, and the
 /// frames one read completes (the kernel coalesces what arrives unread, keeping the newest stamp)
-/// are spread evenly back to when the socket was last seen empty. Never before the previous
-/// message, a stall's end or the model's clock; the ticks up to each arrival run first, with the
-/// target before it. Without a stamp (the option refused) the read time is used.
+/// are spread evenly back to when the socket was last seen empty. Never before the connection's
+/// previous message, a stall's end or the model's clock; the ticks up to each arrival run first,
+/// with the target before it. Without a stamp (the option refused) the read time is used.
 class SimServer {
  public:
+  /// @throws Error as SimCore does, or if config.max_clients is 0.
   explicit SimServer(SimConfig config);
   ~SimServer();  ///< stop()
   SimServer(const SimServer&) = delete;
@@ -214,6 +241,7 @@ class SimServer {
   int arm_error() const;
   bool moving() const;
   SimCounters counters() const;
+  std::size_t clients() const;  ///< connections open now
   std::vector<ExecRecord> executed() const;
   std::vector<CommandRecord> commands() const;
 
