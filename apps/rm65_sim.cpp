@@ -2,17 +2,21 @@
 //
 //   rm65-sim [--listen 127.0.0.1:8080] [--generation 2|3] [--log exec.csv]
 //            [--command-log commands.csv] [--state-form err|codes|both] [--variant B|6F]
-//            [--drop-after N] [--stall-after N [--stall-ms MS]] [--ack-delay-ms MS]
-//            [--malformed-reply-at K] [--error-at K [--error-code 0x1001]] [--split-replies BYTES]
-//            [--hold-after-frame K --hold-ms MS]
-//            [--duration S]
+//            [--max-clients 8] [--drop-after N] [--stall-after N [--stall-ms MS]]
+//            [--ack-delay-ms MS] [--malformed-reply-at K] [--error-at K [--error-code 0x1001]]
+//            [--split-replies BYTES] [--hold-after-frame K --hold-ms MS] [--duration S]
 // Prints "rm65-sim listening on HOST:PORT ..." once bound (port 0 = ephemeral), runs until
 // SIGINT/SIGTERM (or --duration), then prints its counters. Model and faults: docs/PROTOCOL.md.
+// Exit codes: 0 stopped (signal or --duration), 1 cannot listen, 2 a bad option (one line on
+// stderr).
 #include <CLI/CLI.hpp>
 #include <atomic>
+#include <cerrno>
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 #include <string>
 #include <thread>
@@ -24,6 +28,49 @@ std::atomic<bool> g_stop{false};
 void on_signal(int) {
   g_stop = true;
 }
+
+constexpr double kMaxMs = 3.6e6;       // an hour: the longest stall, ack delay or hold
+constexpr double kMaxDuration = 1e6;   // s (11.6 days)
+constexpr double kMaxHomeDeg = 360.0;  // |q| of --home (the joint limits are checked after)
+
+std::string short_number(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%g", v);
+  return b;
+}
+
+// A finite number in [lo, hi] (CLI::Range lets nan through and prints its bounds in full).
+CLI::Validator number_in(double lo, double hi) {
+  const std::string range = "[" + short_number(lo) + ", " + short_number(hi) + "]";
+  return CLI::Validator(
+      [lo, hi, range](std::string& text) -> std::string {
+        errno = 0;
+        char* end = nullptr;
+        const double v = std::strtod(text.c_str(), &end);
+        const bool parsed = !text.empty() && end != nullptr && *end == '\0' && errno == 0;
+        if (parsed && std::isfinite(v) && v >= lo && v <= hi) return {};
+        return "expected a number in " + range + ", got '" + text + "'";
+      },
+      "NUMBER in " + range);
+}
+
+// A whole number in [lo, hi].
+CLI::Validator count_in(unsigned long long lo, unsigned long long hi) {
+  const std::string range = "[" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+  return CLI::Validator(
+      [lo, hi, range](std::string& text) -> std::string {
+        errno = 0;
+        char* end = nullptr;
+        const unsigned long long v = std::strtoull(text.c_str(), &end, 10);
+        const bool parsed = !text.empty() && text[0] >= '0' && text[0] <= '9' && end != nullptr &&
+                            *end == '\0' && errno == 0;
+        if (parsed && v >= lo && v <= hi) return {};
+        return "expected a whole number in " + range + ", got '" + text + "'";
+      },
+      "INT in " + range);
+}
+
+constexpr unsigned long long kMaxCount = 1000000000000ULL;  // 10^12 messages or bytes
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -56,40 +103,70 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--home", home_deg, "initial joints: q1,..,q6 in degrees")
       ->expected(6)
-      ->delimiter(',');
+      ->delimiter(',')
+      ->check(number_in(-kMaxHomeDeg, kMaxHomeDeg));
   app.add_option("--tick-ms", tick_ms, "motion integration step (ms)")
-      ->check(CLI::Range(0.1, 50.0))
+      ->check(number_in(0.1, 50.0))
       ->capture_default_str();
+  app.add_option("--max-clients", cfg.max_clients,
+                 "connections served at once; one more is closed at once")
+      ->check(count_in(1, 64))
+      ->capture_default_str();
+  const CLI::Validator message_no = count_in(0, kMaxCount);
+  const CLI::Validator ms = number_in(0, kMaxMs);
   app.add_option("--drop-after", cfg.faults.drop_after,
-                 "fault: close the link after handling message N");
+                 "fault: close the link after handling message N")
+      ->check(message_no);
   app.add_option("--stall-after", cfg.faults.stall_after,
-                 "fault: stop reading and answering after message N");
-  app.add_option("--stall-ms", stall_ms, "fault: stall length (0: until the link closes)");
-  app.add_option("--ack-delay-ms", ack_delay_ms, "fault: send every reply this late");
+                 "fault: stop reading and answering after message N")
+      ->check(message_no);
+  app.add_option("--stall-ms", stall_ms, "fault: stall length (0: until the link closes)")
+      ->check(ms);
+  app.add_option("--ack-delay-ms", ack_delay_ms, "fault: send every reply this late")->check(ms);
   app.add_option("--malformed-reply-at", cfg.faults.malformed_reply_at,
-                 "fault: cut the reply to message K in half");
-  app.add_option("--error-at", cfg.faults.error_at, "fault: message K raises --error-code");
-  app.add_option("--error-code", error_code, "the code raised by --error-at (decimal or 0x..)")
+                 "fault: cut the reply to message K in half")
+      ->check(message_no);
+  app.add_option("--error-at", cfg.faults.error_at, "fault: message K raises --error-code")
+      ->check(message_no);
+  app.add_option("--error-code", error_code,
+                 "the code raised by --error-at (decimal or 0x.., 1..0xFFFF)")
       ->capture_default_str();
   app.add_option("--split-replies", cfg.faults.split_replies,
-                 "fault: write replies in chunks of this many bytes, 1 ms apart");
+                 "fault: write replies in chunks of this many bytes, 1 ms apart")
+      ->check(message_no);
   app.add_option("--hold-after-frame", cfg.faults.hold_after_frame,
                  "fault: after the K-th pass-through frame the server's thread sleeps --hold-ms "
-                 "(a vCPU not run); the controller goes on");
-  app.add_option("--hold-ms", hold_ms, "fault: the hold's length (ms)");
-  app.add_option("--duration", duration, "exit after this many seconds (0: until a signal)");
-  CLI11_PARSE(app, argc, argv);
+                 "(a vCPU not run); the controller goes on")
+      ->check(message_no);
+  app.add_option("--hold-ms", hold_ms, "fault: the hold's length (ms)")->check(ms);
+  app.add_option("--duration", duration, "exit after this many seconds (0: until a signal)")
+      ->check(number_in(0, kMaxDuration));
+  app.footer(
+      "Exit codes: 0 stopped (a signal or --duration), 1 cannot listen on --listen, 2 a bad "
+      "option (one line on stderr).");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    if (e.get_exit_code() == 0) return app.exit(e);  // --help
+    std::cerr << "rm65-sim: " << e.what() << "\n";
+    return 2;
+  }
 
   const auto ep = parse_endpoint(listen);
   if (!ep) {
     std::cerr << "rm65-sim: --listen: expected HOST:PORT, got '" << listen << "'\n";
     return 2;
   }
-  try {
-    cfg.faults.error_code = std::stoi(error_code, nullptr, 0);
-  } catch (const std::exception&) {
-    std::cerr << "rm65-sim: --error-code: not a number: '" << error_code << "'\n";
-    return 2;
+  {
+    errno = 0;
+    char* end = nullptr;
+    const long code = std::strtol(error_code.c_str(), &end, 0);
+    if (error_code.empty() || *end != '\0' || errno != 0 || code < 1 || code > 0xFFFF) {
+      std::cerr << "rm65-sim: --error-code: expected 1..0xFFFF (decimal or 0x..), got '"
+                << error_code << "'\n";
+      return 2;
+    }
+    cfg.faults.error_code = static_cast<int>(code);
   }
   cfg.state_form = state_form == "err"     ? StateForm::err_array
                    : state_form == "codes" ? StateForm::codes
@@ -130,14 +207,15 @@ int main(int argc, char** argv) {
     const SimCounters c = server.counters();
     std::printf(
         "rm65-sim: %llu messages, %llu framing errors, %llu malformed, %llu bad arguments, %llu "
-        "unknown, %llu connections, %llu pushes, %llu pass-through frames (%llu read >= 1 ms "
-        "after they arrived)\n",
+        "unknown, %llu connections (%llu refused), %llu pushes, %llu pass-through frames (%llu "
+        "read >= 1 ms after they arrived)\n",
         static_cast<unsigned long long>(c.messages),
         static_cast<unsigned long long>(c.framing_errors),
         static_cast<unsigned long long>(c.malformed),
         static_cast<unsigned long long>(c.bad_arguments),
         static_cast<unsigned long long>(c.unknown), static_cast<unsigned long long>(c.connections),
-        static_cast<unsigned long long>(c.pushes), static_cast<unsigned long long>(c.pass_through),
+        static_cast<unsigned long long>(c.refused), static_cast<unsigned long long>(c.pushes),
+        static_cast<unsigned long long>(c.pass_through),
         static_cast<unsigned long long>(c.late_reads));
   } catch (const std::exception& e) {
     std::cerr << "rm65-sim: " << e.what() << "\n";

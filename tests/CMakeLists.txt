@@ -300,7 +300,8 @@ if(TARGET rm65-sim)
   function(scrubplan_sim_test name rc)
     scrubplan_expect_test(rm65-sim ${name} ${rc} ${ARGN})
   endfunction()
-  scrubplan_sim_test(app.sim.help 0 "-DARGS=--help" "-DEXPECT_STDOUT=--generation.*--split-replies")
+  scrubplan_sim_test(app.sim.help 0 "-DARGS=--help"
+    "-DEXPECT_STDOUT=--generation.*--max-clients.*--split-replies.*Exit codes: 0 stopped.*1 cannot listen.*2 a bad option")
   scrubplan_sim_test(app.sim.ephemeral_port 0
     "-DARGS=--listen|127.0.0.1:0|--generation|2|--duration|0.2|--log|${_sim_dir}/exec.csv"
     "-DEXPECT_STDOUT=listening on 127.0.0.1:[1-9][0-9]* \\(generation 2, RM65-B\\).*0 messages"
@@ -308,6 +309,26 @@ if(TARGET rm65-sim)
   scrubplan_sim_test(app.sim.bad_listen 2 "-DARGS=--listen|nowhere" "-DEXPECT_STDERR=expected HOST:PORT")
   scrubplan_sim_test(app.sim.home_outside_limits 2
     "-DARGS=--listen|127.0.0.1:0|--home|179,0,0,0,0,0" "-DEXPECT_STDERR=initial_q outside the joint limits")
+  # Bad options: one line, exit 2, nothing bound (a validator that let one through would run
+  # for --duration 0.1 and exit 0).
+  scrubplan_sim_test(app.sim.duration_negative 2 "-DARGS=--listen|127.0.0.1:0|--duration|-1"
+    "-DEXPECT_STDERR=^rm65-sim: --duration: expected a number in \\[0, 1e\\+06\\], got '-1'")
+  scrubplan_sim_test(app.sim.duration_nan 2 "-DARGS=--listen|127.0.0.1:0|--duration|nan"
+    "-DEXPECT_STDERR=--duration: expected a number in .*got 'nan'")
+  scrubplan_sim_test(app.sim.hold_ms_inf 2 "-DARGS=--listen|127.0.0.1:0|--duration|0.1|--hold-ms|inf"
+    "-DEXPECT_STDERR=--hold-ms: expected a number in \\[0, 3\\.6e\\+06\\], got 'inf'")
+  scrubplan_sim_test(app.sim.tick_nan 2 "-DARGS=--listen|127.0.0.1:0|--duration|0.1|--tick-ms|nan"
+    "-DEXPECT_STDERR=--tick-ms: expected a number in \\[0\\.1, 50\\], got 'nan'")
+  scrubplan_sim_test(app.sim.count_negative 2 "-DARGS=--listen|127.0.0.1:0|--duration|0.1|--drop-after|-3"
+    "-DEXPECT_STDERR=--drop-after: expected a whole number in \\[0, 1000000000000\\], got '-3'")
+  scrubplan_sim_test(app.sim.max_clients_zero 2 "-DARGS=--listen|127.0.0.1:0|--duration|0.1|--max-clients|0"
+    "-DEXPECT_STDERR=--max-clients: expected a whole number in \\[1, 64\\], got '0'")
+  scrubplan_sim_test(app.sim.error_code_range 2 "-DARGS=--listen|127.0.0.1:0|--duration|0.1|--error-code|0x10000"
+    "-DEXPECT_STDERR=--error-code: expected 1..0xFFFF")
+  scrubplan_sim_test(app.sim.home_nan 2 "-DARGS=--listen|127.0.0.1:0|--duration|0.1|--home|nan,0,0,0,0,0"
+    "-DEXPECT_STDERR=--home: expected a number in \\[-360, 360\\], got 'nan'")
+  scrubplan_sim_test(app.sim.unknown_option 2 "-DARGS=--listen|127.0.0.1:0|--duration|0.1|--bogus"
+    "-DEXPECT_STDERR=^rm65-sim: .*--bogus")
 endif()
 scrubplan_add_test(test_hand_eye)
 scrubplan_add_test(test_io_hand_eye_json scrubplan::io nlohmann_json::nlohmann_json)

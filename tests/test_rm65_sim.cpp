@@ -1,18 +1,29 @@
 // Tests of the simulator model (scrubplan/robot/simulator.hpp, SimCore in virtual time): joint
 // limits and reach → the documented error codes, movej arrival time under the v% model against
 // the analytic trapezoid, movel along the straight line, pass-through tracking, stops, tool
-// frames, both current_arm_state forms, the CSV logs, hostile input.
+// frames, both current_arm_state forms, the CSV logs, hostile input. And SimServer with several
+// clients: a monitor beside a streamer, the bound on clients, many connect/close cycles.
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <atomic>
 #include <catch2/catch.hpp>
+#include <chrono>
 #include <cmath>
 #include <fstream>
+#include <functional>
 #include <limits>
 #include <random>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
+#include "../src/robot/socket_util.hpp"
 #include "scrubplan/rm65.hpp"
+#include "scrubplan/robot/client.hpp"
 #include "scrubplan/robot/protocol.hpp"
 #include "scrubplan/robot/simulator.hpp"
 #include "support/tolerance.hpp"
@@ -421,4 +432,201 @@ TEST_CASE("sim: hostile messages never crash the core", "[robot][sim]") {
     CHECK(m.within_limits(q, 1e-9));
   }
   CHECK(core.counters().malformed + core.counters().bad_arguments > 0);
+}
+
+// ---- SimServer with several clients (docs/PROTOCOL.md §3, "Several clients") ----------------
+
+namespace {
+
+using namespace std::chrono_literals;
+
+const double kWireTol = 0.5 * wire::kJointUnit * (1 + 1e-9);
+
+bool eventually(const std::function<bool()>& pred, std::chrono::milliseconds timeout = 10000ms) {
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < end) {
+    if (pred()) return true;
+    std::this_thread::sleep_for(2ms);
+  }
+  return pred();
+}
+
+// A raw TCP connection to the server (-1 if it fails).
+int raw_connect(std::uint16_t port) {
+  std::string err;
+  const auto addr = sock::resolve("127.0.0.1", port, err);
+  if (!addr) return -1;
+  int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  if (fd >= 0 && ::connect(fd, reinterpret_cast<const sockaddr*>(&*addr), sizeof *addr) != 0) {
+    sock::close_fd(fd);
+  }
+  return fd;
+}
+
+// Ends and joins a thread whatever way the test leaves (a failed REQUIRE included).
+struct StopAndJoin {
+  std::atomic<bool>& done;
+  std::thread& thread;
+  ~StopAndJoin() {
+    done = true;
+    if (thread.joinable()) thread.join();
+  }
+};
+
+ClientOptions gen_options(int generation) {
+  ClientOptions o;
+  o.generation = generation;
+  return o;
+}
+
+}  // namespace
+
+TEST_CASE("server: a monitor polling the state never ends the streamer's session",
+          "[robot][sim][server]") {
+  for (const int gen : {2, 3}) {
+    INFO("generation " << gen);
+    SimServer sim(config(gen));
+    REQUIRE(sim.start("127.0.0.1", 0).ok());
+    const Endpoint ep{"127.0.0.1", sim.port()};
+    Client streamer(gen_options(gen));
+    REQUIRE(streamer.connect(ep).ok());
+    // The streamed ramp: J1 up and J6 down by the same 0.05° a frame, 100 frames 10 ms apart.
+    std::vector<Joints> setpoints;
+    Joints q = kHome;
+    for (int i = 0; i < 100; ++i) {
+      q[0] += 0.05 * kDeg;
+      q[5] -= 0.05 * kDeg;
+      setpoints.push_back(q);
+    }
+    // The monitor: get_current_arm_state every 20 ms on its own connection. Every state must be
+    // a point of the ramp: J1 - home in [0, 5°], J6 mirroring it, the other joints at home.
+    std::atomic<bool> done{false};
+    int polls = 0, valid = 0;
+    std::uint64_t monitor_acks = 0;
+    std::thread monitor([&] {
+      Client m(gen_options(gen));
+      if (!m.connect(ep).ok()) return;
+      while (!done.load()) {
+        const Result<ArmState> st = m.get_current_arm_state();
+        ++polls;
+        if (st.ok()) {
+          const Joints d = st->q - kHome;
+          const bool on_ramp = d[0] >= -kWireTol && d[0] <= 5 * kDeg + kWireTol &&
+                               std::abs(d[0] + d[5]) <= 2 * kWireTol &&
+                               d.segment<4>(1).cwiseAbs().maxCoeff() <= kWireTol;
+          valid += on_ramp && st->first_error() == 0 ? 1 : 0;
+        }
+        std::this_thread::sleep_for(20ms);
+      }
+      monitor_acks = m.pass_through().frames_acked;
+    });
+    StopAndJoin guard{done, monitor};
+    REQUIRE(eventually([&] { return sim.clients() == 2; }));
+    const StreamReport rep = streamer.stream_joints(setpoints, 10ms);
+    CHECK(rep.status.ok());
+    CHECK(rep.sent == setpoints.size());
+    CHECK(rep.acked == (gen == 2 ? setpoints.size() : 0u));  // the frames' replies: to the streamer
+    CHECK_FALSE(rep.stopped);
+    // A planned move's push reaches the streamer, the motion session, while the monitor polls.
+    REQUIRE(streamer.movej(kHome, 50).ok());
+    const Result<TrajectoryState> arrived = streamer.wait_trajectory(10000ms);
+    REQUIRE(arrived.ok());
+    CHECK(arrived->arrived);
+    done = true;
+    monitor.join();
+    CHECK(streamer.connected());
+    CHECK(streamer.get_current_arm_state().ok());
+    CHECK(polls >= 10);
+    CHECK(valid == polls);
+    CHECK(monitor_acks == 0);  // no pass-through reply went to the monitor
+    const SimCounters c = sim.counters();
+    CHECK(c.connections == 2);
+    CHECK(c.refused == 0);
+    // Every setpoint executed once, in order, then the movej.
+    const auto cmds = sim.commands();
+    REQUIRE(cmds.size() == setpoints.size() + 1);
+    for (std::size_t i = 0; i < setpoints.size(); ++i) {
+      CHECK(cmds[i].command == "movej_canfd");
+      CHECK(cmds[i].accepted);
+      CHECK_THAT(cmds[i].target, test::IsNear(setpoints[i], kWireTol));
+    }
+    CHECK(cmds.back().command == "movej");
+    CHECK_THAT(sim.joints(), test::IsNear(kHome, kWireTol));
+  }
+}
+
+TEST_CASE("server: at most max_clients at once, more closed at once and counted",
+          "[robot][sim][server]") {
+  SimServer sim(config());
+  REQUIRE(sim.start("127.0.0.1", 0).ok());
+  const Endpoint ep{"127.0.0.1", sim.port()};
+  const std::size_t bound = SimConfig{}.max_clients;
+  REQUIRE(bound == 8);
+  std::vector<Client> clients;
+  for (std::size_t i = 0; i < bound; ++i) {
+    clients.emplace_back(gen_options(3));
+    REQUIRE(clients.back().connect(ep).ok());
+    REQUIRE(clients.back().get_joint_degree().ok());
+  }
+  CHECK(sim.clients() == bound);
+  // One more: the kernel completes the handshake, the server closes it at once (EOF, no reply).
+  const int extra = raw_connect(sim.port());
+  REQUIRE(extra >= 0);
+  const std::string query = encode_command("get_joint_degree") + "\r\n";
+  ::send(extra, query.data(), query.size(), MSG_NOSIGNAL);
+  pollfd p{extra, POLLIN, 0};
+  REQUIRE(::poll(&p, 1, 10000) == 1);
+  char byte = 0;
+  CHECK(::recv(extra, &byte, 1, 0) <= 0);
+  ::close(extra);
+  CHECK(sim.counters().refused == 1);
+  CHECK(sim.counters().connections == bound);
+  for (Client& c : clients) CHECK(c.get_joint_degree().ok());  // none was ended
+  // A closed one frees its place.
+  clients.front().disconnect();
+  REQUIRE(eventually([&] { return sim.clients() == bound - 1; }));
+  Client late(gen_options(3));
+  REQUIRE(late.connect(ep).ok());
+  CHECK(late.get_joint_degree().ok());
+  CHECK(sim.counters().connections == bound + 1);
+  CHECK(sim.counters().refused == 1);
+  // The bound is a setting.
+  SimConfig one = config();
+  one.max_clients = 1;
+  SimServer single(one);
+  REQUIRE(single.start("127.0.0.1", 0).ok());
+  Client first(gen_options(3));
+  REQUIRE(first.connect({"127.0.0.1", single.port()}).ok());
+  REQUIRE(first.get_joint_degree().ok());
+  const int second = raw_connect(single.port());
+  REQUIRE(second >= 0);
+  REQUIRE(eventually([&] { return single.counters().refused == 1; }));
+  ::close(second);
+  CHECK(first.get_joint_degree().ok());
+  SimConfig none = config();
+  none.max_clients = 0;
+  CHECK_THROWS_AS(SimServer{none}, Error);
+}
+
+TEST_CASE("server: many connect/close cycles are each served", "[robot][sim][server]") {
+  SimServer sim(config());
+  REQUIRE(sim.start("127.0.0.1", 0).ok());
+  constexpr std::uint64_t kCycles = 500;
+  for (std::uint64_t i = 0; i < kCycles; ++i) {
+    int fd = raw_connect(sim.port());
+    REQUIRE(fd >= 0);
+    sock::close_fd(fd);
+  }
+  // Each closed before the next connects: the server reaps it (EOF) before it would refuse one.
+  REQUIRE(eventually([&] {
+    const SimCounters c = sim.counters();
+    return c.connections + c.refused >= kCycles;
+  }));
+  CHECK(sim.counters().connections == kCycles);
+  CHECK(sim.counters().refused == 0);
+  REQUIRE(eventually([&] { return sim.clients() == 0; }));
+  Client c(gen_options(3));
+  REQUIRE(c.connect({"127.0.0.1", sim.port()}).ok());
+  CHECK(c.get_current_arm_state().ok());
+  CHECK(sim.counters().connections == kCycles + 1);
 }

@@ -332,9 +332,11 @@ struct SimServer::Impl {
       }
       if (open_count() >= cfg.max_clients) reap();
       if (open_count() >= cfg.max_clients) {
+        {
+          std::lock_guard<std::mutex> lock(mu);
+          ++core.counters().refused;  // before the client can see the close
+        }
         ::close(fd);
-        std::lock_guard<std::mutex> lock(mu);
-        ++core.counters().refused;
         continue;
       }
       auto s = std::make_unique<Session>(limits(cfg));
