@@ -630,3 +630,33 @@ TEST_CASE("server: many connect/close cycles are each served", "[robot][sim][ser
   CHECK(c.get_current_arm_state().ok());
   CHECK(sim.counters().connections == kCycles + 1);
 }
+
+TEST_CASE("server: a fault at a monitor's message acts on the motion session",
+          "[robot][sim][server]") {
+  for (const bool stall : {false, true}) {
+    INFO((stall ? "stall_after 3" : "drop_after 3"));
+    SimConfig cfg = config();
+    (stall ? cfg.faults.stall_after : cfg.faults.drop_after) = 3;
+    SimServer sim(cfg);
+    REQUIRE(sim.start("127.0.0.1", 0).ok());
+    const Endpoint ep{"127.0.0.1", sim.port()};
+    ClientOptions o = gen_options(3);
+    o.reply_timeout = 300ms;
+    Client monitor(o), streamer(o);
+    REQUIRE(monitor.connect(ep).ok());
+    REQUIRE(streamer.connect(ep).ok());
+    REQUIRE(monitor.get_joint_degree().ok());  // message 1: no motion session yet
+    Joints q = kHome;
+    q[0] += 0.1 * kDeg;
+    REQUIRE(streamer.movej_canfd(q).ok());  // message 2: the streamer is the motion session
+    REQUIRE(eventually([&] { return sim.commands().size() == 1; }));
+    REQUIRE(monitor.get_joint_degree().ok());  // message 3: answered, then the fault
+    // The monitor goes on being served; the streamer's session was dropped or stalled.
+    CHECK(monitor.get_current_arm_state().ok());
+    const Result<Joints> s = streamer.get_joint_degree();
+    CHECK_FALSE(s.ok());
+    CHECK(s.status().code == (stall ? StatusCode::timeout : StatusCode::disconnected));
+    CHECK(monitor.get_joint_degree().ok());
+    CHECK(sim.counters().connections == 2);
+  }
+}
