@@ -347,6 +347,7 @@ struct SimServer::Impl {
       sock::enable_rx_timestamps(fd);  // refused: read times (see arrival())
       s->floor_t = s->empty_t = now();
       sessions.push_back(std::move(s));
+      open_clients = open_count();  // before any reply can reach it
       std::lock_guard<std::mutex> lock(mu);
       ++core.counters().connections;
     }
