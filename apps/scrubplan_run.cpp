@@ -13,7 +13,9 @@
 // everything first (plan_frame + time_parameterize on the same frame, timed in the same run).
 // Exit codes: 0 ok, 2 bad input, 3 unreachable (the arm stops at rest after the lines already
 // streamed), 4 link or controller failure (slow stop sent; the last acknowledged setpoint named),
-// 1 internal. Ctrl-C slow-stops the arm.
+// 1 internal. Ctrl-C (SIGINT) or SIGTERM slow-stops the arm at once, in the move to the start
+// too, and exits 4. Every failure, from the move to the start to the last setpoint, ends with
+// the arm seen at rest after a slow stop and the joints where it stopped named.
 #include <CLI/CLI.hpp>
 #include <atomic>
 #include <chrono>
@@ -235,17 +237,21 @@ int run(int argc, char** argv) {
       co.reply_timeout = std::chrono::milliseconds(500);
       scrubplan::robot::Client client(co);
       if (const auto s = client.connect(*endpoint); !s.ok()) {
-        throw BadInput{"--robot " + robot_text + ": " + s.describe()};
+        std::fprintf(stderr, "scrubplan-run: link failed: --robot %s: %s (nothing was sent)\n",
+                     robot_text.c_str(), s.describe().c_str());
+        return 4;
       }
       scrubplan::robot::StreamSinkOptions ko;
       ko.move_to_start_v = move_v;
+      ko.max_joint_speed = Joints(arm.limits().max_speed);  // the move's timeout from its duration
       scrubplan::robot::ClientSink sink(client, ko);
       scrubplan::StreamOptions so;
       so.period = to.period;
       so.start_after = start_after;
       so.realtime_priority = rt_priority;
       scrubplan::Stream<scrubplan::robot::ClientSink> stream(sink, so);
-      std::signal(SIGINT, on_sigint);
+      std::signal(SIGINT, on_sigint);  // Ctrl-C, and a supervisor's SIGTERM: slow stop, exit 4
+      std::signal(SIGTERM, on_sigint);
       std::atomic<bool> done{false};
       std::thread monitor([&] {
         auto next = std::chrono::steady_clock::now() + std::chrono::seconds(1);

@@ -424,8 +424,8 @@ if(TARGET scrubplan-run AND TARGET rm65-sim)
   # LeakSanitizer's report, none of ours): no leak check for this one run under ASan.
   set_tests_properties(app.run.openni2_no_device PROPERTIES ENVIRONMENT
     "ASAN_OPTIONS=detect_leaks=0:abort_on_error=1")
-  scrubplan_run_test(app.run.refused_link 2 "-DARGS=--robot|127.0.0.1:1|--lines|4"
-    "-DEXPECT_STDERR=--robot 127.0.0.1:1: connect")
+  scrubplan_run_test(app.run.refused_link 4 "-DARGS=--robot|127.0.0.1:1|--lines|4"
+    "-DEXPECT_STDERR=link failed: --robot 127.0.0.1:1: .*nothing was sent")
   # Plan both ways on the default scene (no robot): the Table 1 comparison.
   scrubplan_run_test(app.run.dry_run 0 "-DARGS=--dry-run"
     "-DEXPECT_STDOUT=20 lines, 22 chunks, [0-9]+ setpoints planned.*out of reach +[0-9]+ samples trimmed.*time to first command.*Table 1.*before motion.*to completion")
@@ -448,4 +448,16 @@ if(TARGET scrubplan-run AND TARGET rm65-sim)
   scrubplan_loopback_test(app.run.loopback_drop 4 "--generation|2|--drop-after|300"
     "-DARGS=--robot|127.0.0.1:@PORT@|--generation|2|${_short}|--lines|2|--standoff|0.01|--move-v|50"
     "-DEXPECT_STDERR=stream sink failed: .*slow stop (confirmed|sent, unconfirmed); last acknowledged setpoint [0-9]+ of [0-9]+ sent")
+  # The link dropped during the move to the start (message 1: the joints read, 2: the movej):
+  # the run reconnects, slow-stops and names where the arm came to rest (issue 21).
+  scrubplan_loopback_test(app.run.loopback_drop_move 4 "--drop-after|2"
+    "-DARGS=--robot|127.0.0.1:@PORT@|${_short}|--lines|2|--standoff|0.01|--move-v|50|--no-compare"
+    "-DEXPECT_STDERR=stream sink failed: the controller closed the link; slow stop confirmed; last acknowledged setpoint none of 0 sent.*the arm stopped at q = ")
+  # Ctrl-C during a slow move to the start (v = 1 %: tens of seconds) stops the arm at once.
+  add_test(NAME app.run.sigint_move COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/with-sim.sh
+    $<TARGET_FILE:rm65-sim> "" ${CMAKE_COMMAND} -DAPP=timeout -DEXPECT_RC=4
+    "-DARGS=--preserve-status|-s|INT|8|$<TARGET_FILE:scrubplan-run>|--robot|127.0.0.1:@PORT@|${_short}|--lines|2|--move-v|1|--no-compare"
+    "-DEXPECT_STDERR=stream cancelled: cancelled \\(the move to the first setpoint: interrupted while moving\\); slow stop confirmed; last acknowledged setpoint none of 0 sent.*the arm stopped at q = "
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/app/expect.cmake)
+  set_tests_properties(app.run.sigint_move PROPERTIES LABELS app TIMEOUT 180)
 endif()

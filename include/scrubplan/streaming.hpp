@@ -479,7 +479,10 @@ class Stream {
       }
       if (started) r.stream_time = std::chrono::duration<double>(clock::now() - first).count();
       if (!err && r.status == StreamStatus::ok && r.sent > 0) err = sink_.finish(o_.finish_timeout);
-      if (err) {
+      if (err && cancel_.load(std::memory_order_acquire)) {  // a send interrupted by cancel()
+        r.status = StreamStatus::cancelled;
+        r.message = "cancelled (" + err->message + ")";
+      } else if (err) {
         r.status = StreamStatus::sink_failed;
         r.message = err->message;
         r.controller_code = err->code;
