@@ -1,11 +1,19 @@
 // CSV readers and writers of scrubplan::io (see scrubplan/io/csv.hpp).
 #include "scrubplan/io/csv.hpp"
 
+#include <fcntl.h>
+#include <limits.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <array>
+#include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
+#include <optional>
 #include <sstream>
 #include <system_error>
 #include <vector>
@@ -33,6 +41,122 @@ void append_number(std::string& out, double v) {
   std::array<char, 32> buf{};
   const auto r = std::to_chars(buf.data(), buf.data() + buf.size(), v);
   out.append(buf.data(), r.ptr);
+}
+
+std::string errno_text(int e) {
+  return std::strerror(e);
+}
+
+// Writes all of `text` to `fd` (restarting after signals and short writes); "" or the reason.
+std::string write_all(int fd, std::string_view text) {
+  const char* p = text.data();
+  std::size_t left = text.size();
+  while (left > 0) {
+    const ::ssize_t n = ::write(fd, p, std::min<std::size_t>(left, std::size_t{1} << 30));
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      return errno_text(errno);
+    }
+    if (n == 0) return "short write";
+    p += n;
+    left -= static_cast<std::size_t>(n);
+  }
+  return {};
+}
+
+std::string parent_of(const std::string& path) {
+  const std::size_t slash = path.rfind('/');
+  if (slash == std::string::npos) return ".";
+  return slash == 0 ? "/" : path.substr(0, slash);
+}
+
+// Follows `path` through symbolic links (relative ones against the link's folder) to what is
+// written: an existing file of any type (`st`, exists) or a new path (a dangling link's target).
+std::string resolve_target(const std::string& path, std::string& target, struct stat& st,
+                           bool& exists) {
+  target = path;
+  for (int hops = 0; hops < 40; ++hops) {
+    if (::lstat(target.c_str(), &st) != 0) {
+      if (errno != ENOENT) return "cannot open for writing (" + errno_text(errno) + ")";
+      exists = false;
+      return {};
+    }
+    if (!S_ISLNK(st.st_mode)) {
+      exists = true;
+      return {};
+    }
+    std::string link(PATH_MAX, '\0');
+    const ::ssize_t n = ::readlink(target.c_str(), link.data(), link.size());
+    if (n < 0 || static_cast<std::size_t>(n) >= link.size()) {
+      return "cannot read the symbolic link " + target;
+    }
+    link.resize(static_cast<std::size_t>(n));
+    target = link.front() == '/' ? link : parent_of(target) + "/" + link;
+  }
+  return "cannot open for writing (too many levels of symbolic links)";
+}
+
+// A device, FIFO or socket: opened and written as it is (no temporary, no rename).
+Status write_in_place(const std::string& name, const std::string& target, std::string_view text) {
+  const int fd = ::open(target.c_str(), O_WRONLY | O_NOCTTY | O_CLOEXEC);
+  if (fd < 0) {
+    return Status::failure(name + ": cannot open for writing (" + errno_text(errno) +
+                           "); not written");
+  }
+  std::string e = write_all(fd, text);
+  if (::close(fd) != 0 && e.empty()) e = errno_text(errno);
+  if (!e.empty()) return Status::failure(name + ": write failed (" + e + "); not written");
+  return Status::success();
+}
+
+// The permission bits of a new file: 0666 less the umask (read without changing it where the
+// kernel reports it, so that no other thread sees a changed umask).
+mode_t new_file_mode() {
+  std::ifstream status("/proc/self/status");
+  std::string line;
+  while (std::getline(status, line)) {
+    if (line.rfind("Umask:", 0) == 0) {
+      return static_cast<mode_t>(0666 & ~std::stoul(line.substr(6), nullptr, 8));
+    }
+  }
+  const mode_t mask = ::umask(022);
+  ::umask(mask);
+  return static_cast<mode_t>(0666 & ~mask);
+}
+
+// A regular file or a new path: a unique temporary beside it, written, flushed to the disk,
+// given the old file's permissions (`mode`) or the umask default, then renamed over it. On any
+// failure the temporary is removed and the old file is left as it was.
+Status replace_file(const std::string& name, const std::string& target, std::string_view text,
+                    std::optional<mode_t> mode) {
+  const std::string kept = mode ? "; the old file is kept" : "; not written";
+  const std::size_t slash = target.rfind('/');
+  const std::string dir = parent_of(target);
+  const std::string base = slash == std::string::npos ? target : target.substr(slash + 1);
+  std::string tmp =
+      (slash == std::string::npos ? std::string() : dir + "/") + "." + base + ".tmp.XXXXXX";
+  const int fd = ::mkostemp(tmp.data(), O_CLOEXEC);
+  if (fd < 0) {
+    return Status::failure(name + ": cannot open for writing (cannot create a file in " + dir +
+                           ": " + errno_text(errno) + ")" + kept);
+  }
+  std::string e = write_all(fd, text);
+  if (e.empty() && ::fchmod(fd, mode ? *mode : new_file_mode()) != 0) e = errno_text(errno);
+  if (e.empty() && ::fsync(fd) != 0) e = errno_text(errno);
+  if (::close(fd) != 0 && e.empty()) e = errno_text(errno);
+  if (e.empty() && ::rename(tmp.c_str(), target.c_str()) != 0) {
+    e = "cannot rename the temporary file into place: " + errno_text(errno);
+  }
+  if (!e.empty()) {
+    ::unlink(tmp.c_str());
+    return Status::failure(name + ": write failed (" + e + ")" + kept);
+  }
+  // The rename itself on the disk (best effort: some file systems refuse fsync on a folder).
+  if (const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC); dfd >= 0) {
+    ::fsync(dfd);
+    ::close(dfd);
+  }
+  return Status::success();
 }
 
 }  // namespace
@@ -124,6 +248,10 @@ Result<Eigen::Matrix3Xd> parse_points_csv(std::string_view text, std::string_vie
 
 Result<std::string> read_text_file(const std::string& path) {
   using R = Result<std::string>;
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
+    return R::failure(path + ": is a directory, not a file");
+  }
   std::ifstream in(path, std::ios::binary);
   if (!in) {
     return R::failure(path + ": cannot open for reading");
@@ -134,7 +262,8 @@ Result<std::string> read_text_file(const std::string& path) {
     return R::failure(path + ": cannot read (not a regular file?)");
   }
   if (static_cast<std::size_t>(size) > kMaxTextFileBytes) {
-    return R::failure(path + ": file too large (" + std::to_string(size) + " bytes)");
+    return R::failure(path + ": file too large (" + std::to_string(size) + " bytes, at most " +
+                      std::to_string(kMaxTextFileBytes) + ")");
   }
   in.seekg(0, std::ios::beg);
   std::string text(static_cast<std::size_t>(size), '\0');
@@ -153,24 +282,27 @@ Result<Eigen::Matrix3Xd> read_points_csv(const std::string& path) {
 }
 
 Status write_text_file(const std::string& path, std::string_view text) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) {
-      return Status::failure(path + ": cannot open for writing");
+  if (path.empty()) return Status::failure("empty output path; nothing written");
+  if (path == "-") {
+    std::fflush(stdout);
+    if (const std::string e = write_all(STDOUT_FILENO, text); !e.empty()) {
+      return Status::failure("-: cannot write to stdout (" + e + "); not written");
     }
-    out.write(text.data(), static_cast<std::streamsize>(text.size()));
-    out.flush();
-    if (!out) {
-      std::remove(tmp.c_str());
-      return Status::failure(path + ": write error");
-    }
+    return Status::success();
   }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    return Status::failure(path + ": cannot rename the temporary file into place");
+  std::string target;
+  struct stat st {};
+  bool exists = false;
+  if (const std::string e = resolve_target(path, target, st, exists); !e.empty()) {
+    return Status::failure(path + ": " + e + "; not written");
   }
-  return Status::success();
+  const std::string name = target == path ? path : path + " (-> " + target + ")";
+  if (exists && S_ISDIR(st.st_mode)) {
+    return Status::failure(name + ": is a directory; not written");
+  }
+  if (exists && !S_ISREG(st.st_mode)) return write_in_place(name, target, text);
+  return replace_file(name, target, text,
+                      exists ? std::optional<mode_t>(st.st_mode & 07777) : std::nullopt);
 }
 
 Status write_points_csv(const std::string& path, const Eigen::Matrix3Xd& points) {

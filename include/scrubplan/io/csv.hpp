@@ -37,11 +37,23 @@ std::string format_samples_csv(const ArcLengthSampling<double, 3>& sampling);
 /// Writes the samples CSV to `path`.
 Status write_samples_csv(const std::string& path, const ArcLengthSampling<double, 3>& sampling);
 
-/// Reads a whole file into memory, refusing files over kMaxTextFileBytes.
+/// Reads a whole file into memory, refusing a directory and files over kMaxTextFileBytes.
 Result<std::string> read_text_file(const std::string& path);
 
-/// Writes `text` to `path` atomically enough for our use: to `path.tmp`, then renamed, so that
-/// a failed write never leaves half a file under the final name.
+/// Writes `text` to what `path` names, never destroying it (every writer of scrubplan::io and
+/// the apps' --out/--json/--ply/... go through this):
+///  * `-`: standard output, written directly;
+///  * a symbolic link is followed (a relative one against the link's folder) and its target is
+///    written as below; a dangling link creates its target;
+///  * a character or block device, a FIFO or a socket is opened and written as it is (no
+///    temporary, no rename; a FIFO waits for its reader);
+///  * a regular file or a new path: written to a uniquely named temporary in the same folder
+///    (mkstemp), flushed to the disk (fsync), given the old file's permission bits (a new file:
+///    0666 less the umask), then renamed over the path — so two writers of one path never
+///    collide and a reader sees the old file or the new one, never half of one.
+/// Any failure (cannot create, no space, a short write, close or rename failing, a directory)
+/// returns a Status naming the path and the reason and saying that nothing was written (the old
+/// file is kept); no temporary is left behind.
 Status write_text_file(const std::string& path, std::string_view text);
 
 }  // namespace scrubplan::io
