@@ -11,11 +11,13 @@
 #include <array>
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <fstream>
 #include <random>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "scrubplan/io/csv.hpp"
@@ -34,7 +36,7 @@ const std::string kXml = kDataDir + "/pcl_kinect/frame_20121214T142256.332395.xm
 // struct.pack('>H'), zlib.crc32; no libpng): IHDR, one IDAT of filter-0 rows, IEND.
 // kGray16: 3 x 2, 16-bit grey, rows {0x0102, 0x0304, 0xFFFF}, {0, 1, 0x8000} (big-endian in the
 // file). kGray8: 3 x 2 8-bit grey. kRgb16: 1 x 1 16-bit RGB. kHuge: a 16-bit grey header of
-// 100000 x 10000 (1e9 pixels > 2^28). kZeroWidth: a header of width 0.
+// 100000 x 10000 (1e9 pixels > 2^24). kZeroWidth: a header of width 0.
 // kGray16 (77 bytes)
 const std::string kGray16(
     "\x89\x50\x4e\x47\x0d\x0a\x1a\x0a\x00\x00\x00\x0d\x49\x48\x44\x52\x00\x00\x00\x03\x00\x00"
@@ -482,4 +484,105 @@ TEST_CASE("Depth writers reject inconsistent images as misuse", "[io][depth]") {
   CHECK_THROWS_AS(io::encode_depth_tiff(im), scrubplan::Error);
   im.data.push_back(4);
   CHECK(io::encode_depth_tiff(im));
+}
+
+namespace {
+
+// A PNG's chunks (type, data), and back to bytes with each CRC recomputed.
+using Chunk = std::pair<std::string, std::string>;
+
+std::uint32_t be32(const std::string& s, std::size_t at) {
+  std::uint32_t v = 0;
+  for (std::size_t k = 0; k < 4; ++k) v = (v << 8) | static_cast<unsigned char>(s[at + k]);
+  return v;
+}
+
+std::vector<Chunk> png_chunks(const std::string& png) {
+  std::vector<Chunk> out;
+  for (std::size_t pos = 8; pos + 12 <= png.size();) {
+    const std::uint32_t len = be32(png, pos);
+    out.emplace_back(png.substr(pos + 4, 4), png.substr(pos + 8, len));
+    pos += 12 + len;
+  }
+  return out;
+}
+
+std::string png_bytes(const std::vector<Chunk>& chunks) {
+  std::string out = "\x89PNG\r\n\x1a\n";
+  const auto put32 = [&out](std::uint32_t v) {
+    for (int k = 3; k >= 0; --k) out += static_cast<char>((v >> (8 * k)) & 0xFF);
+  };
+  for (const auto& [type, data] : chunks) {
+    put32(static_cast<std::uint32_t>(data.size()));
+    const std::string body = type + data;
+    out += body;
+    put32(static_cast<std::uint32_t>(
+        crc32(0L, reinterpret_cast<const Bytef*>(body.data()), static_cast<uInt>(body.size()))));
+  }
+  return out;
+}
+
+std::string zlib_compress(const std::string& raw) {
+  uLongf n = compressBound(static_cast<uLong>(raw.size()));
+  std::string out(n, '\0');
+  REQUIRE(compress(reinterpret_cast<Bytef*>(out.data()), &n,
+                   reinterpret_cast<const Bytef*>(raw.data()),
+                   static_cast<uLong>(raw.size())) == Z_OK);
+  out.resize(n);
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("PNGs with data beyond the image are refused", "[io][depth]") {
+  const DepthImage im = pattern(16, 8, 3);
+  const std::string png = io::encode_depth_png(im).value();
+  auto chunks = png_chunks(png);
+  REQUIRE(chunks.size() == 3);  // IHDR, IDAT, IEND
+  REQUIRE(chunks[1].first == "IDAT");
+  REQUIRE(png_bytes(chunks) == png);  // the rebuilt file is the encoder's, CRCs and all
+  REQUIRE(io::parse_depth_png(png, "x.png"));
+  const auto bad = [](const std::string& bytes, const std::string& needle) {
+    const auto r = io::parse_depth_png(bytes, "x.png");
+    REQUIRE_FALSE(r);
+    CHECK_THAT(r.error(), Catch::Contains("x.png: ") && Catch::Contains(needle));
+    CHECK(r.error().find('\n') == std::string::npos);
+  };
+  SECTION("bytes after IEND") {
+    bad(png + "junk", "4 bytes after the PNG's IEND");
+  }
+  SECTION("garbage after the compressed stream, inside the IDAT") {
+    auto c = chunks;
+    c[1].second += "garbage!";
+    bad(png_bytes(c), "corrupt PNG data");
+  }
+  SECTION("a second IDAT after the image's stream") {
+    auto c = chunks;
+    c.insert(c.begin() + 2, Chunk{"IDAT", zlib_compress(std::string(33, '\0'))});
+    bad(png_bytes(c), "corrupt PNG data");
+  }
+  SECTION("extra image data: one row more in the stream than the header has") {
+    // The stream's rows (filter byte + 16 samples of 2 bytes each), plus one more.
+    std::string raw(std::size_t(9) * 33, '\0');
+    uLongf n = static_cast<uLongf>(raw.size());
+    REQUIRE(uncompress(reinterpret_cast<Bytef*>(raw.data()), &n,
+                       reinterpret_cast<const Bytef*>(chunks[1].second.data()),
+                       static_cast<uLong>(chunks[1].second.size())) == Z_OK);
+    REQUIRE(n == 8 * 33);
+    raw.resize(n);
+    auto c = chunks;
+    c[1].second = zlib_compress(raw + std::string(33, '\0'));
+    bad(png_bytes(c), "corrupt PNG data");
+    // The same stream without the extra row decodes to the image (the test's own re-encoding).
+    c[1].second = zlib_compress(raw);
+    const auto back = io::parse_depth_png(png_bytes(c), "x.png");
+    REQUIRE(back);
+    CHECK(back.value().data == im.data);
+  }
+  SECTION("more pixels than the file's bytes can hold") {
+    auto c = chunks;
+    const std::string size("\x00\x00\x10\x00\x00\x00\x10\x00", 8);  // 4096 x 4096, big-endian
+    c[0].second.replace(0, 8, size);
+    bad(png_bytes(c), "absurd PNG size 4096 x 4096 for a file of");
+  }
 }

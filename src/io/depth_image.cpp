@@ -11,8 +11,10 @@
 
 #include <png.h>
 #include <tiffio.h>
+#include <zlib.h>
 
 #include <algorithm>
+#include <array>
 #include <csetjmp>
 #include <cstdarg>
 #include <cstdint>
@@ -41,6 +43,9 @@ std::string one_line(std::string s) {
   while (!s.empty() && (s.back() == ' ' || s.back() == ';')) s.pop_back();
   return s;
 }
+
+// The largest expansion of deflate (RFC 1951: 258 bytes from a 2-bit code ~ 1032:1).
+constexpr std::size_t kMaxDeflateRatio = 1032;
 
 bool absurd_size(std::size_t w, std::size_t h) {
   return w == 0 || h == 0 || w > kMaxDepthPixels / h;
@@ -118,6 +123,9 @@ bool png_step_transforms(png_structp png, png_infop info, bool swap) {
 
 bool png_step_rows(png_structp png, png_bytepp rows) {
   if (setjmp(png_jmpbuf(png))) return false;
+  // Extra compressed data after the image's rows, or garbage after the zlib stream, are
+  // libpng's "benign" errors (warnings by default): errors here.
+  png_set_benign_errors(png, 0);
   png_read_image(png, rows);
   png_read_end(png, nullptr);
   return true;
@@ -133,6 +141,47 @@ bool png_step_write(png_structp png, png_infop info, png_uint_32 w, png_uint_32 
   png_write_image(png, rows);
   png_write_end(png, nullptr);
   return true;
+}
+
+// libpng stops at the end of the image's zlib stream and skips any IDAT after it: the stream
+// must end exactly with the last IDAT's data. "" or the problem.
+std::string png_idat_trailing(std::string_view bytes) {
+  z_stream z{};
+  if (inflateInit(&z) != Z_OK) return "zlib could not start";
+  bool ended = false;
+  std::string problem;
+  std::array<unsigned char, 16384> scratch{};
+  for (std::size_t pos = 8; pos + 12 <= bytes.size() && problem.empty();) {
+    const auto* p = reinterpret_cast<const unsigned char*>(bytes.data()) + pos;
+    const std::size_t len = (std::size_t{p[0]} << 24) | (std::size_t{p[1]} << 16) |
+                            (std::size_t{p[2]} << 8) | std::size_t{p[3]};
+    if (len > bytes.size() - pos - 12) break;  // libpng has reported it already
+    if (std::memcmp(p + 4, "IDAT", 4) == 0 && len > 0) {
+      if (ended) {
+        problem = "an IDAT after the end of the image's compressed stream";
+        break;
+      }
+      z.next_in = const_cast<unsigned char*>(p + 8);
+      z.avail_in = static_cast<uInt>(len);
+      while (z.avail_in > 0) {
+        z.next_out = scratch.data();
+        z.avail_out = static_cast<uInt>(scratch.size());
+        const int r = inflate(&z, Z_NO_FLUSH);
+        if (r == Z_STREAM_END) {
+          ended = true;
+          if (z.avail_in > 0) problem = "data after the end of the image's compressed stream";
+          break;
+        }
+        if (r != Z_OK) {
+          problem = "corrupt compressed stream";
+          break;
+        }
+      }
+    }
+    pos += 12 + len;
+  }
+  inflateEnd(&z);
+  return problem;
 }
 
 struct PngReadGuard {
@@ -360,6 +409,11 @@ Result<DepthImage> parse_depth_png(std::string_view bytes, std::string_view sour
   if (absurd_size(w, h)) {
     return R::failure(src + ": absurd PNG size " + size_text(w, h));
   }
+  // Deflate expands at most 1032:1: more pixel bytes than that cannot be in the file.
+  if ((std::size_t{w} * 2 + 1) * h > kMaxDeflateRatio * bytes.size()) {
+    return R::failure(src + ": absurd PNG size " + size_text(w, h) + " for a file of " +
+                      std::to_string(bytes.size()) + " bytes");
+  }
   if (!png_step_transforms(g.png, g.info, host_little_endian())) {
     return R::failure(src + ": " + png_message(ctx, "libpng error"));
   }
@@ -378,6 +432,13 @@ Result<DepthImage> parse_depth_png(std::string_view bytes, std::string_view sour
   }
   if (!png_step_rows(g.png, rows.data())) {
     return R::failure(src + ": corrupt PNG data: " + png_message(ctx, "libpng error"));
+  }
+  if (const std::string trailing = png_idat_trailing(bytes); !trailing.empty()) {
+    return R::failure(src + ": corrupt PNG data: " + trailing);
+  }
+  if (ctx.pos != ctx.size) {
+    return R::failure(src + ": " + std::to_string(ctx.size - ctx.pos) +
+                      " bytes after the PNG's IEND");
   }
   return R::success(std::move(image));
 }

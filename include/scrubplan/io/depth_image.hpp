@@ -26,16 +26,18 @@
 
 namespace scrubplan::io {
 
-/// Largest image the readers accept (pixels); larger headers are reported as absurd before any
-/// pixel memory is allocated.
-inline constexpr std::size_t kMaxDepthPixels = std::size_t{1} << 28;
+/// Largest image the readers accept (pixels: 2^24 = 16.8 M, e.g. 4096 x 4096; a 640 x 480 frame
+/// is 0.3 M); larger headers are reported as absurd before any pixel memory is allocated.
+inline constexpr std::size_t kMaxDepthPixels = std::size_t{1} << 24;
 
 /// Compression of a written depth TIFF.
 enum class TiffCompression { none, packbits, deflate };
 
 /// Decodes a 16-bit greyscale PNG held in memory (the fuzzer entry point). `source` names it in
-/// errors. Rejects other colour types and bit depths, sizes of 0 or above kMaxDepthPixels, bad
-/// CRCs, truncated data and trailing garbage inside the stream, naming the problem.
+/// errors. Rejects other colour types and bit depths, sizes of 0 or above kMaxDepthPixels or
+/// above what the file's bytes can hold (deflate expands at most 1032:1), bad CRCs, truncated
+/// data, garbage after the compressed stream, extra image data and bytes after IEND, naming the
+/// problem.
 Result<DepthImage> parse_depth_png(std::string_view bytes, std::string_view source);
 
 /// Decodes a 16-bit single-sample unsigned TIFF held in memory (the fuzzer entry point). Rejects
