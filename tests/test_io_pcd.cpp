@@ -605,8 +605,18 @@ TEST_CASE("PCD: each malformed header or body is named", "[io][pcd][hostile]") {
   err(ok_fields + "WIDTH 1\nHEIGHT 1\nPOINTS 2\nDATA ascii\n1 2 3\n",
       "POINTS 2 != WIDTH 1 x HEIGHT 1");
   err(ok_fields + "WIDTH 1099511627776\nDATA binary\n", "exceeds the maximum");
-  err(ok_fields + "WIDTH 268435456\nHEIGHT 268435456\nDATA binary\n",
-      "WIDTH 268435456 x HEIGHT 268435456 exceeds the maximum");
+  err(ok_fields + "WIDTH 65536\nHEIGHT 65536\nDATA binary\n",
+      "WIDTH 65536 x HEIGHT 65536 exceeds the maximum");
+  // Declared sizes against the documented bounds, before anything is allocated: 2^24 points,
+  // 2^30 bytes of decompressed data (here 2^24 points of a 128-byte record, 2 GiB).
+  err(ok_fields + "WIDTH 16777217\nDATA binary\n", "exceeds the maximum of 16777216 points");
+  {
+    std::string lzf =
+        "FIELDS x y z pad\nSIZE 4 4 4 4\nTYPE F F F U\nCOUNT 1 1 1 29\n"
+        "WIDTH 16777216\nDATA binary_compressed\n";
+    lzf += std::string("\x00\x00\x00\x00\x00\x00\x00\x80", 8);  // csize 0, usize 2^31
+    err(lzf, "uncompressed size 2147483648 exceeds the maximum of 1073741824 bytes");
+  }
   err(ok_fields + "WIDTH 18446744073709551616\nDATA binary\n", "WIDTH needs one unsigned integer");
   err(ok_fields + "WIDTH -1\nDATA binary\n", "WIDTH needs one unsigned integer");
   err(ok_fields + "HEIGHT 2\nDATA binary\n", "HEIGHT given without WIDTH");

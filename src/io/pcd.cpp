@@ -453,6 +453,10 @@ Result<PointCloud<double>> parse_pcd(std::string_view bytes, std::string_view so
     return R::failure(at(source) + "compressed size " + std::to_string(csize) + " exceeds the " +
                       std::to_string(data.size() - 8) + " bytes after the header (truncated?)");
   }
+  if (usize > kMaxPcdLzfBytes) {
+    return R::failure(at(source) + "uncompressed size " + std::to_string(usize) +
+                      " exceeds the maximum of " + std::to_string(kMaxPcdLzfBytes) + " bytes");
+  }
   if (usize != data_bytes) {
     return R::failure(at(source) + "uncompressed size " + std::to_string(usize) +
                       " != " + std::to_string(data_bytes) + " expected for " + std::to_string(n) +

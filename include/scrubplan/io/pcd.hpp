@@ -39,8 +39,15 @@
 
 namespace scrubplan::io {
 
-/// Largest point count (WIDTH × HEIGHT) the PCD and PLY readers accept: 2^28.
-inline constexpr std::size_t kMaxPcdPoints = std::size_t{1} << 28;
+/// Largest point count (WIDTH × HEIGHT, a PLY vertex count) the PCD and PLY readers accept:
+/// 2^24 = 16.8 M (a 640 × 480 frame is 0.3 M; the cloud then takes at most 800 MB with
+/// normals). The declared count is also checked against the bytes the file holds before any
+/// point is allocated.
+inline constexpr std::size_t kMaxPcdPoints = std::size_t{1} << 24;
+/// Largest declared uncompressed size of binary_compressed PCD data (bytes, 1 GiB, as
+/// kMaxTextFileBytes); it must also equal POINTS × the point record and be reachable from the
+/// compressed bytes (LZF expands at most 88:1).
+inline constexpr std::size_t kMaxPcdLzfBytes = std::size_t{1} << 30;
 
 /// The `DATA` encoding of a PCD file.
 enum class PcdEncoding {
