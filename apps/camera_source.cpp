@@ -27,6 +27,7 @@ Frame acquire_frame(const std::string& camera, PlanCli& c) {
   }
   if (camera == "openni2" || camera.rfind("openni2:", 0) == 0) {
     const std::string uri = camera.size() > 8 ? camera.substr(8) : std::string();
+    check_source_options(c, FrameSource::device);
     return grab_openni2(uri);
   }
   throw BadInput{"--camera: expected virtual, file:PATH or openni2[:URI], got '" + camera + "'"};

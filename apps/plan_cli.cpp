@@ -6,6 +6,7 @@
 #include <exception>
 #include <filesystem>
 #include <map>
+#include <new>
 
 #include "scrubplan/depth_noise.hpp"
 #include "scrubplan/io/depth_image.hpp"
@@ -49,6 +50,7 @@ std::string find_data(const std::string& relative) {
 }
 
 void add_plan_options(CLI::App& app, PlanCli& c) {
+  c.app = &app;
   auto* src = app.add_option_group("source",
                                    "one of --cloud, --depth, --mesh (default: the built-in scene)");
   src->add_option("--cloud", c.cloud_path,
@@ -58,8 +60,8 @@ void add_plan_options(CLI::App& app, PlanCli& c) {
   src->require_option(0, 1);
   app.add_option("--intrinsics", c.intrinsics_path,
                  "camera intrinsics (JSON fx,fy,cx,cy,depth_scale[,width,height] or Kinect XML)");
-  app.add_option("--mesh-scale", c.mesh_scale, "mesh units to metres (MakeHuman: 0.1)")
-      ->check(CLI::PositiveNumber);
+  app.add_option("--mesh-scale", c.mesh_scale, "mesh units to metres (MakeHuman: 0.1; (0, 1000])")
+      ->check(positive(1000.0));
   app.add_option("--mesh-group", c.mesh_groups, "OBJ groups to keep (default: all)");
   app.add_option("--camera-pose", c.camera_pose_text,
                  "virtual camera optical frame in the mesh frame: x,y,z,roll,pitch,yaw (m, rad; "
@@ -70,8 +72,8 @@ void add_plan_options(CLI::App& app, PlanCli& c) {
          "the default scene, whose 1.7 cm quads are a coarse cage of the skin; 0 for --mesh)")
       ->check(CLI::Range(0, 4));
   app.add_option("--distance", c.distance,
-                 "default scene: camera distance behind the back (m, 0.7)")
-      ->check(CLI::PositiveNumber);
+                 "default scene: camera distance behind the back (m, 0.7; (0, 10])")
+      ->check(positive(10.0));
   app.add_option("--noise", c.noise, "virtual camera noise: d435 (default), kinect, none")
       ->check(CLI::IsMember({"d435", "kinect", "none"}));
   app.add_option("--seed", c.seed, "noise seed (default 1)");
@@ -88,22 +90,30 @@ void add_plan_options(CLI::App& app, PlanCli& c) {
   app.add_option("--max-incidence", c.max_incidence_deg,
                  "auto region: leave out surface seen at more than this incidence (deg; default "
                  "70, 60 with --robot: the flanks)")
-      ->check(CLI::Range(1.0, 90.0));
-  app.add_option("--inset", c.o.auto_region.inset, "auto region: inset margin (px, default 4)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(bounded(1.0, 90.0));
+  app.add_option("--inset", c.o.auto_region.inset,
+                 "auto region: inset margin (px, default 4; 0..1000)")
+      ->check(bounded(0.0, 1000.0));
   app.add_option("--region-stride", c.region_stride,
                  "auto region: lattice stride (px; default 1 = every pixel, 4 with --robot: about "
                  "5x faster, fuller on noisy depth, line ends out of reach are trimmed)")
       ->check(CLI::Range(1, 16));
-  app.add_option("--lines", c.lines, "number of scan lines N (default 20)")
-      ->check(CLI::PositiveNumber);
+  app.add_option("--lines", c.lines,
+                 "number of scan lines N (default 20; 1.." + std::to_string(kMaxLines) +
+                     "; all the lines together at most " + std::to_string(kMaxSamples) +
+                     " samples, checked from each line's length / step before it is sampled)")
+      ->check(CLI::Range(std::size_t{1}, kMaxLines));
   app.add_option("--point-spacing", c.o.scan.point_spacing,
-                 "data-point spacing s (m, default 0.01)")
-      ->check(CLI::PositiveNumber);
-  app.add_option("--step", c.o.scan.step, "arc-length step l (m, default 0.002)")
-      ->check(CLI::PositiveNumber);
-  app.add_option("--median-window", c.median, "median filter window w (odd, default 5; 1 = off)")
-      ->check(CLI::PositiveNumber);
+                 "data-point spacing s (m, default 0.01; " + short_number(kMinPointSpacing) + ".." +
+                     short_number(kMaxPointSpacing) + ")")
+      ->check(bounded(kMinPointSpacing, kMaxPointSpacing));
+  app.add_option("--step", c.o.scan.step,
+                 "arc-length step l (m, default 0.002; " + short_number(kMinStep) + ".." +
+                     short_number(kMaxStep) + ")")
+      ->check(bounded(kMinStep, kMaxStep));
+  app.add_option("--median-window", c.median,
+                 "median filter window w (odd, default 5; 1 = off; at most 101)")
+      ->check(CLI::Range(1, 101));
   app.add_option("--line-orientation", c.line_orientation,
                  "rows (image rows, default) or horizontal (constant base z)")
       ->check(CLI::IsMember({"rows", "horizontal"}));
@@ -113,13 +123,15 @@ void add_plan_options(CLI::App& app, PlanCli& c) {
                  "at the samples' pixels; default, the most accurate), dual (the paper's dual "
                  "triangulation on the scan-line grid), or pca (PCA on the grid)")
       ->check(CLI::IsMember({"dual", "pca", "dense"}));
-  app.add_option("--tool-length", c.tool_length, "tool length d, flange to brush tip (m, 0.10)")
-      ->check(CLI::PositiveNumber);
+  app.add_option("--tool-length", c.tool_length,
+                 "tool length d, flange to brush tip (m, 0.10; (0, 1])")
+      ->check(positive(1.0));
   app.add_option("--press-depth", c.press_depth,
                  "press depth into the skin (m, 0..0.010, default 0.005)")
-      ->check(CLI::Range(0.0, 0.010));
-  app.add_option("--contour-threshold", c.contour_deg, "contour-angle threshold (deg, default 5)")
-      ->check(CLI::Range(0.0, 180.0));
+      ->check(bounded(0.0, 0.010));
+  app.add_option("--contour-threshold", c.contour_deg,
+                 "contour-angle threshold (deg, default 5; 0..180)")
+      ->check(bounded(0.0, 180.0));
   app.add_option("--orientation", c.orientation,
                  "deviation (update where the frame turned by the threshold since the last "
                  "update; default), threshold (paper eq. 18 literally: consecutive chords), or "
@@ -134,14 +146,60 @@ void add_plan_options(CLI::App& app, PlanCli& c) {
 }
 
 void add_motion_options(CLI::App& app, PlanCli& c, const std::string& what) {
-  app.add_option("--speed", c.speed, what + "scrub speed of the brush (m/s, default 0.05)")
-      ->check(CLI::PositiveNumber);
+  app.add_option("--speed", c.speed, what + "scrub speed of the brush (m/s, default 0.05; (0, 1])")
+      ->check(positive(1.0));
   app.add_option("--period-ms", c.period_ms,
                  what + "controller period (ms, default 10; RM-65 pass-through 2, 5, 10, 20)")
-      ->check(CLI::Range(0.5, 1000.0));
-  app.add_option("--standoff", c.standoff,
-                 what + "brush-tip clearance above the skin between lines (m, default 0.03)")
-      ->check(CLI::PositiveNumber);
+      ->check(bounded(0.5, 1000.0));
+  app.add_option(
+         "--standoff", c.standoff,
+         what + "brush-tip clearance above the skin between lines (m, default 0.03; (0, 0.5])")
+      ->check(positive(0.5));
+}
+
+void check_source_options(const PlanCli& c, FrameSource source) {
+  if (c.app == nullptr) return;
+  const bool virtual_camera = source == FrameSource::mesh || source == FrameSource::default_scene;
+  const char* what = source == FrameSource::cloud           ? "--cloud"
+                     : source == FrameSource::depth         ? "--depth"
+                     : source == FrameSource::mesh          ? "--mesh"
+                     : source == FrameSource::default_scene ? "the default scene"
+                                                            : "a depth camera";
+  struct Use {
+    const char* option;
+    bool applies;
+    const char* why;
+  };
+  const Use uses[] = {
+      {"--mesh-scale", source == FrameSource::mesh, "only --mesh uses it"},
+      {"--mesh-group", source == FrameSource::mesh, "only --mesh uses it"},
+      {"--camera-pose", source == FrameSource::mesh, "only --mesh uses it"},
+      {"--distance", source == FrameSource::default_scene, "only the default scene uses it"},
+      {"--subdivide", virtual_camera,
+       "only the virtual camera (--mesh, the default scene) uses it"},
+      {"--noise", virtual_camera, "only the virtual camera (--mesh, the default scene) uses it"},
+      {"--seed", virtual_camera, "only the virtual camera (--mesh, the default scene) uses it"},
+      {"--intrinsics", source != FrameSource::device, "the device reports its own"},
+  };
+  for (const auto& u : uses) {
+    if (!u.applies && c.app->count(u.option) > 0) {
+      throw BadInput{std::string(u.option) + " does not apply to " + what + " (" + u.why + ")"};
+    }
+  }
+}
+
+void check_placement(const Eigen::Isometry3d& T, const std::string& what) {
+  const Eigen::Matrix3d R = T.linear();
+  if (!T.matrix().allFinite()) throw BadInput{what + ": absurd placement (not finite)"};
+  if (T.translation().cwiseAbs().maxCoeff() > kMaxPlacementMetres ||
+      T.translation().norm() > kMaxPlacementMetres) {
+    throw BadInput{what + ": absurd placement: a translation of " +
+                   short_number(T.translation().cwiseAbs().maxCoeff()) + " m (at most " +
+                   short_number(kMaxPlacementMetres) + " m from the origin)"};
+  }
+  if ((R.transpose() * R - Eigen::Matrix3d::Identity()).norm() > 1e-6 || R.determinant() < 0) {
+    throw BadInput{what + ": absurd placement (not a rotation)"};
+  }
 }
 
 Frame load_frame(PlanCli& c) {
@@ -151,6 +209,7 @@ Frame load_frame(PlanCli& c) {
   if (!c.intrinsics_path.empty())
     c.intrinsics = value_or_throw(io::read_intrinsics(c.intrinsics_path));
   if (!c.cloud_path.empty()) {
+    check_source_options(c, FrameSource::cloud);
     auto cloud = has_suffix(c.cloud_path, ".ply") ? value_or_throw(io::read_ply(c.cloud_path))
                                                   : value_or_throw(io::read_pcd(c.cloud_path));
     if (!cloud.organized()) {
@@ -160,10 +219,16 @@ Frame load_frame(PlanCli& c) {
                        "height to organize it by projection"};
       }
       cloud = organize(cloud, c.intrinsics->K);
+    } else if (c.intrinsics && c.intrinsics->has_size &&
+               (c.intrinsics->K.width != cloud.width || c.intrinsics->K.height != cloud.height)) {
+      throw BadInput{c.cloud_path + ": intrinsics for " + std::to_string(c.intrinsics->K.width) +
+                     " x " + std::to_string(c.intrinsics->K.height) + " but the cloud is " +
+                     std::to_string(cloud.width) + " x " + std::to_string(cloud.height)};
     }
     frame.cloud = std::move(cloud);
     frame.description = c.cloud_path;
   } else if (!c.depth_path.empty()) {
+    check_source_options(c, FrameSource::depth);
     if (!c.intrinsics) throw BadInput{"--depth needs --intrinsics"};
     auto image = value_or_throw(io::read_depth_image(c.depth_path));
     frame.cloud = value_or_throw(io::depth_cloud(image, *c.intrinsics, c.depth_path));
@@ -175,6 +240,7 @@ Frame load_frame(PlanCli& c) {
   } else {
     // The virtual camera: a given mesh and pose, or the default scene.
     const bool default_scene = c.mesh_path.empty();
+    check_source_options(c, default_scene ? FrameSource::default_scene : FrameSource::mesh);
     io::ObjOptions oo;
     Eigen::Isometry3d mesh_T_camera;
     if (default_scene) {
@@ -190,8 +256,13 @@ Frame load_frame(PlanCli& c) {
       if (c.camera_pose_text.empty())
         throw BadInput{"--mesh needs --camera-pose x,y,z,roll,pitch,yaw"};
       const auto v = parse_list<6>(c.camera_pose_text, "--camera-pose");
+      for (int k = 3; k < 6; ++k) {
+        if (std::abs(v[std::size_t(k)]) > 4 * kPi)
+          throw BadInput{"--camera-pose: absurd placement (angles beyond 4 pi rad)"};
+      }
       mesh_T_camera =
           make_pose(rpy_to_rotation(v[3], v[4], v[5]), Eigen::Vector3d(v[0], v[1], v[2]));
+      check_placement(mesh_T_camera, "--camera-pose");
       oo.scale = c.mesh_scale;
       oo.groups = c.mesh_groups;
       frame.description = c.mesh_path;
@@ -225,6 +296,10 @@ Frame load_frame(PlanCli& c) {
 void configure(PlanCli& c, const Frame& frame, bool robot) {
   // ---- options ----
   if (!c.roi_text.empty()) {
+    for (const char* opt : {"--inset", "--region-stride", "--max-incidence"}) {
+      if (c.app != nullptr && c.app->count(opt) > 0)
+        throw BadInput{std::string(opt) + " does not apply to --roi (only the automatic region)"};
+    }
     const auto v = parse_list<4>(c.roi_text, "--roi");
     for (double x : v) {
       if (x < 0 || x != std::floor(x))
@@ -259,6 +334,7 @@ void configure(PlanCli& c, const Frame& frame, bool robot) {
   c.o.auto_region.stride = c.region_stride > 0 ? c.region_stride : robot ? 4 : 1;
   if (c.median % 2 == 0) throw BadInput{"--median-window must be odd"};
   c.o.scan.lines = c.lines;
+  c.o.scan.max_samples = kMaxSamples;
   c.o.scan.median_window = c.median;
   c.o.scan.serpentine = c.serpentine || robot;
   c.o.symmetric_tool = robot;
@@ -288,6 +364,7 @@ void configure(PlanCli& c, const Frame& frame, bool robot) {
   c.o.frames.smooth_half_window = c.smooth_window >= 0 ? c.smooth_window : (robot ? 10 : 3);
   if (!c.base_T_camera_path.empty()) {
     c.o.base_T_camera = value_or_throw(io::read_pose_json(c.base_T_camera_path, "base_T_camera"));
+    check_placement(c.o.base_T_camera, c.base_T_camera_path);
   } else if (robot && frame.default_crop) {
     // The default scene's robot (default_base_T_camera).
     c.o.base_T_camera = default_base_T_camera(c.distance);
@@ -353,6 +430,9 @@ int guarded_main(const char* name, int (*run)(int, char**), int argc, char** arg
     return 3;
   } catch (const Error& e) {
     std::fprintf(stderr, "%s: error: %s\n", name, e.what());
+    return 2;
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "%s: error: out of memory\n", name);
     return 2;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "%s: internal error: %s\n", name, e.what());

@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <optional>
 #include <string>
@@ -34,6 +35,47 @@ struct BadInput {
 struct Unreachable {
   std::string message;
 };
+
+/// The apps' exit codes, for their --help footers (see the file comment).
+inline constexpr const char* kPlanExitCodes =
+    "Exit codes: 0 ok, 2 bad input or arguments or out of memory (one line on stderr, nothing "
+    "written), 3 unreachable (nothing written), 1 internal error.";
+
+/// Bounds of the size options (in their --help texts and the README), checked before any work:
+/// --step (m), --lines, the samples of all the lines together (ScanLineOptions::max_samples,
+/// checked from each line's length / step before it is sampled), --point-spacing (m).
+inline constexpr double kMinStep = 1e-5, kMaxStep = 1.0;
+inline constexpr std::size_t kMaxLines = 10000;
+inline constexpr std::size_t kMaxSamples = 2'000'000;
+inline constexpr double kMinPointSpacing = 1e-4, kMaxPointSpacing = 1.0;
+
+/// A number in the shortest form ("1e-05", "0.01", "10000").
+inline std::string short_number(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+/// A CLI11 check: a finite number in [lo, hi] (lo excluded when `open_low`), with a short
+/// message ("--step: 1e-09 is outside [1e-05, 1]") instead of CLI::Range's 309-digit bounds.
+inline CLI::Validator bounded(double lo, double hi, bool open_low = false) {
+  const std::string range =
+      (open_low ? "(" : "[") + short_number(lo) + ", " + short_number(hi) + "]";
+  return CLI::Validator(
+      [lo, hi, open_low, range](std::string& in) -> std::string {
+        char* end = nullptr;
+        const double v = std::strtod(in.c_str(), &end);
+        if (in.empty() || end != in.c_str() + in.size() || !std::isfinite(v))
+          return "'" + in.substr(0, 40) + "' is not a finite number";
+        if (v < lo || v > hi || (open_low && v == lo)) return in + " is outside " + range;
+        return {};
+      },
+      range);
+}
+/// The same for positive numbers up to `hi`: (0, hi].
+inline CLI::Validator positive(double hi) {
+  return bounded(0.0, hi, true);
+}
 
 template <typename T>
 T value_or_throw(io::Result<T> r) {
@@ -114,6 +156,7 @@ struct PlanCli {
   std::string normals = "dense", orientation, line_orientation = "rows";
   int smooth_window = -1;
   double speed = 0.05, period_ms = 10.0, standoff = 0.03, max_incidence_deg = -1;
+  CLI::App* app = nullptr;  // set by add_plan_options: which options were given
   // Derived.
   std::optional<io::CameraIntrinsics> intrinsics;
   bool default_placement = false;
@@ -124,6 +167,17 @@ struct PlanCli {
 void add_plan_options(CLI::App& app, PlanCli& c);
 /// --speed, --period-ms, --standoff; `what` prefixes their help ("with --robot: ").
 void add_motion_options(CLI::App& app, PlanCli& c, const std::string& what);
+/// Where the frame comes from; the options that only some sources use.
+enum class FrameSource { cloud, depth, mesh, default_scene, device };
+/// Refuses an option given on the command line that `source` does not use (--camera-pose on
+/// the default scene, --noise/--seed/--subdivide/--mesh-scale with --cloud or --depth, ...),
+/// naming it. @throws BadInput.
+void check_source_options(const PlanCli& c, FrameSource source);
+/// Placements (--base-T-camera, --camera-pose) farther than this from the origin (m) are absurd.
+inline constexpr double kMaxPlacementMetres = 100.0;
+/// Refuses a non-finite or absurd placement (|t| > kMaxPlacementMetres, a rotation that is not
+/// one), naming `what`. @throws BadInput.
+void check_placement(const Eigen::Isometry3d& T, const std::string& what);
 /// Loads or renders the frame (sets c.intrinsics). @throws BadInput.
 Frame load_frame(PlanCli& c);
 /// Turns the option values into c.o; `robot`: a robot follows the plan (serpentine, symmetric
@@ -143,7 +197,8 @@ std::vector<Eigen::VectorXd> start_candidates(const Arm<double>& arm,
 /// 12, then how many more). Nothing when nothing was skipped.
 void print_skipped(const std::vector<SkippedRange>& skipped, std::size_t pieces, int width);
 /// The shared main(): runs `run`, maps BadInput / Unreachable / scrubplan::Error / other
-/// exceptions to exit codes 2 / 3 / 2 / 1 with one line on stderr prefixed by `name`.
+/// exceptions to exit codes 2 / 3 / 2 / 1 with one line on stderr prefixed by `name`; out of
+/// memory (std::bad_alloc) is exit 2 too.
 int guarded_main(const char* name, int (*run)(int, char**), int argc, char** argv);
 
 }  // namespace scrubplan::app

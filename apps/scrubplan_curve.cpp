@@ -2,18 +2,30 @@
 //
 // Reads points (CSV, metres), fits the global cubic B-spline (paper eq. 1–4), samples it at
 // constant step l (eq. 5–6 or the corrected stepper) and prints the summary. Exit codes: 0 ok,
-// 2 bad input or arguments (one line on stderr), 1 unexpected internal error.
+// 2 bad input or arguments or out of memory (one line on stderr; an output that could not be
+// written is named, the old file kept), 1 unexpected internal error.
+#include <unistd.h>
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <exception>
 #include <map>
+#include <new>
 #include <string>
 
+#include "plan_cli.hpp"  // bounded(), the step bounds
 #include "scrubplan/io/csv.hpp"
 #include "scrubplan/io/spline_json.hpp"
 #include "scrubplan/scrubplan.hpp"
 
 namespace {
+
+using scrubplan::app::bounded;
+using scrubplan::app::kMaxStep;
+using scrubplan::app::kMinStep;
+using scrubplan::app::short_number;
+
+/// Most samples on the curve (checked from its arc length / step before sampling).
+constexpr std::size_t kMaxCurveSamples = 2'000'000;
 
 int bad_input(const std::string& message) {
   std::fprintf(stderr, "scrubplan-curve: error: %s\n", message.c_str());
@@ -47,8 +59,11 @@ int run(int argc, char** argv) {
                  "output samples CSV: s,u,x,y,z,tx,ty,tz (arc length m, parameter, point m, "
                  "unit tangent)")
       ->required();
-  app.add_option("--step", step, "sampling step l along the curve, metres (default 0.002)")
-      ->check(CLI::PositiveNumber);
+  app.add_option("--step", step,
+                 "sampling step l along the curve, metres (default 0.002; " +
+                     short_number(kMinStep) + ".." + short_number(kMaxStep) + "; at most " +
+                     std::to_string(kMaxCurveSamples) + " samples: length / step is checked first)")
+      ->check(bounded(kMinStep, kMaxStep));
   app.add_option("--stepper", stepper,
                  "first-order (paper eq. 5-6), second-order, or corrected (chord = l to "
                  "round-off; default)")
@@ -58,9 +73,14 @@ int run(int argc, char** argv) {
   app.add_option("--spline-json", json_path,
                  "also write the spline: degree, params, knots, control_points (metres)");
   app.add_option("--duplicate-tolerance", dup_tol,
-                 "consecutive points closer than this (metres) are duplicates (default 1e-6)")
-      ->check(CLI::NonNegativeNumber);
+                 "consecutive points closer than this (metres) are duplicates (default 1e-6; 0..1)")
+      ->check(bounded(0.0, 1.0));
   app.add_flag("--strict", strict, "reject duplicate points instead of merging them");
+  app.footer(
+      "Outputs: '-' is standard output (the summary then goes to stderr); a symbolic link is\n"
+      "followed, a device or FIFO written in place, a file replaced whole or not at all.\n"
+      "Exit codes: 0 ok, 2 bad input or arguments or out of memory (one line on stderr; an\n"
+      "output not written is named), 1 internal error.");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -84,22 +104,32 @@ int run(int argc, char** argv) {
     return bad_input(in_path + ": " + fit.message);
   }
   const auto& spline = *fit.spline;
+  const double length = scrubplan::arc_length(spline);
+  if (length / step > double(kMaxCurveSamples)) {
+    return bad_input(in_path + ": --step " + short_number(step) + " m on the " +
+                     short_number(length) + " m curve would take " + short_number(length / step) +
+                     " samples (at most " + std::to_string(kMaxCurveSamples) + ")");
+  }
   scrubplan::StepperOptions<double> sopt;
   sopt.method = stepper;
+  sopt.max_samples = kMaxCurveSamples + 2;  // the arc length above, to quadrature tolerance
   const auto sampling = scrubplan::sample_arc_length(spline, step, sopt);
   if (!sampling.ok()) {
     return bad_input(in_path + ": " + sampling.message);
   }
   const auto error = scrubplan::interpolation_error(fit, sampling);
-  const double length = scrubplan::arc_length(spline);
 
   if (auto st = scrubplan::io::write_samples_csv(out_path, sampling); !st) {
     return bad_input(st.error);
   }
   if (!json_path.empty()) {
     if (auto st = scrubplan::io::write_spline_json(json_path, spline, fit.params); !st) {
-      return bad_input(st.error);
+      return bad_input(st.error + " (" + out_path + " was written)");
     }
+  }
+  if (out_path == "-" || json_path == "-") {
+    std::fflush(stdout);
+    ::dup2(STDERR_FILENO, STDOUT_FILENO);  // the summary after the data: to stderr
   }
 
   std::printf("scrubplan-curve  %s\n", in_path.c_str());
@@ -131,6 +161,8 @@ int main(int argc, char** argv) {
     return run(argc, argv);
   } catch (const scrubplan::Error& e) {
     return bad_input(e.what());
+  } catch (const std::bad_alloc&) {
+    return bad_input("out of memory");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "scrubplan-curve: internal error: %s\n", e.what());
     return 1;

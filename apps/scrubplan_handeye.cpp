@@ -5,17 +5,23 @@
 // with the nuisance transform and the residuals, as the JSON that scrubplan-plan --base-T-camera
 // reads. Exit codes: 0 ok, 2 bad input or arguments (one line on stderr), 3 the pairs cannot
 // determine the calibration (degenerate or inconsistent set, refinement not converged; one
-// line, nothing written), 1 internal.
+// line, nothing written), 1 internal; out of memory is exit 2 with one line.
+#include <unistd.h>
+
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <exception>
 #include <map>
+#include <new>
 #include <string>
 
+#include "plan_cli.hpp"  // positive()
 #include "scrubplan/hand_eye.hpp"
 #include "scrubplan/io/hand_eye_json.hpp"
 
 namespace {
+
+using scrubplan::app::positive;
 
 struct BadInput {
   std::string message;
@@ -32,8 +38,7 @@ int run(int argc, char** argv) {
       "Units: metres, radians. Input {\"pairs\": [{\"base_T_flange\": M, \"camera_T_target\": M}, "
       "...]}\nwith M a 4x4 rigid transform as four rows. Output: {\"base_T_camera\": M, "
       "\"flange_T_target\": M, \"residuals\": {...}} (eye-to-hand) or flange_T_camera and "
-      "base_T_target (eye-in-hand).\nExit codes: 0 ok, 2 bad input, 3 degenerate or inconsistent "
-      "pairs (nothing written)."};
+      "base_T_target (eye-in-hand)."};
   std::string in_path, out_path;
   scrubplan::HandEyeSetup setup = scrubplan::HandEyeSetup::eye_to_hand;
   scrubplan::HandEyeMethod method = scrubplan::HandEyeMethod::refined;
@@ -65,12 +70,18 @@ int run(int argc, char** argv) {
       ->transform(CLI::CheckedTransformer(seeds, CLI::ignore_case))
       ->default_str("park");
   app.add_option("--rotation-sigma", o.rotation_sigma,
-                 "refinement: rotation residual scale, rad (default: estimated)")
-      ->check(CLI::PositiveNumber);
+                 "refinement: rotation residual scale, rad (default: estimated; (0, 10])")
+      ->check(positive(10.0));
   app.add_option("--translation-sigma", o.translation_sigma,
-                 "refinement: translation residual scale, m (default: estimated)")
-      ->check(CLI::PositiveNumber);
+                 "refinement: translation residual scale, m (default: estimated; (0, 100])")
+      ->check(positive(100.0));
   app.add_option("--out", out_path, "calibration JSON (base_T_camera.json)")->required();
+  app.footer(
+      "Output: '-' is standard output (the summary then goes to stderr); a symbolic link is\n"
+      "followed, a device or FIFO written in place, a file replaced whole or not at all.\n"
+      "Exit codes: 0 ok, 2 bad input or arguments or out of memory (one line on stderr; an\n"
+      "output not written is named), 3 degenerate or inconsistent pairs (nothing written),\n"
+      "1 internal error.");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -86,6 +97,10 @@ int run(int argc, char** argv) {
   }
   const auto written = scrubplan::io::write_hand_eye_result_json(out_path, r);
   if (!written) throw BadInput{written.error};
+  if (out_path == "-") {
+    std::fflush(stdout);
+    ::dup2(STDERR_FILENO, STDOUT_FILENO);  // the summary after the data: to stderr
+  }
 
   const char* x_key = scrubplan::io::hand_eye_camera_key(setup);
   std::printf("scrubplan-handeye: %zu pairs (%zu motions), %s, %s%s\n", pairs.value().size(),
@@ -127,6 +142,8 @@ int main(int argc, char** argv) {
     return fail(2, e.message);
   } catch (const scrubplan::Error& e) {
     return fail(2, e.what());
+  } catch (const std::bad_alloc&) {
+    return fail(2, "out of memory");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "scrubplan-handeye: internal error: %s\n", e.what());
     return 1;

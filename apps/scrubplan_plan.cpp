@@ -4,8 +4,13 @@
 // --intrinsics), a 16-bit depth image with its intrinsics, or a mesh seen by the virtual depth
 // camera (with the noise model). Without a source: the embedded default scene, the MakeHuman
 // back seen from 0.7 m behind at shoulder-blade height by a 640 × 480 D435-like camera with
-// D435-like noise. Exit codes: 0 ok, 2 bad input or arguments (one line on stderr), 1 internal.
+// D435-like noise. Exit codes: 0 ok, 2 bad input or arguments or out of memory (one line on
+// stderr; an output that could not be written is named, the old file kept), 3 unreachable
+// (nothing written), 1 internal.
+#include <unistd.h>
+
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -43,11 +48,21 @@ int run(int argc, char** argv) {
   add_motion_options(app, c, "with --robot: ");
   app.add_option("--json", json_path, "also write the trajectory as JSON");
   app.add_option("--ply", ply_path, "also write the contact points with normals as PLY");
+  app.footer(std::string("Outputs: '-' is standard output (the summary then goes to stderr); a "
+                         "symbolic link is\nfollowed, a device or FIFO written in place, a file "
+                         "replaced whole or not at all.\n") +
+             kPlanExitCodes);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     if (e.get_exit_code() == 0) return app.exit(e);
     throw BadInput{e.what()};
+  }
+  const auto outputs = {out_path, json_path, ply_path};
+  if (std::count(outputs.begin(), outputs.end(), std::string("-")) > 1)
+    throw BadInput{"only one of --out, --json, --ply can be '-' (standard output)"};
+  for (const char* opt : {"--speed", "--period-ms", "--standoff"}) {
+    if (robot.empty() && app.count(opt) > 0) throw BadInput{std::string(opt) + " needs --robot"};
   }
   const Frame frame = load_frame(c);
   configure(c, frame, !robot.empty());
@@ -171,9 +186,11 @@ int run(int argc, char** argv) {
   } else if (auto st = scrubplan::io::write_trajectory_csv(out_path, plan); !st) {
     throw BadInput{st.error};
   }
+  std::string written = out_path;
   if (!json_path.empty()) {
     if (auto st = scrubplan::io::write_trajectory_json(json_path, plan); !st)
-      throw BadInput{st.error};
+      throw BadInput{st.error + " (" + written + " was written)"};
+    written += ", " + json_path;
   }
   if (!ply_path.empty()) {
     scrubplan::PointCloud<double> pts;
@@ -186,7 +203,13 @@ int run(int argc, char** argv) {
     }
     pts.width = pts.points.size();
     pts.height = 1;
-    if (auto st = scrubplan::io::write_ply(ply_path, pts); !st) throw BadInput{st.error};
+    if (auto st = scrubplan::io::write_ply(ply_path, pts); !st)
+      throw BadInput{st.error + " (" + written + (json_path.empty() ? " was" : " were") +
+                     " written)"};
+  }
+  if (std::count(outputs.begin(), outputs.end(), std::string("-")) > 0) {
+    std::fflush(stdout);
+    ::dup2(STDERR_FILENO, STDOUT_FILENO);  // the summary after the data: to stderr
   }
 
   // ---- summary ----

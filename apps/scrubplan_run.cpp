@@ -135,6 +135,10 @@ int run(int argc, char** argv) {
                  "the simulator's executed-motion CSV (rm65-sim --log): tracking error");
   app.add_flag("--dry-run", dry_run, "plan both ways and report; connect to nothing");
   app.add_flag("!--no-compare", compare, "skip the plan-everything-first comparison");
+  app.footer(
+      "Exit codes: 0 ok, 2 bad input or arguments or out of memory (one line on stderr), 3\n"
+      "unreachable (the arm stops at rest after the lines already streamed), 4 link or\n"
+      "controller failure (slow stop sent; the last acknowledged setpoint named), 1 internal.");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -141,6 +141,45 @@ if(TARGET scrubplan-curve)
     -DEXPECT_NO_FILE=${_app_dir}/o9.csv)
   scrubplan_app_test(app.curve.unwritable 2
     "-DARGS=--in|${_real}|--out|${_app_dir}/no/such/dir/o.csv" "-DEXPECT_STDERR=cannot open for writing")
+  # Bounds (issue 21 §3): the step, and the samples from length / step before sampling; short
+  # messages (no 309-digit DBL_MAX).
+  foreach(_st 1e-9 1e-7 0 nan)
+    scrubplan_app_test(app.curve.step_${_st} 2
+      "-DARGS=--in|${_real}|--step|${_st}|--out|${_app_dir}/s_${_st}.csv"
+      "-DEXPECT_STDERR=^scrubplan-curve: error: --step: [^\n]*(is outside \\[1e-05, 1\\]|is not a finite number)\n$"
+      -DEXPECT_NO_FILE=${_app_dir}/s_${_st}.csv)
+  endforeach()
+  file(WRITE ${_app_dir}/long.csv "x,y,z\n0,0,0.7\n50000,1,0.7\n100000,0,0.7\n")
+  scrubplan_app_test(app.curve.too_many_samples 2
+    "-DARGS=--in|${_app_dir}/long.csv|--step|1e-5|--out|${_app_dir}/s_long.csv"
+    "-DEXPECT_STDERR=long.csv: --step 1e-05 m on the 100000 m curve would take 1e\\+10 samples \\(at most 2000000\\)"
+    -DEXPECT_NO_FILE=${_app_dir}/s_long.csv)
+  scrubplan_app_test(app.curve.directory 2
+    "-DARGS=--in|${_app_dir}|--out|${_app_dir}/s_dir.csv" "-DEXPECT_STDERR=app: is a directory, not a file"
+    -DEXPECT_NO_FILE=${_app_dir}/s_dir.csv)
+  # Out of memory is exit 2 with one line: 2·10⁶ samples of a 19 m curve (the 300 MB CSV) in a
+  # 400 MB address space (prlimit, util-linux; not under a sanitizer, whose shadow needs more).
+  find_program(SCRUBPLAN_PRLIMIT prlimit)
+  if(SCRUBPLAN_PRLIMIT AND NOT CMAKE_CXX_FLAGS MATCHES "sanitize")
+    file(WRITE ${_app_dir}/long19.csv "x,y,z\n0,0,0.7\n10,1,0.7\n19,0,0.7\n")
+    add_test(NAME app.curve.out_of_memory COMMAND ${CMAKE_COMMAND} -DAPP=${SCRUBPLAN_PRLIMIT}
+      -DEXPECT_RC=2 "-DARGS=--as=400000000|$<TARGET_FILE:scrubplan-curve>|--in|${_app_dir}/long19.csv|--step|1e-5|--out|${_app_dir}/oom.csv"
+      "-DEXPECT_STDERR=^scrubplan-curve: error: out of memory\n$" -DEXPECT_NO_FILE=${_app_dir}/oom.csv
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/app/expect.cmake)
+    set_tests_properties(app.curve.out_of_memory PROPERTIES LABELS app)
+  endif()
+  # Writers (issue 21 §2): '-' is stdout (the summary to stderr); a failed write says so, exit 2.
+  scrubplan_app_test(app.curve.stdout 0 "-DARGS=--in|${_real}|--out|-"
+    "-DEXPECT_STDOUT=^s,u,x,y,z,tx,ty,tz\n0,0,[^\n]*\n[0-9]" "-DEXPECT_STDOUT_NOT=wrote|scrubplan-curve")
+  if(EXISTS /dev/full)
+    scrubplan_app_test(app.curve.dev_full 2 "-DARGS=--in|${_real}|--out|/dev/full"
+      "-DEXPECT_STDERR=/dev/full: write failed \\(No space left on device\\); not written"
+      "-DEXPECT_STDOUT_NOT=wrote")
+  endif()
+  scrubplan_app_test(app.curve.json_unwritable 2
+    "-DARGS=--in|${_real}|--out|${_app_dir}/kept_first.csv|--spline-json|${_app_dir}/no/such/dir/o.json"
+    "-DEXPECT_STDERR=o.json: cannot open for writing.*not written \\([^)]*kept_first.csv was written\\)"
+    "-DEXPECT_STDOUT_NOT=wrote")
 endif()
 
 # ---- consumer tests: find_package against a staged install, and add_subdirectory ---------------
@@ -277,6 +316,64 @@ if(TARGET scrubplan-plan)
     "-DARGS=--robot|rm65-b|--lines|6|--base-T-camera|${_plan_dir}/far_pose.json|--out|${_plan_dir}/x_unreach.csv"
     "-DEXPECT_STDERR=unreachable: RM65-B: no line within the arm's reach: every sample of 6 lines trimmed"
     -DEXPECT_NO_FILE=${_plan_dir}/x_unreach.csv)
+  # Bounds (issue 21 §3): --step, --lines, the samples of all the lines, placements; options a
+  # source does not use; intrinsics of another size than an organized cloud; short messages.
+  foreach(_st 1e-9 0)
+    scrubplan_plan_test(app.plan.step_${_st} 2 "-DARGS=--step|${_st}|--out|${_plan_dir}/b_${_st}.csv"
+      "-DEXPECT_STDERR=^scrubplan-plan: error: --step: ${_st} is outside \\[1e-05, 1\\]\n$"
+      -DEXPECT_NO_FILE=${_plan_dir}/b_${_st}.csv)
+  endforeach()
+  foreach(_n 4294967296 0 auto)
+    scrubplan_plan_test(app.plan.lines_${_n} 2 "-DARGS=--lines|${_n}|--out|${_plan_dir}/l_${_n}.csv"
+      "-DEXPECT_STDERR=^scrubplan-plan: error: --lines: Value [^\n]* not in range 1 to 10000\n$"
+      -DEXPECT_NO_FILE=${_plan_dir}/l_${_n}.csv)
+  endforeach()
+  scrubplan_plan_test(app.plan.too_many_samples 2
+    "-DARGS=--step|1e-5|--lines|200|--out|${_plan_dir}/many.csv"
+    "-DEXPECT_STDERR=too many samples: [0-9]+ on [0-9]+ line\\(s\\) and about [0-9]+ on the next at step 1e-05 m pass the maximum of 2000000"
+    -DEXPECT_NO_FILE=${_plan_dir}/many.csv)
+  scrubplan_plan_test(app.plan.camera_pose_default_scene 2
+    "-DARGS=--camera-pose|0,0,0,0,0,0|--out|${_plan_dir}/n1.csv"
+    "-DEXPECT_STDERR=--camera-pose does not apply to the default scene" -DEXPECT_NO_FILE=${_plan_dir}/n1.csv)
+  foreach(_opt noise|none seed|3 subdivide|1 mesh-scale|0.1 distance|0.8 camera-pose|0,0,0,0,0,0)
+    string(REGEX REPLACE "\\|.*" "" _name "${_opt}")
+    scrubplan_plan_test(app.plan.${_name}_with_cloud 2
+      "-DARGS=--cloud|${_d}/five_people.pcd|--${_opt}|--out|${_plan_dir}/n_${_name}.csv"
+      "-DEXPECT_STDERR=--${_name} does not apply to --cloud" -DEXPECT_NO_FILE=${_plan_dir}/n_${_name}.csv)
+  endforeach()
+  scrubplan_plan_test(app.plan.inset_with_roi 2
+    "-DARGS=--roi|200,200,400,300|--inset|2|--out|${_plan_dir}/n_inset.csv"
+    "-DEXPECT_STDERR=--inset does not apply to --roi" -DEXPECT_NO_FILE=${_plan_dir}/n_inset.csv)
+  scrubplan_plan_test(app.plan.speed_without_robot 2 "-DARGS=--speed|0.1|--out|${_plan_dir}/n_speed.csv"
+    "-DEXPECT_STDERR=--speed needs --robot" -DEXPECT_NO_FILE=${_plan_dir}/n_speed.csv)
+  scrubplan_plan_test(app.plan.noise_with_depth 2
+    "-DARGS=--depth|${_d}/frame_20121214T142256.332395_depth.tiff|--intrinsics|${_d}/frame_20121214T142256.332395.xml|--noise|none|--out|${_plan_dir}/n_depth.csv"
+    "-DEXPECT_STDERR=--noise does not apply to --depth" -DEXPECT_NO_FILE=${_plan_dir}/n_depth.csv)
+  file(WRITE ${_plan_dir}/k100.json "{\"fx\": 525, \"fy\": 525, \"cx\": 49.5, \"cy\": 49.5, \"depth_scale\": 0.001, \"width\": 100, \"height\": 100}\n")
+  scrubplan_plan_test(app.plan.cloud_intrinsics_mismatch 2
+    "-DARGS=--cloud|${_d}/frame_20121214T142256.332395.pcd|--intrinsics|${_plan_dir}/k100.json|--out|${_plan_dir}/n_k.csv"
+    "-DEXPECT_STDERR=intrinsics for 100 x 100 but the cloud is 640 x 480" -DEXPECT_NO_FILE=${_plan_dir}/n_k.csv)
+  file(WRITE ${_plan_dir}/far_far_pose.json "{\"base_T_camera\": [[1,0,0,1e308],[0,1,0,0],[0,0,1,0],[0,0,0,1]]}\n")
+  scrubplan_plan_test(app.plan.absurd_placement 2
+    "-DARGS=--robot|rm65-b|--base-T-camera|${_plan_dir}/far_far_pose.json|--out|${_plan_dir}/n_far.csv"
+    "-DEXPECT_STDERR=far_far_pose.json: absurd placement: a translation of 1e\\+308 m \\(at most 100 m from the origin\\)"
+    -DEXPECT_NO_FILE=${_plan_dir}/n_far.csv)
+  scrubplan_plan_test(app.plan.absurd_camera_pose 2
+    "-DARGS=--mesh|${PROJECT_SOURCE_DIR}/data/makehuman/base.obj|--camera-pose|1e300,0,0,0,0,0|--out|${_plan_dir}/n_cp.csv"
+    "-DEXPECT_STDERR=--camera-pose: absurd placement: a translation of 1e\\+300 m" -DEXPECT_NO_FILE=${_plan_dir}/n_cp.csv)
+  scrubplan_plan_test(app.plan.directory_cloud 2
+    "-DARGS=--cloud|${_plan_dir}|--out|${_plan_dir}/n_dir.csv"
+    "-DEXPECT_STDERR=app_plan: is a directory, not a file" -DEXPECT_NO_FILE=${_plan_dir}/n_dir.csv)
+  # Writers: a failed write keeps the old file and never says "wrote".
+  scrubplan_plan_test(app.plan.ply_unwritable 2
+    "-DARGS=--lines|4|--out|${_plan_dir}/w_out.csv|--ply|${_plan_dir}/no/such/dir/o.ply"
+    "-DEXPECT_STDERR=o.ply: cannot open for writing.*not written \\([^)]*w_out.csv was written\\)"
+    "-DEXPECT_STDOUT_NOT=wrote")
+  if(EXISTS /dev/full)
+    scrubplan_plan_test(app.plan.dev_full 2 "-DARGS=--lines|4|--out|/dev/full"
+      "-DEXPECT_STDERR=/dev/full: write failed \\(No space left on device\\); not written"
+      "-DEXPECT_STDOUT_NOT=wrote")
+  endif()
   scrubplan_plan_test(app.plan.robot_bad_urdf 2
     "-DARGS=--robot|${_plan_dir}/truncated.pcd|--out|${_plan_dir}/x_urdf.csv"
     "-DEXPECT_STDERR=truncated.pcd" -DEXPECT_NO_FILE=${_plan_dir}/x_urdf.csv)

@@ -292,3 +292,28 @@ TEST_CASE("scan lines from a DepthView are those of its deprojected cloud, bit f
     }
   }
 }
+
+TEST_CASE("the sample budget stops extraction before the lines pass it") {
+  const auto scene = scrubplan::test::ray_cast(camera(), kBack);
+  const auto region = scrubplan::region_from_rect(scene.cloud, {60, 40, 260, 200});
+  scrubplan::ScanLineOptions<double> o;
+  o.lines = 8;
+  const auto all = scrubplan::extract_scan_lines(scene.cloud, region, o);
+  REQUIRE(all.lines.size() == 8);
+  REQUIRE(all.too_many_samples.empty());
+  const std::size_t first_two =
+      all.lines[0].samples.samples.size() + all.lines[1].samples.samples.size();
+  // A budget of the first two lines and half the third: two lines kept, then a stop that says
+  // so; the count kept is never above the budget.
+  o.max_samples = first_two + all.lines[2].samples.samples.size() / 2;
+  const auto some = scrubplan::extract_scan_lines(scene.cloud, region, o);
+  CHECK(some.lines.size() == 2);
+  CHECK(some.samples() == first_two);
+  CHECK(some.samples() <= o.max_samples);
+  CHECK_THAT(some.too_many_samples,
+             Catch::Contains("too many samples: " + std::to_string(first_two) + " on 2 line(s)") &&
+                 Catch::Contains("pass the maximum of " + std::to_string(o.max_samples)));
+  // Exactly the samples of all the lines: every line kept.
+  o.max_samples = all.samples();
+  CHECK(scrubplan::extract_scan_lines(scene.cloud, region, o).lines.size() == 8);
+}

@@ -90,7 +90,7 @@ struct PlanOptions {
   bool symmetric_tool = false;
 };
 
-enum class PlanStatus { ok, no_region, no_lines, no_intrinsics };
+enum class PlanStatus { ok, no_region, no_lines, no_intrinsics, too_many_samples };
 
 inline const char* to_string(PlanStatus s) {
   switch (s) {
@@ -102,6 +102,8 @@ inline const char* to_string(PlanStatus s) {
       return "no scan line";
     case PlanStatus::no_intrinsics:
       return "no intrinsics";
+    case PlanStatus::too_many_samples:
+      return "too many samples";
   }
   return "unknown";
 }
@@ -352,6 +354,12 @@ Plan<Scalar> plan_frame(const Source& camera_cloud, const PlanOptions<Scalar>& o
   plan.lines = extract_scan_lines(camera_cloud, plan.region, scan);
   const auto t2 = clock::now();
   plan.timings.scan_lines = seconds(t1, t2);
+  if (!plan.lines.too_many_samples.empty()) {  // ScanLineOptions::max_samples
+    plan.status = PlanStatus::too_many_samples;
+    plan.message = plan.lines.too_many_samples;
+    plan.timings.total = seconds(t0, t2);
+    return plan;
+  }
   if (plan.lines.lines.empty()) {
     plan.status = PlanStatus::no_lines;
     plan.message = "no scan line kept (" + std::to_string(plan.lines.dropped.size()) + " dropped";

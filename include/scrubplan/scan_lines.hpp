@@ -24,6 +24,7 @@
 #include <cstddef>
 #include <limits>
 #include <optional>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -59,6 +60,11 @@ struct ScanLineOptions {
   Scalar max_depth_jump = Scalar(0.02);
   InterpolationOptions<Scalar, 3> interpolation{};
   StepperOptions<Scalar> stepper{};
+  /// Most arc-length samples over all the lines together (2·10⁶: 20 lines of 1 m at 10 µm),
+  /// checked from each line's data-polygon length / step before it is sampled, and by the
+  /// stepper while it samples: past it extraction stops and ScanLines::too_many_samples says
+  /// why (memory and time stay bounded whatever the step).
+  std::size_t max_samples = 2'000'000;
   /// false: stop after the data points (no fit, no samples, no error report) — for callers
   /// that fit the lines themselves (segmented planning).
   bool fit = true;
@@ -95,6 +101,8 @@ template <typename Scalar>
 struct ScanLines {
   std::vector<ScanLine<Scalar>> lines;
   std::vector<DroppedLine> dropped;
+  /// Non-empty when the lines would pass ScanLineOptions::max_samples: why extraction stopped.
+  std::string too_many_samples;
   std::size_t samples() const {
     std::size_t n = 0;
     for (const auto& l : lines) n += l.samples.samples.size();
@@ -249,6 +257,8 @@ class ScanLineExtractor {
   const std::vector<Scalar>& levels() const { return levels_; }
   const std::vector<DroppedLine>& dropped() const { return dropped_; }
   std::size_t kept() const { return kept_; }
+  /// Non-empty once the lines would pass ScanLineOptions::max_samples (extraction stopped).
+  const std::string& too_many_samples() const { return too_many_samples_; }
 
  private:
   void init() {
@@ -359,17 +369,39 @@ class ScanLineExtractor {
     if (o.fit) {
       line.fit = interpolate(line.data, o.interpolation);
       if (!line.fit.ok()) return drop("interpolation: " + line.fit.message);
-      line.samples = sample_arc_length(*line.fit.spline, o.step, o.stepper);
+      // The sample budget, from the polygon's length (the arc length is at least that) before
+      // sampling, and as the stepper's own bound while it samples.
+      const double expected = double(polygon) / double(o.step);
+      auto so = o.stepper;
+      so.max_samples = std::min(so.max_samples, o.max_samples - std::min(o.max_samples, total_));
+      if (double(total_) + expected > double(o.max_samples) || so.max_samples == 0) {
+        return over_budget(expected);
+      }
+      line.samples = sample_arc_length(*line.fit.spline, o.step, so);
+      if (line.samples.status == StepStatus::too_many_samples) return over_budget(expected);
       if (!line.samples.ok()) return drop("sampling: " + line.samples.message);
+      total_ += line.samples.samples.size();
       line.error = interpolation_error(line.fit, line.samples);
     }
     line.index = kept_++;
     return line;
   }
 
+  std::optional<ScanLine<Scalar>> over_budget(double expected) {
+    std::ostringstream os;
+    os << "too many samples: " << total_ << " on " << kept_ << " line(s) and about "
+       << std::llround(expected) << " on the next at step " << o_.step << " m pass the maximum of "
+       << o_.max_samples;
+    too_many_samples_ = os.str();
+    cursor_ = levels_.size();
+    return std::nullopt;
+  }
+
   const Source& cloud_;
   const RegionMask& region_;
   ScanLineOptions<Scalar> o_;
+  std::size_t total_ = 0;  // samples of the kept lines
+  std::string too_many_samples_;
   std::vector<Scalar> levels_;
   std::size_t cursor_ = 0, kept_ = 0;
   std::vector<DroppedLine> dropped_;
@@ -384,6 +416,7 @@ ScanLines<Scalar> all_lines(Extractor&& x) {
   ScanLines<Scalar> out;
   while (auto line = x.next()) out.lines.push_back(std::move(*line));
   out.dropped = x.dropped();
+  out.too_many_samples = x.too_many_samples();
   return out;
 }
 

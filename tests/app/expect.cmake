@@ -1,6 +1,7 @@
 # Runs an app and checks its exit code, stdout and stderr.
 #   cmake -DAPP=exe -DARGS="a|b" -DEXPECT_RC=2 [-DEXPECT_STDERR=regex] [-DEXPECT_STDOUT=regex]
-#         [-DEXPECT_FILE=path] [-DEXPECT_FILE_HEAD=regex] [-DEXPECT_NO_FILE=path] -P expect.cmake
+#         [-DEXPECT_STDOUT_NOT=regex] [-DEXPECT_FILE=path] [-DEXPECT_FILE_HEAD=regex]
+#         [-DEXPECT_NO_FILE=path] -P expect.cmake
 # A non-zero EXPECT_RC also requires stderr to be exactly one line.
 if(DEFINED EXPECT_NO_FILE)
   file(REMOVE "${EXPECT_NO_FILE}")
@@ -24,6 +25,9 @@ if(DEFINED EXPECT_STDERR AND NOT err MATCHES "${EXPECT_STDERR}")
 endif()
 if(DEFINED EXPECT_STDOUT AND NOT out MATCHES "${EXPECT_STDOUT}")
   message(FATAL_ERROR "stdout does not match '${EXPECT_STDOUT}'")
+endif()
+if(DEFINED EXPECT_STDOUT_NOT AND out MATCHES "${EXPECT_STDOUT_NOT}")
+  message(FATAL_ERROR "stdout matches '${EXPECT_STDOUT_NOT}'")
 endif()
 if(DEFINED EXPECT_FILE)
   if(NOT EXISTS "${EXPECT_FILE}")
