@@ -14,6 +14,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <fstream>
+#include <iterator>
 #include <random>
 #include <sstream>
 #include <string>
@@ -585,4 +586,31 @@ TEST_CASE("PNGs with data beyond the image are refused", "[io][depth]") {
     c[0].second.replace(0, 8, size);
     bad(png_bytes(c), "absurd PNG size 4096 x 4096 for a file of");
   }
+}
+
+TEST_CASE("A TIFF declaring more pixels than its bytes can hold is refused before decoding",
+          "[io][depth]") {
+  // 4096 x 4096 uncompressed (32 MiB of samples) with only its first row written: a small file.
+  const std::string path = kTmpDir + "/sparse_4096.tiff";
+  TIFF* tif = TIFFOpen(path.c_str(), "w");
+  REQUIRE(tif != nullptr);
+  TIFFSetField(tif, TIFFTAG_IMAGEWIDTH, 4096);
+  TIFFSetField(tif, TIFFTAG_IMAGELENGTH, 4096);
+  TIFFSetField(tif, TIFFTAG_BITSPERSAMPLE, 16);
+  TIFFSetField(tif, TIFFTAG_SAMPLESPERPIXEL, 1);
+  TIFFSetField(tif, TIFFTAG_SAMPLEFORMAT, SAMPLEFORMAT_UINT);
+  TIFFSetField(tif, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_MINISBLACK);
+  TIFFSetField(tif, TIFFTAG_COMPRESSION, COMPRESSION_NONE);
+  TIFFSetField(tif, TIFFTAG_ROWSPERSTRIP, 1);
+  std::vector<std::uint16_t> row(4096, 1000);
+  REQUIRE(TIFFWriteEncodedStrip(tif, 0, row.data(), tmsize_t(row.size() * 2)) > 0);
+  TIFFClose(tif);
+  std::ifstream in(path, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  REQUIRE(bytes.size() < std::size_t(4096) * 4096 * 2);
+  const auto r = io::parse_depth_tiff(bytes, "sparse.tiff");
+  REQUIRE_FALSE(r);
+  CHECK_THAT(r.error(), Catch::Contains("sparse.tiff: absurd TIFF size 4096 x 4096 for a file of " +
+                                        std::to_string(bytes.size()) + " bytes"));
+  std::remove(path.c_str());
 }

@@ -484,6 +484,19 @@ Result<DepthImage> parse_depth_tiff(std::string_view bytes, std::string_view sou
   if (absurd_size(w, h)) {
     return R::failure(src + ": absurd TIFF size " + size_text(w, h));
   }
+  // Where the codec bounds its expansion, the pixels must fit in the file's bytes: 1:1
+  // uncompressed, 64:1 PackBits (2 bytes for 128), 1032:1 Deflate.
+  std::uint16_t codec = COMPRESSION_NONE;
+  TIFFGetFieldDefaulted(tif, TIFFTAG_COMPRESSION, &codec);
+  const std::size_t ratio = codec == COMPRESSION_NONE       ? 1
+                            : codec == COMPRESSION_PACKBITS ? 64
+                            : (codec == COMPRESSION_ADOBE_DEFLATE || codec == COMPRESSION_DEFLATE)
+                                ? kMaxDeflateRatio
+                                : 0;
+  if (ratio > 0 && std::size_t{w} * h * 2 > ratio * bytes.size()) {
+    return R::failure(src + ": absurd TIFF size " + size_text(w, h) + " for a file of " +
+                      std::to_string(bytes.size()) + " bytes");
+  }
   DepthImage image;
   image.width = w;
   image.height = h;

@@ -42,7 +42,8 @@ Result<DepthImage> parse_depth_png(std::string_view bytes, std::string_view sour
 
 /// Decodes a 16-bit single-sample unsigned TIFF held in memory (the fuzzer entry point). Rejects
 /// float or signed samples, 8-bit or 32-bit samples, several samples per pixel, palette or colour
-/// images, sizes of 0 or above kMaxDepthPixels and undecodable strips or tiles, naming the
+/// images, sizes of 0 or above kMaxDepthPixels or above what the file's bytes can hold
+/// (uncompressed 1:1, PackBits 64:1, Deflate 1032:1) and undecodable strips or tiles, naming the
 /// problem and quoting libtiff's own message.
 Result<DepthImage> parse_depth_tiff(std::string_view bytes, std::string_view source);
 
