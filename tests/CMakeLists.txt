@@ -549,7 +549,7 @@ if(TARGET scrubplan-run AND TARGET rm65-sim)
   # the run reconnects, slow-stops and names where the arm came to rest (issue 21).
   scrubplan_loopback_test(app.run.loopback_drop_move 4 "--drop-after|2"
     "-DARGS=--robot|127.0.0.1:@PORT@|${_short}|--lines|2|--standoff|0.01|--move-v|50|--no-compare"
-    "-DEXPECT_STDERR=stream sink failed: the controller closed the link; slow stop confirmed; last acknowledged setpoint none of 0 sent.*the arm stopped at q = ")
+    "-DEXPECT_STDERR=stream sink failed: disconnected: the controller closed the link; slow stop confirmed; last acknowledged setpoint none of 0 sent.*the arm stopped at q = ")
   # Ctrl-C during a slow move to the start (v = 1 %: tens of seconds) stops the arm at once.
   add_test(NAME app.run.sigint_move COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/with-sim.sh
     $<TARGET_FILE:rm65-sim> "" ${CMAKE_COMMAND} -DAPP=timeout -DEXPECT_RC=4

@@ -30,6 +30,7 @@
 #include <catch2/catch.hpp>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <optional>
 #include <string>
@@ -50,9 +51,9 @@ using robot::SimFaults;
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-constexpr double kPeriod = 0.005;     // s
-constexpr double kStopBound = 1.0;    // s from the fault to the arm at rest (file comment)
-constexpr double kWireTol = 1e-4;     // rad: the wire's 0.001° and rounding, with room
+constexpr double kPeriod = 0.005;   // s
+constexpr double kStopBound = 1.0;  // s from the fault to the arm at rest (file comment)
+constexpr double kWireTol = 1e-4;   // rad: the wire's 0.001° and rounding, with room
 constexpr std::size_t kSetpoints = 30;
 
 const Joints6 kHome = (Joints6() << 0, 20, 70, 0, 90, 0).finished() * (kPi / 180.0);
@@ -134,13 +135,13 @@ Outcome run_once(int generation, Fault fault, std::uint64_t k, double at_s = 0) 
   std::thread watcher([&] {
     const auto t_run = std::chrono::steady_clock::now();
     while (!done.load()) {
-      const bool hit = k > 0 ? sim.counters().messages >= k
-                             : std::chrono::steady_clock::now() - t_run >=
-                                   std::chrono::duration<double>(at_s);
+      const bool hit =
+          k > 0 ? sim.counters().messages >= k
+                : std::chrono::steady_clock::now() - t_run >= std::chrono::duration<double>(at_s);
       if (hit && fault != Fault::none) {
-        out.fault_t = std::chrono::duration<double>(std::chrono::steady_clock::now() -
-                                                    sim.start_time())
-                          .count();
+        out.fault_t =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - sim.start_time())
+                .count();
         if (fault == Fault::interrupt) stream.cancel();
         return;
       }
@@ -176,6 +177,9 @@ double last_motion_t(const std::vector<robot::ExecRecord>& log) {
   return t;
 }
 
+// The longest time from a fault to the arm at rest over the runs so far (for RELIABILITY.md).
+double g_worst_stop = 0;
+
 // The run's safety properties (file comment).
 void check_outcome(int generation, const Outcome& o, const std::vector<Joints6>& plan) {
   const StreamReport& r = o.report;
@@ -204,6 +208,7 @@ void check_outcome(int generation, const Outcome& o, const std::vector<Joints6>&
     const double settled = last_motion_t(o.executed);
     INFO("fault at " << *o.fault_t << " s, last motion at " << settled << " s");
     CHECK(settled - *o.fault_t <= kStopBound);
+    g_worst_stop = std::max(g_worst_stop, settled - *o.fault_t);
   }
 }
 
@@ -222,8 +227,7 @@ void sweep(int generation, Fault fault) {
   const std::uint64_t m = clean.messages;
   std::size_t failed = 0;
   for (std::uint64_t k = 1; k <= m + 2; k += stride()) {
-    INFO("generation " << generation << ", " << name(fault) << " at message " << k << " of "
-                       << m);
+    INFO("generation " << generation << ", " << name(fault) << " at message " << k << " of " << m);
     const Outcome o = run_once(generation, fault, k);
     check_outcome(generation, o, plan);
     failed += o.report.status != StreamStatus::ok;
@@ -233,6 +237,11 @@ void sweep(int generation, Fault fault) {
   INFO(name(fault) << ": " << failed << " of " << (m + 2 + stride() - 1) / stride()
                    << " runs ended by the fault");
   CHECK(failed >= (fault == Fault::garbage && generation == 3 ? 2u : m / (3 * stride())));
+  std::printf(
+      "sweep gen %d %-9s: %llu messages, %zu of %llu runs ended by the fault, the arm at "
+      "rest at most %.3f s after a fault so far\n",
+      generation, name(fault), static_cast<unsigned long long>(m), failed,
+      static_cast<unsigned long long>((m + 2 + stride() - 1) / stride()), g_worst_stop);
 }
 
 }  // namespace
@@ -278,4 +287,6 @@ TEST_CASE("fault sweep: interrupt at a set of times, the move to start included"
       check_outcome(generation, run_once(generation, Fault::interrupt, 0, at), plan);
     }
   }
+  std::printf("sweep interrupts at 0-0.6 s: the arm at rest at most %.3f s after one\n",
+              g_worst_stop);
 }

@@ -64,8 +64,9 @@ std::optional<SinkError> ClientSink::send(std::size_t /*index*/, const Joints& q
   return std::nullopt;
 }
 
-// The state watchdog (generation 3 while streaming, both during the move to start): a query every state_interval,
-// its reply taken without blocking; no reply within the client's reply timeout is a stall.
+// The state watchdog (generation 3 while streaming, both during the move to start): a query every
+// state_interval, its reply taken without blocking; no reply within the client's reply timeout is a
+// stall.
 std::optional<SinkError> ClientSink::watch_state(Clock::time_point now) {
   if (!client_.arm_state_query_pending()) {
     if (now < next_state_) return std::nullopt;

@@ -68,8 +68,8 @@ struct ClientOptions {
 
 /// Pass-through bookkeeping since the last connect() or reset_pass_through().
 struct PassThroughCounters {
-  std::uint64_t frames_sent = 0;        ///< setpoints written completely to the socket
-  std::uint64_t frames_acked = 0;       ///< 2nd-gen joint_state / pose_state replies received
+  std::uint64_t frames_sent = 0;   ///< setpoints written completely to the socket
+  std::uint64_t frames_acked = 0;  ///< 2nd-gen joint_state / pose_state replies received
   /// 2nd gen: the replies without arm_err before the first with one (the frames confirmed
   /// executed, a prefix of the sent ones; a reply with arm_err refuses its frame).
   std::uint64_t frames_confirmed = 0;

@@ -60,7 +60,7 @@ struct StreamSinkOptions {
   int move_to_start_v = 0;
   /// The arm's joint speed limits (rad/s, > 0): the move's timeout is derived from them.
   std::optional<Joints> max_joint_speed;
-  double move_timeout_factor = 2.0;                   ///< × the planned duration
+  double move_timeout_factor = 2.0;                     ///< × the planned duration
   std::chrono::milliseconds move_timeout_margin{2000};  ///< + this
   std::chrono::milliseconds move_timeout{60000};        ///< without max_joint_speed
   /// Asked before the move to start with the arm's joints and the first setpoint (rad): a reason
