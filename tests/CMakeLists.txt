@@ -373,6 +373,9 @@ target_compile_definitions(test_arm PRIVATE SCRUBPLAN_DATA_DIR="${PROJECT_SOURCE
 # ---- streaming: FIFO, two-thread streamer, segmented planner, stream into the simulator -------
 scrubplan_add_test(test_streaming scrubplan::robot scrubplan::io)
 target_compile_definitions(test_streaming PRIVATE SCRUBPLAN_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+# tracking.hpp's time-aligned figure (its path distance is tested in test_streaming), with the
+# simulator's model in virtual time.
+scrubplan_add_test(test_tracking scrubplan::robot)
 
 # ---- scrubplan-run (issue 5 §4): dry runs, bad input, and runs against rm65-sim on loopback ---
 if(TARGET scrubplan-run AND TARGET rm65-sim)
