@@ -1,8 +1,9 @@
 // The normal-accuracy target of issue 3 as a test: on the virtual-camera render of the
 // (Loop-smoothed) MakeHuman back with the D435-like noise model on, the best estimator is within
 // mean ≤ 2°, p95 ≤ 5° of the mesh's true normals; the paper's grid estimator is reported too
-// and must stay within a looser bound. Truth: the render's smooth normals (independent of every
-// estimator). docs/ACCURACY.md has the full table (bench/accuracy_normals.cpp).
+// and must stay within a looser bound, and at most 1 % of the samples may lack a normal. Truth:
+// the render's smooth normals (independent of every estimator). docs/ACCURACY.md has the full table
+// (bench/accuracy_normals.cpp).
 #include <catch2/catch.hpp>
 #include <string>
 
@@ -32,7 +33,10 @@ TEST_CASE("normal accuracy on the noisy MakeHuman back meets the target") {
     scrubplan::PlanOptions<double> o;
     o.box = sc.crop;
     o.intrinsics = K;
-    const auto stats_of = [&](scrubplan::GridNormalMethod m) {
+    struct Counts {
+      std::size_t samples = 0, missing = 0, truth_missing = 0;
+    };
+    const auto stats_of = [&](scrubplan::GridNormalMethod m, Counts& n) {
       o.normals = m;
       const auto plan = scrubplan::plan_frame(cloud, o);
       REQUIRE(plan.ok());
@@ -44,14 +48,33 @@ TEST_CASE("normal accuracy on the noisy MakeHuman back meets the target") {
           const auto u = std::size_t(std::lround(uv(0))), v = std::size_t(std::lround(uv(1)));
           est.push_back(plan.normals.normals[i].col(Eigen::Index(k)));
           tru.push_back(sc.render.smooth_normals[v * K.width + u]);
+          ++n.samples;
+          if (!(est.back().squaredNorm() > 0) || !est.back().allFinite()) ++n.missing;
+          if (!(tru.back().squaredNorm() > 0)) ++n.truth_missing;
         }
       }
       return scrubplan::compare_normals(est, tru);
     };
-    const auto dense = stats_of(scrubplan::GridNormalMethod::dense);
-    const auto grid = stats_of(scrubplan::GridNormalMethod::dual_triangulation);
+    Counts dn, gn;
+    const auto dense = stats_of(scrubplan::GridNormalMethod::dense, dn);
+    const auto grid = stats_of(scrubplan::GridNormalMethod::dual_triangulation, gn);
     INFO("seed " << seed << ": dense mean " << dense.mean_deg << " p95 " << dense.p95_deg
                  << "; grid mean " << grid.mean_deg << " p95 " << grid.p95_deg);
+    INFO("samples without a normal: dense " << dn.missing << " of " << dn.samples << ", grid "
+                                            << gn.missing << " of " << gn.samples
+                                            << "; without a true normal " << dn.truth_missing);
+    // Missing normals: every sample is a valid pixel of the region, and an estimator leaves it
+    // without a normal only when no triangle of valid neighbours surrounds it — its neighbours
+    // along the line and on the lines beside it dropped (the noise model drops 0.1 % of the
+    // pixels independently: ≈ 1e-6 of the samples) or beyond the region, which only a line's end
+    // can be (2 of ≈ 120 samples a line, 1.7 %, were every end to lose it). Measured: 0 of 2,377
+    // (seed 1) and 0 of 2,402 (seed 2) for both estimators. Bound: 1 %. The truth covers every
+    // sample (the render's smooth normal at the sample's pixel).
+    CHECK(dn.missing * 100 <= dn.samples);
+    CHECK(gn.missing * 100 <= gn.samples);
+    CHECK(dn.truth_missing == 0);
+    CHECK(dense.compared == dn.samples - dn.missing);
+    CHECK(grid.compared == gn.samples - gn.missing);
     CHECK(dense.compared > 2000);
     CHECK(dense.mean_deg <= 2.0);
     CHECK(dense.p95_deg <= 5.0);
