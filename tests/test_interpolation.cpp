@@ -3,6 +3,7 @@
 #include "scrubplan/interpolation.hpp"
 
 #include <Eigen/Dense>
+#include <array>
 #include <catch2/catch.hpp>
 #include <cstdio>
 #include <cstdlib>
@@ -266,6 +267,8 @@ TEST_CASE("Control points match SciPy make_interp_spline on the same parameters 
   nlohmann::json spec;
   spec["cases"] = nlohmann::json::array();
   std::vector<Eigen::Matrix3Xd> ours;
+  std::vector<std::vector<double>> our_params;
+  std::vector<Parametrization> param_of;
   std::vector<std::string> labels;
   for (std::uint64_t c = 0; c < count; ++c) {
     // 5–2000 points; smooth and rough (noisy, uneven) lines — a smooth line cannot tell end
@@ -286,6 +289,7 @@ TEST_CASE("Control points match SciPy make_interp_spline on the same parameters 
     cs["params"] = fit.params;
     cs["knots"] = fit.spline->knots();
     cs["degree"] = fit.spline->degree();
+    cs["parametrization"] = scrubplan::to_string(opt.parametrization);
     nlohmann::json p = nlohmann::json::array();
     for (Eigen::Index i = 0; i < fit.points.cols(); ++i) {
       p.push_back({fit.points(0, i), fit.points(1, i), fit.points(2, i)});
@@ -305,6 +309,8 @@ TEST_CASE("Control points match SciPy make_interp_spline on the same parameters 
     }
     spec["cases"].push_back(cs);
     ours.push_back(fit.spline->control_points());
+    our_params.push_back(fit.params);
+    param_of.push_back(opt.parametrization);
     labels.push_back("case " + std::to_string(c) + " n=" + std::to_string(n) +
                      " param=" + scrubplan::to_string(opt.parametrization) +
                      (opt.start_tangent ? " tangents" : ""));
@@ -320,7 +326,8 @@ TEST_CASE("Control points match SciPy make_interp_spline on the same parameters 
   std::ifstream res(out);
   const auto j = nlohmann::json::parse(res);
   REQUIRE(j["cases"].size() == ours.size());
-  double worst = 0;
+  double worst = 0, worst_param = 0;
+  std::array<std::size_t, 3> compared_by{};
   for (std::size_t c = 0; c < ours.size(); ++c) {
     const auto& cp = j["cases"][c]["control_points"];
     REQUIRE(static_cast<Eigen::Index>(cp.size()) == ours[c].cols());
@@ -336,9 +343,24 @@ TEST_CASE("Control points match SciPy make_interp_spline on the same parameters 
     worst = std::max(worst, diff);
     INFO(labels[c] << " (seed " << seed << ")");
     CHECK(diff <= 1e-9);  // metres: the issue's bound
+    // The parameters SciPy was given against the script's own from the points (numpy): sums of
+    // up to 2,000 gaps divided by their total, both in double: a few hundred ulp of 1 at most.
+    const auto& ref = j["cases"][c]["params"];
+    REQUIRE(ref.size() == our_params[c].size());
+    double pdiff = 0;
+    for (std::size_t i = 0; i < ref.size(); ++i) {
+      pdiff = std::max(pdiff, std::abs(ref[i].get<double>() - our_params[c][i]));
+    }
+    worst_param = std::max(worst_param, pdiff);
+    CHECK(pdiff <= 1e-12);
+    ++compared_by[static_cast<std::size_t>(param_of[c])];
   }
+  // Each parametrization was compared (the cases cycle through chord, centripetal, uniform).
+  CHECK(compared_by[static_cast<std::size_t>(Parametrization::chord_length)] >= 1);
+  CHECK(compared_by[static_cast<std::size_t>(Parametrization::centripetal)] >= 1);
   WARN("SciPy " << j["scipy"].get<std::string>() << ": worst control-point difference " << worst
-                << " m over " << ours.size() << " cases");
+                << " m, worst parameter difference " << worst_param << " over " << ours.size()
+                << " cases");
   std::remove(in.c_str());
   std::remove(out.c_str());
 }
