@@ -2,7 +2,8 @@
 // thread takes (getrusage RUSAGE_THREAD, minor faults): a fresh thread's first 8 MiB buffer faults
 // on every page before keep_heap(), and on almost none after it (the buffer comes from heap pages
 // keep_heap touched; the "before" is measured in a forked child). glibc and Linux only; a
-// sanitizer's allocator ignores mallopt, so under ASan/TSan only the call itself is exercised.
+// sanitizer's allocator ignores mallopt, so under ASan/TSan only the report's consistency is
+// checked.
 #include "scrubplan/realtime_memory.hpp"
 
 #include <catch2/catch.hpp>
@@ -62,8 +63,16 @@ constexpr std::size_t kBuffer = std::size_t(8) << 20;
 
 TEST_CASE("keep_heap: a fresh thread's buffers come from pages already touched") {
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  // The sanitizer's allocator serves malloc, so the fault counts say nothing of keep_heap; what
+  // it reports must still be true: heap touched only when tuned, nothing locked unasked, and
+  // under ASan, whose mallopt answers -1 (compiler-rt's interceptor), not tuned at all.
   const auto r = scrubplan::keep_heap(std::size_t(32) << 20);
-  WARN("sanitizer allocator: keep_heap reported tuned = " << r.tuned);
+  INFO("sanitizer allocator: keep_heap reported tuned = " << r.tuned);
+  CHECK(r.reserved == (r.tuned ? std::size_t(32) << 20 : 0));
+  CHECK_FALSE(r.locked);
+#if defined(__SANITIZE_ADDRESS__)
+  CHECK_FALSE(r.tuned);
+#endif
 #elif defined(__linux__) && defined(__GLIBC__)
   const long pages = long(kBuffer / 4096);
   const long cold = faults_of_fresh_thread_in_child();
