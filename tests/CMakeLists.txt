@@ -373,6 +373,12 @@ target_compile_definitions(test_arm PRIVATE SCRUBPLAN_DATA_DIR="${PROJECT_SOURCE
 # ---- streaming: FIFO, two-thread streamer, segmented planner, stream into the simulator -------
 scrubplan_add_test(test_streaming scrubplan::robot scrubplan::io)
 target_compile_definitions(test_streaming PRIVATE SCRUBPLAN_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+# Label `stress`: the timing-strict variants of the streaming fault tests (Catch tag [.timing],
+# hidden from the discovered unit tests), bounds that hold on an idle machine without a
+# sanitizer. Not in the test presets (tsan runs label threads only; default and asan exclude
+# stress); by hand: ctest --test-dir build/default -L stress.
+add_test(NAME stress.streaming_timing COMMAND test_streaming "[timing]" --warn NoTests)
+set_tests_properties(stress.streaming_timing PROPERTIES LABELS stress TIMEOUT 300)
 # tracking.hpp's time-aligned figure (its path distance is tested in test_streaming), with the
 # simulator's model in virtual time.
 scrubplan_add_test(test_tracking scrubplan::robot)
