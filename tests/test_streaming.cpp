@@ -1050,8 +1050,15 @@ StreamReport stream_to(const std::vector<Joints6>& motion, double period, Client
   Stream<ClientSink> stream(sink, so);
   return stream.run([&](auto push) {
     for (std::size_t k = 0; k < motion.size(); ++k) {
-      if (chunk_delay.count() > 0 && k > 0 && k % 100 == 0)
+      if (chunk_delay.count() > 0 && k > 0 && k % 100 == 0) {
+        // A slow chunk: the one before is sent first (a bounded wait), then the pause, so that
+        // the sender meets an empty queue at its next deadline however slow its sends are.
+        const auto until = std::chrono::steady_clock::now() + 10s;
+        while (stream.sent() < k && std::chrono::steady_clock::now() < until) {
+          std::this_thread::sleep_for(1ms);
+        }
         std::this_thread::sleep_for(chunk_delay);
+      }
       if (!push(motion[k])) return;
     }
   });
@@ -1193,7 +1200,10 @@ TEST_CASE("stream faults: each ends stopped with the stop index known and nothin
   SECTION("producer slower than the period: underruns, nothing lost") {
     Loopback lb(2);
     ClientSink sink(lb.client);
-    const auto r = stream_to(motion, T, sink, 250ms);  // 100 setpoints take 200 ms
+    // Each 100 setpoints sent, the producer pauses 250 ms: an underrun unless the sender is
+    // held from one deadline to past the pause's end (under TSan the sends once took longer
+    // than the period, so 100 setpoints outlasted a pause that began at their push).
+    const auto r = stream_to(motion, T, sink, 250ms);
     CHECK(r.status == StreamStatus::ok);
     CHECK(r.underruns > 0);
     std::this_thread::sleep_for(50ms);
@@ -1378,7 +1388,14 @@ void late_send_at_corner(bool strict) {
     CHECK(r.sent == n);
     CHECK(r.acknowledged == n);
     CHECK(r.slips >= 1);
-    CHECK(r.lateness.max >= 0.025);
+    // The hold: send `corner` returns ≥ 40 ms after send `corner` − 1 did. Its lateness is 30
+    // ms when send `corner` − 1 left on time; when that one left more than half a period late
+    // itself (a loaded machine), the deadlines were re-anchored after the hold and the lateness
+    // is that one's (19 ms seen under load): either way more than half a period, the slip.
+    REQUIRE(sink.sent_at.size() == n);
+    CHECK(sink.sent_at[corner] - sink.sent_at[corner - 1] >= 0.040);
+    CHECK(r.lateness.max > T / 2);
+    if (strict) CHECK(r.lateness.max >= 0.025);
     std::this_thread::sleep_for(100ms);  // the last setpoint reached
     check_prefix(lb.received(), motion, n);
     // The flange against the planned polyline: on it but for the wire's 0.001° and the bend of
@@ -1400,9 +1417,9 @@ TEST_CASE("end to end: a send 30 ms late at a corner, the arm still passes every
   late_send_at_corner(false);
 }
 
-// Hidden from the unit run ('.'): ctest's stress.streaming_timing runs it (label stress only).
-TEST_CASE("stress: a send 30 ms late at a corner, the corner within 0.1 mm",
-          "[.timing][streaming][threads][e2e][fault]") {
+// Hidden ('.') and tagged [timing] alone, so that no other tag selects it: ctest's
+// stress.streaming_timing runs it (label stress only).
+TEST_CASE("stress: a send 30 ms late at a corner, the corner within 0.1 mm", "[.timing]") {
   late_send_at_corner(true);
 }
 
@@ -1505,11 +1522,12 @@ TEST_CASE(
   simulator_held_at_corner(false);
 }
 
-// Hidden from the unit run ('.'): ctest's stress.streaming_timing runs it (label stress only).
+// Hidden ('.') and tagged [timing] alone, so that no other tag selects it: ctest's
+// stress.streaming_timing runs it (label stress only).
 TEST_CASE(
     "stress: the simulator's thread held at a corner, frames a period apart, the corner "
     "within 0.1 mm",
-    "[.timing][streaming][threads][e2e][fault]") {
+    "[.timing]") {
   simulator_held_at_corner(true);
 }
 
