@@ -494,6 +494,15 @@ target_compile_definitions(test_streaming PRIVATE SCRUBPLAN_DATA_DIR="${PROJECT_
 # The crash-point sweep (issue 21): a fault at every message index, both generations. Not in the
 # threads label (TSan): its races are test_streaming's; the asan preset sweeps every 3rd index.
 scrubplan_add_test(test_fault_sweep scrubplan::robot)
+# Label `stress`: the timing-strict variants of the streaming fault tests (Catch tag [.timing],
+# hidden from the discovered unit tests), bounds that hold on an idle machine without a
+# sanitizer. Not in the test presets (tsan runs label threads only; default and asan exclude
+# stress); by hand: ctest --test-dir build/default -L stress.
+add_test(NAME stress.streaming_timing COMMAND test_streaming "[timing]" --warn NoTests)
+set_tests_properties(stress.streaming_timing PROPERTIES LABELS stress TIMEOUT 300)
+# tracking.hpp's time-aligned figure (its path distance is tested in test_streaming), with the
+# simulator's model in virtual time.
+scrubplan_add_test(test_tracking scrubplan::robot)
 
 # ---- scrubplan-run (issue 5 §4): dry runs, bad input, and runs against rm65-sim on loopback ---
 if(TARGET scrubplan-run AND TARGET rm65-sim)
