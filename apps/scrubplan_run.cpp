@@ -291,6 +291,7 @@ int run(int argc, char** argv) {
 
     // ---- tracking error against the simulator's executed log ----
     std::optional<scrubplan::PathDeviation<double>> tracking;
+    std::optional<scrubplan::TimeAlignedDeviation<double>> timed;
     std::size_t exec_rows = 0;
     if (!sim_log.empty() && !dry_run && !planned_q.empty()) {
       std::optional<std::vector<scrubplan::robot::ExecRecord>> log;
@@ -310,6 +311,12 @@ int run(int argc, char** argv) {
       const auto forward = [&arm](const auto& q) { return arm.forward(q); };
       if (!executed.empty()) {
         tracking = scrubplan::tcp_path_deviation(forward, tool, planned_q, executed);
+        std::vector<double> executed_t;  // the same pass-through ticks' times
+        for (const auto& e : *log) {
+          if (e.mode == "canfd") executed_t.push_back(e.t);
+        }
+        timed = scrubplan::tcp_time_aligned_deviation(forward, tool, planned_q, to.period,
+                                                      executed_t, executed);
       }
     }
 
@@ -347,6 +354,14 @@ int run(int argc, char** argv) {
             "  tracking            TCP vs planned path: max %.4f mm, mean %.4f mm (%zu "
             "executed ticks)\n",
             tracking->max * 1e3, tracking->mean * 1e3, exec_rows);
+      }
+      if (timed) {
+        std::printf(
+            "  tracking in time    TCP vs the planned setpoint of the same instant: max %.4f mm, "
+            "mean %.4f mm, p99 %.4f mm; lag %.2f ms (clocks aligned on the first pass-through "
+            "tick), max %.4f mm with the lag removed\n",
+            timed->max * 1e3, timed->mean * 1e3, timed->p99 * 1e3, timed->lag * 1e3,
+            timed->max_lag_removed * 1e3);
       }
     }
     if (compare && base.ok) {
