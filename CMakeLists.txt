@@ -31,6 +31,8 @@ option(SCRUBPLAN_BUILD_BENCH "Build the scrubplan benchmarks" ${_sp_default})
 option(SCRUBPLAN_BUILD_EXAMPLES "Build the scrubplan examples" ${_sp_default})
 option(SCRUBPLAN_BUILD_APPS "Build the scrubplan applications" ${_sp_default})
 option(SCRUBPLAN_INSTALL "Generate the install target" ON)
+# libFuzzer targets (fuzz/): clang only, the `fuzz` preset; off by default.
+option(SCRUBPLAN_BUILD_FUZZ "Build the libFuzzer targets (clang)" OFF)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 
@@ -140,3 +142,7 @@ endif()
 target_sources(scrubplan_io PRIVATE src/io/urdf.cpp)
 # Hand-eye pairs and calibrations as JSON (issue 4 §4).
 target_sources(scrubplan_io PRIVATE src/io/hand_eye_json.cpp)
+
+if(SCRUBPLAN_BUILD_FUZZ)
+  add_subdirectory(fuzz)
+endif()
