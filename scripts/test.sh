@@ -5,7 +5,9 @@
 #            consumer and format tests;
 #   asan     AddressSanitizer + UBSan of the unit tests and the apps the app tests run
 #            (no benches, examples, consumer or format: they have no code of their own to check);
-#   tsan     ThreadSanitizer of the threaded tests only (label threads).
+#   tsan     ThreadSanitizer of the threaded tests only (label threads);
+#   fuzz     every libFuzzer target for SCRUBPLAN_FUZZ_SECONDS (default 15) s, 2 at a time
+#            (scripts/fuzz.sh: its own clang-14 build; ≈ 5 min on 2 cores, docs/RELIABILITY.md).
 # Prints the wall time of every configure, build and test step, and a summary at the end.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -37,4 +39,6 @@ for preset in default asan tsan; do
   step "${preset} build" cmake --build --preset "${preset}"
   step "${preset} test" ctest --preset "${preset}"
 done
+echo "=== scrubplan: fuzz (configure, build, every target for ${SCRUBPLAN_FUZZ_SECONDS:-15} s)"
+step "fuzz" bash scripts/fuzz.sh "${SCRUBPLAN_FUZZ_SECONDS:-15}"
 summary+=("$(printf '%-16s %5d s' total $(($(date +%s) - start)))")
