@@ -16,6 +16,7 @@ shift || true
 jobs=${FUZZ_JOBS:-2}
 max_len=${FUZZ_MAX_LEN:-65536}
 rss_mb=${FUZZ_RSS_MB:-2048}
+timeout=${FUZZ_TIMEOUT:-10}
 build=build/fuzz
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
@@ -36,9 +37,9 @@ run_one() {  # run_one NAME: replay the seeds, then fuzz; the exit code goes to 
   mkdir -p "${build}/corpus/${name}"
   {
     find "${seeds[@]}" -type f -print0 | xargs -0 -r "${bin}" -rss_limit_mb="${rss_mb}" \
-      -malloc_limit_mb="${rss_mb}" -timeout=10 && \
+      -malloc_limit_mb="${rss_mb}" -timeout="${timeout}" && \
     "${bin}" -max_total_time="${seconds}" -max_len="${max_len}" -rss_limit_mb="${rss_mb}" \
-      -malloc_limit_mb="${rss_mb}" -timeout=10 -print_final_stats=1 \
+      -malloc_limit_mb="${rss_mb}" -timeout="${timeout}" -print_final_stats=1 \
       -artifact_prefix="${build}/artifacts/${name}-" "${build}/corpus/${name}" "${seeds[@]}"
   } >"${log}" 2>&1 || rc=$?
   echo "${rc}" >"${build}/logs/${name}.rc"
