@@ -2,7 +2,7 @@
 // (chosen by a generator seeded from the input, pieces of 1 to 64 bytes) under three limit sets
 // (defaults; crlf_ends_unclosed; 64-byte messages nested at most 4 deep). Invariants: the events
 // are the same, in the same order, whatever the split; every message starts with '{', ends with
-// '}' and fits the limit; after all events are taken and reset() nothing is partial or pending.
+// a closing bracket and fits the limit; after reset() nothing is partial or pending.
 #include <string>
 #include <vector>
 
@@ -45,8 +45,11 @@ void run(std::string_view stream, const FramingLimits& limits) {
   for (std::size_t i = 0; i < a.size(); ++i) {
     check(a[i].kind == b[i].kind && a[i].text == b[i].text, "the same events whatever the split");
     if (a[i].is_message()) {
-      check(!a[i].text.empty() && a[i].text.front() == '{' && a[i].text.back() == '}',
-            "a message is one object");
+      // The depth counts {} and [] alike (framing.hpp: JSON validity is the decoder's), so
+      // "{\"a\":[1}]" ends at its ']': a message ends with either closing bracket.
+      check(!a[i].text.empty() && a[i].text.front() == '{' &&
+                (a[i].text.back() == '}' || a[i].text.back() == ']'),
+            "a message is one bracketed run from '{'");
       check(a[i].text.size() <= limits.max_message_bytes, "a message fits the limit");
     } else {
       check(!a[i].text.empty(), "an error says what");
