@@ -1,6 +1,6 @@
 // libFuzzer target: scrubplan::io::parse_hand_eye_pairs_json. Invariants: every pose is finite
 // and rigid; the pairs' JSON form parses back to as many pairs with the same translations bit for
-// bit and rotations within 1e-15 per entry.
+// bit and rotations within 1e-14 per entry (the SVD re-orthonormalization rounds).
 #include <Eigen/Geometry>
 
 #include "fuzz_check.hpp"
@@ -15,7 +15,7 @@ bool rigid(const scrubplan::Pose3d& T) {
 }
 bool same(const scrubplan::Pose3d& a, const scrubplan::Pose3d& b) {
   return scrubplan::fuzz::same_bits(a.translation(), b.translation()) &&
-         (a.linear() - b.linear()).cwiseAbs().maxCoeff() <= 1e-15;
+         (a.linear() - b.linear()).cwiseAbs().maxCoeff() <= 1e-14;
 }
 }  // namespace
 

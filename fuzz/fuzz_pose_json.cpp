@@ -1,6 +1,7 @@
 // libFuzzer target: scrubplan::io::parse_pose_json (key "base_T_camera"). Invariants: the pose is
 // finite and rigid (RᵀR = I, det R = +1 within 1e-12); its JSON form parses back to the same
-// translation bit for bit and the same rotation within 1e-15 per entry.
+// translation bit for bit and the same rotation within 1e-14 per entry (the SVD
+// re-orthonormalization rounds: 1.3e-15 on an input the fuzzer found).
 #include <Eigen/Geometry>
 
 #include "fuzz_check.hpp"
@@ -20,6 +21,6 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       io::parse_pose_json(io::format_pose_json(T, "base_T_camera"), "again", "base_T_camera");
   fuzz::check(again.ok(), "the JSON form parses");
   fuzz::check(fuzz::same_bits(again.value().translation(), T.translation()), "same translation");
-  fuzz::check((again.value().linear() - R).cwiseAbs().maxCoeff() <= 1e-15, "same rotation");
+  fuzz::check((again.value().linear() - R).cwiseAbs().maxCoeff() <= 1e-14, "same rotation");
   return 0;
 }
