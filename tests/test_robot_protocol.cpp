@@ -338,6 +338,8 @@ TEST_CASE("decoding: malformed and hostile replies are statuses", "[robot][proto
       {R"({"state":"current_trajectory_state","trajectory_state":"yes"})", "not a boolean"},
       {R"({"state":7})", "'state' is not a string"},
       {R"({"command":["movej"]})", "'command' is not a string"},
+      // fuzz_decode (issue 21): decoded as an Ack naming no command.
+      {R"({"che":true,"command":""})", "'command' is empty"},
       {R"({"state":"joint_state","joint":[1,2,3,4,5,6],"arm_err":-1})", "out of range"},
   };
   for (const auto& [text, why] : cases) {

@@ -314,6 +314,7 @@ Result<Message> decode_message(std::string_view text) {
       if (!command->is_string()) return fail("'command' is not a string", text);
       Ack a;
       a.command = command->get<std::string>();
+      if (a.command.empty()) return fail("'command' is empty", text);  // no request has no name
       // The result key: the first boolean member (receive_state, arm_stop, set_state, state, …).
       for (auto it = j.begin(); it != j.end(); ++it) {
         if (it.value().is_boolean()) {
