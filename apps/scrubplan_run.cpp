@@ -140,7 +140,9 @@ int run(int argc, char** argv) {
   app.footer(
       "Exit codes: 0 ok, 2 bad input or arguments or out of memory (one line on stderr), 3\n"
       "unreachable (the arm stops at rest after the lines already streamed), 4 link or\n"
-      "controller failure (slow stop sent; the last acknowledged setpoint named), 1 internal.");
+      "controller failure, a refused connection, or Ctrl-C / SIGTERM, in any phase (slow stop\n"
+      "sent, the arm seen at rest; the last acknowledged setpoint and the stop joints named),\n"
+      "1 internal.");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
