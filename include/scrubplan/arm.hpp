@@ -16,6 +16,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <limits>
 #include <optional>
 #include <random>
@@ -24,6 +25,7 @@
 #include <variant>
 #include <vector>
 
+#include "scrubplan/clearance.hpp"
 #include "scrubplan/error.hpp"
 #include "scrubplan/kinematics.hpp"
 #include "scrubplan/pose.hpp"
@@ -93,6 +95,35 @@ class Arm {
       return rm65::forward<Scalar>(*m, rm65::Joints<Scalar>(q));
     }
     return std::get<SerialChain<Scalar>>(model_).forward(q);
+  }
+
+  /// The forearm at q (base frame, m): the elbow (the J3 axis: MDH frame 3's origin, link 3 of a
+  /// chain) and the wrist centre (frame 4's origin, where J4, J5 and J6 cross on the RM-65) — the
+  /// capsule clearance.hpp checks. A chain: the origins of its links dof − 3 and dof − 2 (1-based;
+  /// the same links for a 6-joint arm); fewer than 4 joints: both at the flange.
+  /// @throws Error if q has the wrong size.
+  Forearm<Scalar> forearm(const Vec& q) const {
+    detail::require(q.size() == dof(), "Arm::forearm: need ", dof(), " joints, got ", q.size());
+    if (const auto* m = std::get_if<rm65::Model<Scalar>>(&model_)) {
+      // θ2 = q2 + π/2, ψ = θ2 + θ3 (rm65::forward): the elbow a2 along the upper arm from J2, the
+      // wrist centre d4 further along the forearm.
+      const Scalar c1 = std::cos(q[0]), s1 = std::sin(q[0]);
+      const Scalar c2 = -std::sin(q[1]), s2 = std::cos(q[1]);
+      const Scalar cpsi = -std::cos(q[1] + q[2]), spsi = -std::sin(q[1] + q[2]);
+      const Scalar ue = m->a2() * c2, u = ue + m->d4() * spsi;
+      const Scalar h = m->a2() * s2 - m->d4() * cpsi;
+      return {Eigen::Vector3<Scalar>(ue * c1, ue * s1, m->d1() + m->a2() * s2),
+              Eigen::Vector3<Scalar>(u * c1, u * s1, m->d1() + h)};
+    }
+    const auto links = std::get<SerialChain<Scalar>>(model_).forward_links(q);
+    if (links.size() < 5) return {links.back().translation(), links.back().translation()};
+    const std::size_t n = links.size() - 1;  // the flange is last
+    return {links[n - 4].translation(), links[n - 3].translation()};
+  }
+
+  /// The forearm as the callable SceneClearance takes.
+  std::function<Forearm<Scalar>(const Vec&)> forearm_fn() const {
+    return [this](const Vec& q) { return forearm(q); };
   }
 
   /// Joints within the limits that reach base_T_flange, continuing `previous`: the branch with
