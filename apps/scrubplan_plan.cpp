@@ -83,8 +83,12 @@ int run(int argc, char** argv) {
     // pieces, joined in the air (reported below); the forward kinematics time the joint-space
     // travels where the branch changes.
     const auto forward = [&arm](const Eigen::VectorXd& q) { return arm->forward(q); };
-    joints =
-        scrubplan::time_parameterize(plan.frames, arm->ik(), arm->limits(), to, starts, forward);
+    // Every motion keeps its clearance from the whole observed cloud (not only the region):
+    // the brush, tool body, wrist and forearm (docs/TIMING.md, "Clearance").
+    const auto scene =
+        scrubplan::ClearanceMap<double>::build(frame.cloud, o.base_T_camera, to.clearance);
+    joints = scrubplan::time_parameterize(plan.frames, arm->ik(), arm->limits(), to, starts,
+                                          forward, {&scene, arm->forearm_fn()});
     timing_seconds = seconds_since(t_timing);
     if (!joints->ok()) {
       throw Unreachable{arm->name() + ": " + joints->message +
@@ -261,6 +265,12 @@ int run(int argc, char** argv) {
         "  contact           press %.3g..%.3g mm while scrubbing (brush range 0..10 mm); "
         "travel clearance >= %.3g mm (standoff %.3g mm)\n",
         j.min_press * 1e3, j.max_press * 1e3, j.min_travel_clearance * 1e3, c.standoff * 1e3);
+    std::printf(
+        "  scene clearance   >= %.3g mm out of contact (%s), >= %.3g mm in contact outside the "
+        "%.3g mm target (%s); bound %.3g mm (brush, tool, wrist, forearm vs every point seen)\n",
+        j.min_scene_clearance * 1e3, scrubplan::to_string(j.min_scene_body),
+        j.min_contact_scene_clearance * 1e3, to.clearance.touch_radius * 1e3,
+        scrubplan::to_string(j.min_contact_scene_body), to.clearance.clearance * 1e3);
   }
   std::printf(
       "  time              load %.2f ms | region %.3f ms, scan lines %.3f ms, normals %.3f ms, "

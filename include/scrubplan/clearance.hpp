@@ -169,18 +169,49 @@ class ClearanceMap {
   /// exclude_radius of *exclude_center (if given) left out.
   Scalar distance(const Capsule<Scalar>& c, Scalar cap, const Vec3* exclude_center = nullptr,
                   Scalar exclude_radius = 0) const {
-    if (points_.empty()) return cap;
+    Targets t;
+    t.centre[0] = exclude_center;
+    t.radius = exclude_radius;
+    return distance(c, cap, t).outside;
+  }
+
+  /// The target surfaces of a query: the points within `radius` of up to two contact points.
+  struct Targets {
+    std::array<const Vec3*, 2> centre{nullptr, nullptr};
+    Scalar radius = 0;
+    bool need_inside = true;  ///< false: the distance inside is not asked for (cells skipped)
+    /// The cell of centre c and half-diagonal h lies inside a target.
+    bool covers(const Vec3& c, Scalar h) const {
+      const Scalar r = radius - h;
+      if (!(r > 0)) return false;
+      return (centre[0] && (c - *centre[0]).squaredNorm() < r * r) ||
+             (centre[1] && (c - *centre[1]).squaredNorm() < r * r);
+    }
+    bool contains(const Vec3& p) const {
+      const Scalar r2 = radius * radius;
+      return (centre[0] && (p - *centre[0]).squaredNorm() < r2) ||
+             (centre[1] && (p - *centre[1]).squaredNorm() < r2);
+    }
+  };
+  /// A capsule's least signed distance to the points outside the targets and to those inside.
+  struct Split {
+    Scalar outside, inside;
+  };
+
+  /// distance() split by the targets (both capped at `cap`, lower bounds as distance()'s).
+  Split distance(const Capsule<Scalar>& c, Scalar cap, const Targets& targets) const {
+    Split out{cap, cap};
+    if (points_.empty()) return out;
     const Scalar reach = c.radius + std::max(cap, Scalar(0)) + max_spread_;
     const Vec3 lo = c.a.cwiseMin(c.b).array() - reach, hi = c.a.cwiseMax(c.b).array() + reach;
     std::array<long, 3> i0, i1;
     for (int k = 0; k < 3; ++k) {
       i0[k] = std::max(0L, long(std::floor((lo[k] - origin_[k]) / cell_)));
       i1[k] = std::min(long(dims_[k]) - 1, long(std::floor((hi[k] - origin_[k]) / cell_)));
-      if (i0[k] > i1[k] || !std::isfinite(lo[k] + hi[k])) return cap;
+      if (i0[k] > i1[k] || !std::isfinite(lo[k] + hi[k])) return out;
     }
     const Scalar half_diag = cell_ * Scalar(0.8660254037844386);
-    const Scalar ex2 = exclude_radius * exclude_radius;
-    Scalar best = cap;
+    const bool any_target = targets.centre[0] || targets.centre[1];
     for (long z = i0[2]; z <= i1[2]; ++z) {
       for (long y = i0[1]; y <= i1[1]; ++y) {
         for (long x = i0[0]; x <= i1[0]; ++x) {
@@ -190,18 +221,21 @@ class ClearanceMap {
           const Vec3 centre =
               origin_ +
               cell_ * (Vec3(Scalar(x), Scalar(y), Scalar(z)).array() + Scalar(0.5)).matrix();
-          if (segment_distance(centre, c.a, c.b) - half_diag - c.radius - max_spread_ >= best) {
+          if (segment_distance(centre, c.a, c.b) - half_diag - c.radius - max_spread_ >=
+              (targets.need_inside ? std::max(out.outside, out.inside) : out.outside)) {
             continue;
           }
+          if (!targets.need_inside && any_target && targets.covers(centre, half_diag)) continue;
           for (std::uint32_t i = a; i < b; ++i) {
             const Vec3& p = points_[i];
-            if (exclude_center && (p - *exclude_center).squaredNorm() < ex2) continue;
-            best = std::min(best, segment_distance(p, c.a, c.b) - c.radius - spread_[i]);
+            const Scalar d = segment_distance(p, c.a, c.b) - c.radius - spread_[i];
+            Scalar& best = any_target && targets.contains(p) ? out.inside : out.outside;
+            best = std::min(best, d);
           }
         }
       }
     }
-    return best;
+    return out;
   }
 
   /// Distance from p to the segment a–b.
@@ -290,11 +324,14 @@ struct SceneClearance {
   bool active() const { return map != nullptr && !map->empty(); }
 };
 
-/// The least clearance of a configuration and the body where it is.
+/// The least clearance of a configuration and the body where it is: from the points outside
+/// the target surfaces (`distance`) and from those inside (`target`).
 template <typename Scalar>
 struct BodyClearance {
   Scalar distance = std::numeric_limits<Scalar>::infinity();
   Body body = Body::brush;
+  Scalar target = std::numeric_limits<Scalar>::infinity();
+  Body target_body = Body::brush;
 };
 
 /// The bodies' capsules at a flange pose (tool length d), with the forearm if given: brush,
@@ -321,20 +358,32 @@ std::vector<std::pair<Body, Capsule<Scalar>>> body_capsules(const Pose3<Scalar>&
 }
 
 /// The least signed clearance over the bodies at a flange pose (see body_capsules), capped at
-/// `cap`; the points within o.touch_radius of *contact left out (a contact phase).
+/// `cap`, split by the target surfaces: the points within o.touch_radius of *contact and of
+/// *contact2 (either may be nullptr).
 template <typename Scalar>
 BodyClearance<Scalar> body_clearance(const ClearanceMap<Scalar>& map,
                                      const Pose3<Scalar>& base_T_flange, Scalar tool_length,
                                      const ClearanceOptions<Scalar>& o, Scalar cap,
                                      const Forearm<Scalar>* arm = nullptr,
-                                     const Eigen::Vector3<Scalar>* contact = nullptr) {
+                                     const Eigen::Vector3<Scalar>* contact = nullptr,
+                                     const Eigen::Vector3<Scalar>* contact2 = nullptr,
+                                     bool need_target = true) {
   BodyClearance<Scalar> out;
-  out.distance = cap;
+  out.distance = out.target = cap;
+  typename ClearanceMap<Scalar>::Targets t;
+  t.centre = {contact, contact2};
+  t.radius = o.touch_radius;
+  t.need_inside = need_target;
   for (const auto& [body, c] : body_capsules(base_T_flange, tool_length, o, arm)) {
-    const Scalar d = map.distance(c, out.distance, contact, o.touch_radius);
-    if (d < out.distance) {
-      out.distance = d;
+    const auto d =
+        map.distance(c, need_target ? std::max(out.distance, out.target) : out.distance, t);
+    if (d.outside < out.distance) {
+      out.distance = d.outside;
       out.body = body;
+    }
+    if (d.inside < out.target) {
+      out.target = d.inside;
+      out.target_body = body;
     }
   }
   return out;
@@ -354,14 +403,18 @@ struct JointMoveClearance {
 /// Checks the straight joint-space line from `from` to `to` (every joint linear in one
 /// parameter, as a controller's movej): every body at least o.clearance from every observed
 /// point, at steps of at most `step` rad of the largest joint change (and both ends). `fk(q)` is
-/// base_T_flange, `forearm(q)` the elbow and wrist centre (empty: the tool only).
+/// base_T_flange, `forearm(q)` the elbow and wrist centre (empty: the tool only). `target`: the
+/// contact point below the move's end (the first setpoint is the standoff above it): the points
+/// within o.touch_radius of it are the target surface, which no body may enter (distance ≥ 0)
+/// but which the clearance does not apply to (the standoff is what keeps the brush off it).
 /// @throws Error on mismatched sizes, non-finite joints or step ≤ 0.
 template <typename Scalar, typename Fk>
 JointMoveClearance<Scalar> check_joint_move(
     const ClearanceMap<Scalar>& map, const Eigen::VectorX<Scalar>& from,
     const Eigen::VectorX<Scalar>& to, Fk&& fk,
     const std::function<Forearm<Scalar>(const Eigen::VectorX<Scalar>&)>& forearm,
-    Scalar tool_length, const ClearanceOptions<Scalar>& o, Scalar step = Scalar(0.005)) {
+    Scalar tool_length, const ClearanceOptions<Scalar>& o,
+    const Eigen::Vector3<Scalar>* target = nullptr, Scalar step = Scalar(0.005)) {
   detail::require(from.size() == to.size() && from.size() > 0 && from.allFinite() && to.allFinite(),
                   "check_joint_move: need two finite joint vectors of one size, got ", from.size(),
                   " and ", to.size());
@@ -377,14 +430,25 @@ JointMoveClearance<Scalar> check_joint_move(
     const Eigen::VectorX<Scalar> q = k == n ? to : Eigen::VectorX<Scalar>(from + w * (to - from));
     std::optional<Forearm<Scalar>> arm;
     if (forearm) arm = forearm(q);
-    const auto c = body_clearance(map, fk(q), tool_length, o, cap, arm ? &*arm : nullptr);
+    const auto c = body_clearance(map, fk(q), tool_length, o, cap, arm ? &*arm : nullptr, target);
     if (c.distance < out.min_clearance) {
       out.min_clearance = c.distance;
       out.at = w;
       out.body = c.body;
     }
+    if (c.target < 0 && out.ok) {
+      out.ok = false;
+      out.body = c.target_body;
+      out.at = w;
+      char what[200];
+      std::snprintf(what, sizeof what,
+                    "the move to start would take the %s %.1f mm into the target surface (%.0f %% "
+                    "of the way)",
+                    to_string(c.target_body), double(-c.target) * 1e3, double(w) * 100);
+      out.message = what;
+    }
   }
-  if (out.min_clearance < o.clearance) {
+  if (out.ok && out.min_clearance < o.clearance) {
     out.ok = false;
     char what[200];
     std::snprintf(what, sizeof what,

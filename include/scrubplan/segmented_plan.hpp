@@ -179,7 +179,8 @@ enum class SegmentedStatus {
   unreachable,
   discontinuous,
   bad_press,
-  too_long  ///< a line's motion would take longer than TimingOptions::max_duration
+  too_long,   ///< a line's motion would take longer than TimingOptions::max_duration
+  obstructed  ///< a setpoint would bring the tool or forearm too near the observed scene
 };
 
 inline const char* to_string(SegmentedStatus s) {
@@ -200,6 +201,8 @@ inline const char* to_string(SegmentedStatus s) {
       return "press out of range";
     case SegmentedStatus::too_long:
       return "too long";
+    case SegmentedStatus::obstructed:
+      return "obstructed";
   }
   return "unknown";
 }
@@ -342,6 +345,7 @@ class SegmentedPlanner {
       ++emitted_;
       last_q_ = start_q_ = *start;
       first_pose_ = *first_pose;
+      first_contact_ = first_pose->point;
       rest_of_line_ = std::move(frames);
       return timed(std::move(chunk), t0, geometry);
     } else if (first_pose_) {
@@ -353,7 +357,7 @@ class SegmentedPlanner {
       first_pose_.reset();
       const Vec q0 = *start_q_;
       tp = time_parameterize(std::vector<PathFrames<Scalar>>{one}, ik_from(q0), arm_.limits(),
-                             timing_, std::vector<Vec>{q0}, fk());
+                             timing_, std::vector<Vec>{q0}, fk(), scene());
       keep = Keep::approach;
       rest_of_line_ = std::move(frames);
       if (tp.status == TimingStatus::ok &&
@@ -367,7 +371,7 @@ class SegmentedPlanner {
       // Chunk 2: the rest of line 0 (its scrub and retreat), from the same start.
       const Vec q0 = *start_q_;
       tp = time_parameterize(std::vector<PathFrames<Scalar>>{frames}, ik_from(q0), arm_.limits(),
-                             timing_, std::vector<Vec>{q0}, fk());
+                             timing_, std::vector<Vec>{q0}, fk(), scene());
       keep = Keep::after_approach;
       start_q_.reset();
     } else {
@@ -377,13 +381,14 @@ class SegmentedPlanner {
       from.samples.push_back(last_sample_);
       from.report.samples = from.report.with_pose = 1;
       tp = time_parameterize(std::vector<PathFrames<Scalar>>{from, frames}, ik_from(*last_q_),
-                             arm_.limits(), timing_, {}, fk());
+                             arm_.limits(), timing_, {}, fk(), scene());
       keep = Keep::from_travel;
     }
     if (tp.status != TimingStatus::ok) {
       status_ = tp.status == TimingStatus::unreachable     ? SegmentedStatus::unreachable
                 : tp.status == TimingStatus::discontinuous ? SegmentedStatus::discontinuous
                 : tp.status == TimingStatus::too_long      ? SegmentedStatus::too_long
+                : tp.status == TimingStatus::obstructed    ? SegmentedStatus::obstructed
                                                            : SegmentedStatus::bad_press;
       message_ = "line " + std::to_string(i) + ": " + tp.message;
       return std::nullopt;
@@ -471,6 +476,12 @@ class SegmentedPlanner {
   const std::vector<SkippedRange>& skipped() const { return skipped_; }
   /// Pieces scrubbed so far (one per line the arm follows whole).
   std::size_t pieces() const { return pieces_; }
+  /// The contact point below the first command (chunk 0's setpoint; nullopt before it): the
+  /// target surface of the move to start (check_joint_move).
+  const std::optional<Eigen::Vector3<Scalar>>& first_contact() const { return first_contact_; }
+  /// The observed scene every motion is checked against (built on the first call; nullptr when
+  /// TimingOptions::clearance is off) — for check_joint_move of the move to start.
+  const ClearanceMap<Scalar>* clearance_map() { return scene().map; }
 
  private:
   static double seconds_since(std::chrono::steady_clock::time_point t0) {
@@ -494,6 +505,17 @@ class SegmentedPlanner {
   // The arm's forward kinematics (time_parameterize's joint-space travel between pieces).
   auto fk() const {
     return [this](const Vec& q) { return arm_.forward(q); };
+  }
+
+  // The observed scene (the whole cloud, in the base frame) and the arm's forearm that every
+  // motion keeps its clearance from (TimingOptions::clearance): the map is built at the first
+  // timing, after the first command.
+  SceneClearance<Scalar> scene() {
+    if (!timing_.clearance.enabled) return {};
+    if (!scene_map_) {
+      scene_map_ = ClearanceMap<Scalar>::build(cloud_, plan_.base_T_camera, timing_.clearance);
+    }
+    return {&*scene_map_, arm_.forearm_fn()};
   }
 
   // The arm's IK, continuing from `q0` where time_parameterize has no reference (its first pose).
@@ -683,6 +705,8 @@ class SegmentedPlanner {
   std::optional<AutoRegionRows<Scalar, Source>> region_rows_;
   std::optional<ScanLineExtractor<Scalar, Source>> extractor_;  // over region()
   std::optional<PinholeIntrinsics<Scalar>> K_;
+  std::optional<ClearanceMap<Scalar>> scene_map_;
+  std::optional<Eigen::Vector3<Scalar>> first_contact_;
   std::vector<std::optional<SegmentedSampling<Scalar>>> sampled_;
   std::vector<DroppedLine> dropped_;
   bool prepared_ = false;

@@ -78,6 +78,7 @@
 #include <type_traits>
 #include <vector>
 
+#include "scrubplan/clearance.hpp"
 #include "scrubplan/error.hpp"
 #include "scrubplan/interpolation.hpp"
 #include "scrubplan/pose.hpp"
@@ -159,6 +160,14 @@ struct TimingOptions {
   /// still (near a singularity) the duration, and the setpoint count, have no bound. An hour by
   /// default: no scrubbing pass takes that long.
   Scalar max_duration = Scalar(3600);
+  /// Clearance from the observed scene (time_parameterize's `scene`; clearance.hpp): out of
+  /// contact — travel, and approach and retreat but for the target surface (the points within
+  /// touch_radius of the contact point) — the brush, tool body, wrist and forearm keep at least
+  /// `clearance.clearance` (10 mm) from every observed point; in contact (scrub) none of them
+  /// enters the cloud outside the target surface. Checked at every fine node (a node that does
+  /// not cuts the piece there: SkipReason::obstructed) and at every setpoint (TimingStatus::
+  /// obstructed below the bound by more than twice the resolution).
+  ClearanceOptions<Scalar> clearance{};
 };
 
 /// One joint setpoint at the controller period.
@@ -182,6 +191,7 @@ enum class TimingStatus {
   discontinuous,  ///< the IK jumped between neighbouring nodes (branch flip) near (line, index)
   press_out_of_range,  ///< a setpoint in contact outside [0, brush range]
   too_long,            ///< the motion would take longer than TimingOptions::max_duration
+  obstructed,  ///< a setpoint brings the tool or forearm nearer the observed scene than allowed
 };
 
 inline const char* to_string(TimingStatus s) {
@@ -198,6 +208,8 @@ inline const char* to_string(TimingStatus s) {
       return "press out of range";
     case TimingStatus::too_long:
       return "too long";
+    case TimingStatus::obstructed:
+      return "obstructed";
   }
   return "unknown";
 }
@@ -207,6 +219,7 @@ enum class SkipReason : std::uint8_t {
   unreachable,  ///< no IK solution within the limits (contact, standoff, or on the way)
   branch_flip,  ///< following the IK branch would jump by more than max_node_step
   too_short,    ///< a piece between cuts shorter than min_piece_samples / min_piece_length
+  obstructed,   ///< the tool or forearm would come nearer the observed scene than allowed
 };
 
 inline const char* to_string(SkipReason r) {
@@ -217,6 +230,8 @@ inline const char* to_string(SkipReason r) {
       return "branch flip";
     case SkipReason::too_short:
       return "piece too short";
+    case SkipReason::obstructed:
+      return "obstructed";
   }
   return "unknown";
 }
@@ -250,6 +265,7 @@ inline std::string to_string(const SkippedRange& r) {
 struct SkipSummary {
   std::size_t ranges = 0, samples = 0;                          ///< posed samples left out
   std::size_t unreachable = 0, branch_flip = 0, too_short = 0;  ///< ranges per reason
+  std::size_t obstructed = 0;
 };
 
 inline SkipSummary summarize(const std::vector<SkippedRange>& skipped) {
@@ -259,6 +275,7 @@ inline SkipSummary summarize(const std::vector<SkippedRange>& skipped) {
     s.samples += r.posed;
     (r.reason == SkipReason::unreachable   ? s.unreachable
      : r.reason == SkipReason::branch_flip ? s.branch_flip
+     : r.reason == SkipReason::obstructed  ? s.obstructed
                                            : s.too_short) += 1;
   }
   return s;
@@ -284,6 +301,13 @@ struct JointTrajectory {
   /// range in contact (m).
   Scalar min_travel_clearance = std::numeric_limits<Scalar>::infinity();
   Scalar min_press = 0, max_press = 0;
+  /// With a scene: the least clearance of any body from the observed points over the setpoints
+  /// out of contact and in contact (outside the target surface), capped at what the phase needs
+  /// + 5 mm
+  /// (∞ without a scene), and the body where each is.
+  Scalar min_scene_clearance = std::numeric_limits<Scalar>::infinity();
+  Scalar min_contact_scene_clearance = std::numeric_limits<Scalar>::infinity();
+  Body min_scene_body = Body::brush, min_contact_scene_body = Body::brush;
   std::size_t ik_calls = 0;
   /// The pieces scrubbed (one per line when the arm follows every line whole) and what was left
   /// out, by line and sample (see "Pieces" in the file comment); empty unless ok.
@@ -547,12 +571,15 @@ ReachTrims trim_to_reach(std::vector<PathFrames<Scalar>>& lines, Ik&& ik,
 /// `starts`: candidate joint vectors for the first pose (e.g. every IK branch of it,
 /// Arm::inverse_all); the one whose pass over the key poses has the smallest largest
 /// single-joint step (then the fewest IK failures) is used. Empty: ik(first pose, nullptr).
+/// `scene`: the observed scene and the arm's forearm (clearance.hpp) every node and setpoint
+/// keeps o.clearance from (see TimingOptions::clearance); none: no such check.
 template <typename Scalar, typename Ik, typename Fk = detail::NoForward>
 JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>& lines, Ik&& ik,
                                           const ArmLimits<Scalar>& limits,
                                           const TimingOptions<Scalar>& o = {},
                                           const std::vector<Eigen::VectorX<Scalar>>& starts = {},
-                                          const Fk& fk = Fk{}) {
+                                          const Fk& fk = Fk{},
+                                          const SceneClearance<Scalar>& scene = {}) {
   using Vec = Eigen::VectorX<Scalar>;
   using Node = detail::PathNode<Scalar>;
   limits.check();
@@ -602,6 +629,45 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
     return out;
   }
   const Pose3<Scalar> f_T_t = flange_T_tool(o.tool);
+  // The scene: the least clearance of the bodies at a pose (joints q: the forearm too), the
+  // target surface left out in contact phases, and what each phase needs.
+  const bool use_scene = o.clearance.enabled && scene.active();
+  if (use_scene) o.clearance.check();
+  // Distances are only resolved up to 5 mm beyond what a phase needs (the query's cost grows with
+  // its reach).
+  const Scalar scene_cap_margin = Scalar(0.005);
+  // A travel's targets are its two ends' contact points (line, index and line2, index2): their
+  // target surfaces must not be entered, every other point is kept the clearance from; a contact
+  // phase's target is its own contact point, left out (the brush is meant to touch it).
+  const auto scene_at = [&](const Pose3<Scalar>& pose, const Vec* q, Phase ph, std::size_t line,
+                            std::size_t index, std::size_t line2 = 0, std::size_t index2 = 0) {
+    std::optional<Forearm<Scalar>> arm;
+    if (q && q->size() && scene.forearm) arm = scene.forearm(*q);
+    const Eigen::Vector3<Scalar>* second =
+        ph == Phase::travel ? &lines[line2].samples[index2].point : nullptr;
+    const Scalar cap = (ph == Phase::scrub ? Scalar(0) : o.clearance.clearance) + scene_cap_margin;
+    return body_clearance(*scene.map, pose, d, o.clearance, cap, arm ? &*arm : nullptr,
+                          &lines[line].samples[index].point, second, ph == Phase::travel);
+  };
+  const auto scene_need = [&](Phase ph) {
+    return ph == Phase::scrub ? Scalar(0) : o.clearance.clearance;
+  };
+  const auto scene_short = [&](const BodyClearance<Scalar>& c, Phase ph, Scalar tol = 0) {
+    return c.distance < scene_need(ph) - tol || (ph == Phase::travel && c.target < -tol);
+  };
+  const auto obstruction = [&](const BodyClearance<Scalar>& c, Phase ph) {
+    char why[160];
+    if (c.distance < scene_need(ph)) {
+      std::snprintf(why, sizeof why,
+                    "the %s would come within %.1f mm of the observed scene (at least %.1f mm "
+                    "needed)",
+                    to_string(c.body), double(c.distance) * 1e3, double(scene_need(ph)) * 1e3);
+    } else {
+      std::snprintf(why, sizeof why, "the %s would enter the target surface by %.1f mm",
+                    to_string(c.target_body), double(-c.target) * 1e3);
+    }
+    return std::string(why);
+  };
 
   // The phases as pose polylines (key poses), in order: per piece, the travel to it (Cartesian
   // at the standoff, or joint-space), its approach, scrub and retreat.
@@ -653,6 +719,12 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
         worst = std::min(worst, c);
         const Scalar target = std::min(o.standoff, (1 - w) * c0 + w * c1);
         shortfall = std::max(shortfall, target - c);
+        if (use_scene) {
+          const auto cs =
+              scene_at(p, nullptr, Phase::travel, last_line, last_index, to_line, to_index);
+          shortfall =
+              std::max(shortfall, std::max(o.clearance.clearance - cs.distance, -cs.target));
+        }
       }
       h.worst = std::min(h.worst, worst);
       if (shortfall <= o.standoff * Scalar(1e-3)) break;
@@ -844,12 +916,25 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
   std::optional<std::pair<Node, std::string>> first_failure;
   // A failure at fine node k of phase p: cuts the pieces (true) or cannot (false: the motion
   // fails as it did before pieces, e.g. a branch flip without forward kinematics).
-  const auto cut = [&](std::size_t p, const Fine& at, bool flip) {
+  // `obstructed`: the node is too near the observed scene (TimingOptions::clearance).
+  const auto cut = [&](std::size_t p, const Fine& at, bool flip, bool obstructed) {
     const Key& ph = phases[p];
     const std::size_t pi = ph.piece;
     Piece& pc = pieces[pi];
-    const SkipReason why = flip ? SkipReason::branch_flip : SkipReason::unreachable;
+    const SkipReason why = obstructed ? SkipReason::obstructed
+                           : flip     ? SkipReason::branch_flip
+                                      : SkipReason::unreachable;
     const Phase kind = ph.nodes.front().phase;
+    if (kind == Phase::travel && obstructed) {
+      // A Cartesian hop through the scene: joint space; a joint-space travel (or none without
+      // forward kinematics): the next piece starts a sample later.
+      if (has_fk && !ph.joint) {
+        pc.joint_travel = true;
+        return true;
+      }
+      start_at(pi, 1, pc.idx.front(), why);
+      return true;
+    }
     if (kind == Phase::travel) {
       // The next piece's first sample out of reach: it starts at the first within.
       if (!reachable(lines[pc.line].samples[pc.idx.front()])) {
@@ -922,9 +1007,10 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
     accs.assign(phases.size(), {});
     Scalar sigma0 = 0;
     bool again = false;
-    const auto failed = [&](std::size_t p, const Fine& at, bool flip, const std::string& what) {
+    const auto failed = [&](std::size_t p, const Fine& at, bool flip, const std::string& what,
+                            bool obstructed = false) {
       if (!first_failure) first_failure.emplace(*at.key, what);
-      if (!cut(p, at, flip)) {
+      if (!cut(p, at, flip, obstructed)) {
         fail(flip ? TimingStatus::discontinuous : TimingStatus::unreachable, *at.key, what);
         return false;
       }
@@ -1004,6 +1090,7 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
           const Scalar len = std::max(span * joint_radius, o.resolution);
           const int m = std::max(1, int(std::ceil(len / o.resolution)));
           Scalar lowest = std::numeric_limits<Scalar>::infinity();
+          std::optional<BodyClearance<Scalar>> blocked;
           for (int j = 0; j <= m; ++j) {
             const Scalar w = Scalar(j) / Scalar(m);
             Vec q = j == m ? *to : Vec(from + w * (*to - from));
@@ -1011,6 +1098,13 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
             const Eigen::Vector3<Scalar> tip = pose.translation() + d * pose.linear().col(2);
             lowest = std::min(lowest, detail::clearance(tip, body));
             travel_clearance = std::min(travel_clearance, lowest);
+            if (use_scene && !blocked) {
+              const Node& n0 = keys.front();
+              const Node& n1 = next.nodes.front();
+              const auto c =
+                  scene_at(pose, &q, Phase::travel, n0.line, n0.index, n1.line, n1.index);
+              if (scene_short(c, Phase::travel)) blocked = c;
+            }
             f.push_back({pose, std::move(q), sigma0 + w * len, Scalar(0), -o.standoff,
                          &keys[j == m ? 1 : 0], w, Scalar(0), std::size_t(j == m ? 1 : 0),
                          j == 0 || j == m});
@@ -1024,6 +1118,14 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
                           double(o.joint_travel_clearance * o.standoff) * 1e3);
             Fine at{keys.back().base_T_flange, Vec(), 0, 0, 0, &next.nodes.front(), 0, 0, 0, true};
             if (!failed(p + 1, at, false, why)) return out;
+            break;
+          }
+          if (blocked) {
+            Fine at{keys.back().base_T_flange, Vec(), 0, 0, 0, &next.nodes.front(), 0, 0, 0, true};
+            if (!failed(p + 1, at, false,
+                        "a joint-space travel: " + obstruction(*blocked, Phase::travel), true)) {
+              return out;
+            }
             break;
           }
           prev = *to;
@@ -1069,6 +1171,17 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
               return out;
             }
             break;
+          }
+          if (use_scene) {
+            const Node& kn = *f[k].key;
+            const Node& to = kn.phase == Phase::travel && p + 1 < phases.size()
+                                 ? phases[p + 1].nodes.front()
+                                 : kn;
+            const auto c = scene_at(f[k].pose, &*q, kn.phase, kn.line, kn.index, to.line, to.index);
+            if (scene_short(c, kn.phase)) {
+              if (!failed(p, f[k], false, obstruction(c, kn.phase), true)) return out;
+              break;
+            }
           }
           f[k].q = *q;
           prev = std::move(q);
@@ -1312,6 +1425,12 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
 
   // 4. Checks on the setpoints.
   const auto& sps = out.setpoints;
+  // Per setpoint: the (line, index) of the next contact (a travel's far end).
+  std::vector<std::array<std::size_t, 2>> next_contact(use_scene ? sps.size() : 0);
+  for (std::size_t k = next_contact.size(), line = 0, index = 0; k-- > 0;) {
+    if (sps[k].phase != Phase::travel) line = sps[k].line, index = sps[k].index;
+    next_contact[k] = {line, index};
+  }
   out.scrub_time = 0;
   Scalar slowed = 0;
   bool have_press = false;
@@ -1343,6 +1462,21 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
       out.min_press = have_press ? std::min(out.min_press, sps[k].press) : sps[k].press;
       out.max_press = have_press ? std::max(out.max_press, sps[k].press) : sps[k].press;
       have_press = true;
+    }
+    if (use_scene) {
+      const Setpoint<Scalar>& sp = sps[k];
+      const auto c = scene_at(sp.base_T_flange, &sp.q, sp.phase, sp.line, sp.index,
+                              next_contact[k][0], next_contact[k][1]);
+      const bool contact = sp.phase == Phase::scrub;
+      Scalar& least = contact ? out.min_contact_scene_clearance : out.min_scene_clearance;
+      if (c.distance < least) {
+        least = c.distance;
+        (contact ? out.min_contact_scene_body : out.min_scene_body) = c.body;
+      }
+      if (scene_short(c, sp.phase, Scalar(2) * o.resolution)) {
+        Node n{sp.base_T_flange, sp.phase, sp.line, sp.index, sp.press};
+        return fail(TimingStatus::obstructed, n, "a setpoint: " + obstruction(c, sp.phase));
+      }
     }
     if (sps[k].press > brush + Scalar(1e-9) ||
         (sps[k].phase == Phase::scrub && sps[k].press < -Scalar(1e-9))) {
