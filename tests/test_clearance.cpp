@@ -6,12 +6,18 @@
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <random>
+#include <tuple>
 #include <vector>
 
 #include "scrubplan/arm.hpp"
 #include "scrubplan/camera.hpp"
 #include "scrubplan/cloud.hpp"
+#include "scrubplan/io/obj.hpp"
+#include "scrubplan/plan.hpp"
+#include "scrubplan/subdivision.hpp"
+#include "scrubplan/virtual_camera.hpp"
 
 namespace {
 
@@ -19,6 +25,7 @@ using scrubplan::Capsule;
 using scrubplan::ClearanceMap;
 using scrubplan::ClearanceOptions;
 using V3 = Eigen::Vector3d;
+constexpr double kPi = 3.14159265358979323846;
 
 // An organized cloud: a plane z = 1 m (camera frame), 2 mm pixels, and in front of it (nearer
 // the camera) a bar at z = 0.8 m over columns 40..59 (a depth edge), some pixels invalid.
@@ -193,4 +200,220 @@ TEST_CASE("Arm::forearm: the elbow and wrist centre are MDH frames 3 and 4 (RM-6
     CHECK((g.elbow - f.elbow).norm() < 1e-12);
     CHECK((g.wrist - f.wrist).norm() < 1e-12);
   }
+}
+
+namespace {
+
+// The body mesh as the truth: the signed distance of a point to the nearest triangle (outside
+// > 0 by the face's outward normal), through a grid of 20 mm cells holding the triangles whose
+// bounding boxes meet them.
+class MeshDistance {
+ public:
+  explicit MeshDistance(const scrubplan::TriangleMesh<double>& m) : m_(m) {
+    lo_ = hi_ = m.vertices.front();
+    for (const auto& v : m.vertices) {
+      lo_ = lo_.cwiseMin(v);
+      hi_ = hi_.cwiseMax(v);
+    }
+    for (int k = 0; k < 3; ++k) n_[k] = long((hi_[k] - lo_[k]) / kCell) + 1;
+    cells_.resize(std::size_t(n_[0] * n_[1] * n_[2]));
+    for (std::size_t t = 0; t < m.triangles.size(); ++t) {
+      V3 a = m.vertices[m.triangles[t][0]], b = a;
+      for (auto i : m.triangles[t]) {
+        a = a.cwiseMin(m.vertices[i]);
+        b = b.cwiseMax(m.vertices[i]);
+      }
+      const auto c0 = cell(a), c1 = cell(b);
+      for (long z = c0[2]; z <= c1[2]; ++z)
+        for (long y = c0[1]; y <= c1[1]; ++y)
+          for (long x = c0[0]; x <= c1[0]; ++x) cells_[id(x, y, z)].push_back(std::uint32_t(t));
+    }
+  }
+  // Signed distance of every point of a capsule (sampled every 2 mm) minus its radius, the
+  // least, where below `reach` (else reach).
+  double capsule(const Capsule<double>& c, double reach) const {
+    const double len = (c.b - c.a).norm();
+    const int n = std::max(1, int(std::ceil(len / 0.002)));
+    const auto c0 = cell(c.a.cwiseMin(c.b).array() - (c.radius + reach));
+    const auto c1 = cell(c.a.cwiseMax(c.b).array() + (c.radius + reach));
+    std::vector<std::uint32_t> cand;
+    for (long z = c0[2]; z <= c1[2]; ++z)
+      for (long y = c0[1]; y <= c1[1]; ++y)
+        for (long x = c0[0]; x <= c1[0]; ++x) {
+          const auto& v = cells_[id(x, y, z)];
+          cand.insert(cand.end(), v.begin(), v.end());
+        }
+    if (cand.empty()) return reach;
+    double best = reach;
+    for (int k = 0; k <= n; ++k) {
+      const V3 p = c.a + (c.b - c.a) * (double(k) / n);
+      double d2 = std::numeric_limits<double>::infinity(), sgn = 1;
+      for (auto t : cand) {
+        const auto& tr = m_.triangles[t];
+        const V3 q = closest(p, m_.vertices[tr[0]], m_.vertices[tr[1]], m_.vertices[tr[2]]);
+        const double e = (p - q).squaredNorm();
+        if (e < d2) {
+          d2 = e;
+          sgn = (p - q).dot(m_.face_normal(t)) >= 0 ? 1 : -1;
+        }
+      }
+      best = std::min(best, sgn * std::sqrt(d2) - c.radius);
+    }
+    return best;
+  }
+
+ private:
+  static constexpr double kCell = 0.02;
+  std::array<long, 3> cell(const V3& p) const {
+    std::array<long, 3> c{};
+    for (int k = 0; k < 3; ++k) c[k] = std::clamp(long((p[k] - lo_[k]) / kCell), 0L, n_[k] - 1);
+    return c;
+  }
+  std::size_t id(long x, long y, long z) const { return std::size_t((z * n_[1] + y) * n_[0] + x); }
+  // The closest point of triangle abc to p (Ericson, Real-Time Collision Detection §5.1.5).
+  static V3 closest(const V3& p, const V3& a, const V3& b, const V3& c) {
+    const V3 ab = b - a, ac = c - a, ap = p - a;
+    const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+    if (d1 <= 0 && d2 <= 0) return a;
+    const V3 bp = p - b;
+    const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+    if (d3 >= 0 && d4 <= d3) return b;
+    const double vc = d1 * d4 - d3 * d2;
+    if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + d1 / (d1 - d3) * ab;
+    const V3 cp = p - c;
+    const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+    if (d6 >= 0 && d5 <= d6) return c;
+    const double vb = d5 * d2 - d1 * d6;
+    if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + d2 / (d2 - d6) * ac;
+    const double va = d3 * d6 - d5 * d4;
+    if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
+      return b + (d4 - d3) / ((d4 - d3) + (d5 - d6)) * (c - b);
+    const double den = 1 / (va + vb + vc);
+    return a + ab * (vb * den) + ac * (vc * den);
+  }
+  const scrubplan::TriangleMesh<double>& m_;
+  V3 lo_, hi_;
+  std::array<long, 3> n_{};
+  std::vector<std::vector<std::uint32_t>> cells_;
+};
+
+// The issue's frame: the MakeHuman body seen from 0.72 m behind, 30 mm off the spine, no crop
+// box (head and arms in view), the default robot placement, planned as scrubplan-plan --robot
+// rm65-b plans it. Returns the worst penetration of the mesh over the setpoints: the tool body,
+// wrist and forearm below 0, the brush tip deeper than the press (positive: the depth, m).
+struct BodyRun {
+  scrubplan::JointTrajectory<double> j;
+  double worst_body = 1, worst_tip = 1;  // least signed distance (m); tip: + press
+  std::size_t setpoints = 0;
+  std::string where;        // of worst_body
+  double worst_travel = 1;  // any body, travelling (m)
+};
+
+BodyRun run_body(bool with_scene) {
+  static const auto scene = [] {
+    scrubplan::io::ObjOptions oo;
+    oo.scale = scrubplan::makehuman::kScale;
+    oo.groups = {"body"};
+    auto obj = scrubplan::io::read_obj(std::string(SCRUBPLAN_DATA_DIR) + "/makehuman/base.obj", oo);
+    REQUIRE(obj);
+    auto mesh = scrubplan::loop_subdivide(obj.value().mesh, 1);
+    const double h = scrubplan::makehuman::kShoulderBladeHeight;
+    const double zb = scrubplan::makehuman::kBackSurfaceZ;
+    const auto mesh_T_camera =
+        scrubplan::look_at<double>(V3(0.03, h, zb - 0.72), V3(0.03, h, zb), V3(0, -1, 0));
+    auto render = scrubplan::render_depth(mesh, scrubplan::PinholeIntrinsics<double>::d435_like(),
+                                          mesh_T_camera);
+    return std::make_tuple(std::move(mesh), mesh_T_camera, std::move(render));
+  }();
+  const auto& [mesh_in_mesh, mesh_T_camera, render] = scene;
+  const scrubplan::Pose3d base_T_camera = scrubplan::default_base_T_camera(0.72);
+  scrubplan::PlanOptions<double> o;
+  o.auto_region.max_incidence = 60.0 * kPi / 180.0;
+  o.auto_region.stride = 4;
+  o.scan.serpentine = true;
+  o.symmetric_tool = true;
+  o.normals = scrubplan::GridNormalMethod::dense;
+  o.intrinsics = scrubplan::PinholeIntrinsics<double>::d435_like();
+  o.frames.mode = scrubplan::OrientationMode::smooth;
+  o.frames.smooth_half_window = 10;
+  o.frames.flange_T_tool = scrubplan::flange_T_tool(scrubplan::ToolGeometry<double>{0.10, 0.005});
+  o.base_T_camera = base_T_camera;
+  auto plan = scrubplan::plan_frame(render.camera_p, o);
+  REQUIRE(plan.ok());
+  // The region takes in more than the back (no crop box): head or arms.
+  CHECK(plan.region.bounds.u1 - plan.region.bounds.u0 > 400);
+  const auto arm = scrubplan::Arm<double>::from_rm65(scrubplan::rm65::rm65_b());
+  scrubplan::TimingOptions<double> to;
+  to.tool = {0.10, 0.005};
+  scrubplan::trim_to_reach(plan.frames, arm.ik(), to);
+  std::vector<Eigen::VectorXd> starts;
+  for (const auto& f : plan.frames) {
+    for (const auto& s : f.samples) {
+      if (s.has_pose && starts.empty()) {
+        starts = arm.inverse_all(scrubplan::detail::at_press(s, -to.standoff, 0.10));
+      }
+    }
+  }
+  const auto fk = [&arm](const Eigen::VectorXd& q) { return arm.forward(q); };
+  const auto map = ClearanceMap<double>::build(render.camera_p, base_T_camera, to.clearance);
+  scrubplan::SceneClearance<double> sc;
+  if (with_scene) sc = scrubplan::SceneClearance<double>{&map, arm.forearm_fn()};
+  BodyRun r;
+  r.j = scrubplan::time_parameterize(plan.frames, arm.ik(), arm.limits(), to, starts, fk, sc);
+  REQUIRE(r.j.ok());
+  // The mesh in the base frame.
+  scrubplan::TriangleMesh<double> body = mesh_in_mesh;
+  body.transform(base_T_camera * mesh_T_camera.inverse());
+  static std::optional<MeshDistance> truth;
+  static std::optional<scrubplan::TriangleMesh<double>> kept;
+  if (!kept) {
+    kept = std::move(body);
+    truth.emplace(*kept);
+  }
+  for (const auto& sp : r.j.setpoints) {
+    const auto fa = arm.forearm(sp.q);
+    const auto T = arm.forward(sp.q);
+    for (const auto& [b, c] : scrubplan::body_capsules(T, 0.10, to.clearance, &fa)) {
+      if (b == scrubplan::Body::brush) {
+        // The brush tip: no deeper than the press (in contact), out of the body in the air.
+        const Capsule<double> tip{c.a, c.a, 0.0};
+        r.worst_tip = std::min(r.worst_tip, truth->capsule(tip, 0.02) + 0.005);
+        // The brush touches the skin in contact and at the contact end of approach and retreat
+        // (the target surface): there its tip's depth is what counts.
+        if (sp.phase != scrubplan::Phase::travel) continue;
+      }
+      const double dist = truth->capsule(c, 0.02);
+      if (sp.phase == scrubplan::Phase::travel) r.worst_travel = std::min(r.worst_travel, dist);
+      if (dist < r.worst_body) {
+        r.worst_body = dist;
+        r.where = std::string(scrubplan::to_string(b)) + " in " + scrubplan::to_string(sp.phase) +
+                  " at line " + std::to_string(sp.line) + ", sample " + std::to_string(sp.index);
+      }
+    }
+    ++r.setpoints;
+  }
+  return r;
+}
+
+}  // namespace
+
+TEST_CASE("clearance: the MakeHuman body without a crop box — no setpoint takes the tool into it") {
+  const BodyRun with = run_body(true);
+  INFO("setpoints " << with.setpoints << ", pieces " << with.j.pieces << ", skipped "
+                    << with.j.skipped.size() << ", worst body " << with.worst_body * 1e3 << " mm ("
+                    << with.where << "), tip " << with.worst_tip * 1e3 << " mm");
+  CHECK(with.setpoints > 1000);
+  // By the mesh itself: no body part enters it, the brush tip no deeper than the 5 mm press
+  // (1 mm for the render's and the plan's own errors).
+  CHECK(with.worst_body >= 0.0);
+  CHECK(with.worst_tip >= -0.001);
+  // The region-only guard of before (no scene) takes some part of the tool into the body.
+  const BodyRun without = run_body(false);
+  INFO("without the scene: worst body " << without.worst_body * 1e3 << " mm (" << without.where
+                                        << "), tip " << without.worst_tip * 1e3 << " mm");
+  // Travelling, every body keeps the 10 mm from the mesh (the cloud is the mesh's visible
+  // surface); the region-only guard of before (no scene) lets the brush come nearer the body than
+  // that (8.4 mm on this frame: the issue's 20 mm into the arm came with its noise and pose).
+  CHECK(with.worst_travel >= 0.010);
+  CHECK(without.worst_travel < 0.010);
 }
