@@ -16,6 +16,10 @@
 //                               (the default scene at 1 mm depth units): V = 1 plans the
 //                               DepthView of the image itself, V = 0 deprojects it to a cloud
 //                               first (a cloud-only planner; its baseline, counter deproject_ms)
+//  * BM_Plan/default_scene_timing  stride 4, then the whole motion timed for the RM-65-B
+//                               (time_parameterize, as scrubplan-plan --robot); _clearance: the
+//                               same with the clearance map of the whole cloud and every node and
+//                               setpoint checked against it (its cost, in the same run)
 //  * BM_Plan/default_scene_roi  the same with a fixed pixel ROI (no automatic region)
 //  * BM_Plan/five_people_roi    the real Kinect cloud, the nearest back as a pixel ROI
 //  * BM_Plan/stages/...         the stages alone on the default scene
@@ -178,6 +182,68 @@ void BM_plan_depth_joints(benchmark::State& state) {
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * samples));
 }
 
+// The whole motion as scrubplan-plan --robot rm65-b times it (the default placement, stride 4,
+// serpentine, the symmetric brush smoothed over ±10 samples, incidence ≤ 60°): plan_frame,
+// trim_to_reach, time_parameterize with the forward kinematics; `scene`: also the clearance map
+// of the whole cloud (built in the loop) and every node and setpoint checked against it.
+void run_timing(benchmark::State& state, bool scene) {
+  auto o = demo_options();
+  o.auto_region.stride = 4;
+  o.auto_region.max_incidence = 60.0 * 3.14159265358979323846 / 180.0;
+  o.scan.serpentine = true;
+  o.symmetric_tool = true;
+  o.frames.mode = scrubplan::OrientationMode::smooth;
+  o.frames.smooth_half_window = 10;
+  o.base_T_camera = scrubplan::default_base_T_camera(0.7);
+  const auto arm = scrubplan::Arm<double>::from_rm65(scrubplan::rm65::rm65_b());
+  const scrubplan::TimingOptions<double> to;
+  const auto fk = [&arm](const Eigen::VectorXd& q) { return arm.forward(q); };
+  std::size_t setpoints = 0;
+  double map_s = 0;
+  for (auto _ : state) {
+    auto plan = scrubplan::plan_frame(default_scene(), o);
+    if (!plan.ok()) {
+      state.SkipWithError(plan.message.c_str());
+      return;
+    }
+    scrubplan::trim_to_reach(plan.frames, arm.ik(), to);
+    std::vector<Eigen::VectorXd> starts;
+    for (const auto& f : plan.frames) {
+      for (const auto& smp : f.samples) {
+        if (smp.has_pose && starts.empty()) {
+          starts = arm.inverse_all(scrubplan::detail::at_press(smp, -to.standoff, 0.10));
+        }
+      }
+    }
+    scrubplan::ClearanceMap<double> map;
+    scrubplan::SceneClearance<double> sc;
+    if (scene) {
+      const auto t0 = std::chrono::steady_clock::now();
+      map = scrubplan::ClearanceMap<double>::build(default_scene(), o.base_T_camera, to.clearance);
+      map_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      sc = scrubplan::SceneClearance<double>{&map, arm.forearm_fn()};
+    }
+    const auto j =
+        scrubplan::time_parameterize(plan.frames, arm.ik(), arm.limits(), to, starts, fk, sc);
+    if (!j.ok()) {
+      state.SkipWithError(j.message.c_str());
+      return;
+    }
+    setpoints = j.setpoints.size();
+    benchmark::DoNotOptimize(j.setpoints.data());
+  }
+  state.counters["setpoints"] = static_cast<double>(setpoints);
+  state.counters["map_ms"] = benchmark::Counter(map_s * 1e3, benchmark::Counter::kAvgIterations);
+}
+
+void BM_plan_default_timing(benchmark::State& state) {
+  run_timing(state, false);
+}
+
+void BM_plan_default_timing_clearance(benchmark::State& state) {
+  run_timing(state, true);
+}
+
 void BM_plan_default_joints(benchmark::State& state) {
   run_joints(state, false);
 }
@@ -238,6 +304,12 @@ BENCHMARK(BM_plan_default_stride4)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_plan_default_joints)
     ->Name("BM_Plan/default_scene_joints")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_plan_default_timing)
+    ->Name("BM_Plan/default_scene_timing")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_plan_default_timing_clearance)
+    ->Name("BM_Plan/default_scene_timing_clearance")
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_plan_default_joints_inverse)
     ->Name("BM_Plan/default_scene_joints_inverse")
