@@ -29,6 +29,7 @@
 
 #include "camera_source.hpp"
 #include "plan_cli.hpp"
+#include "scrubplan/clearance.hpp"
 #include "scrubplan/realtime_memory.hpp"
 #include "scrubplan/robot/client.hpp"
 #include "scrubplan/robot/simulator.hpp"
@@ -89,8 +90,11 @@ Baseline plan_everything_first(const PlanCli& c, const Frame& frame,
   scrubplan::trim_to_reach(plan.frames, arm.ik(), to);
   const auto starts = start_candidates(arm, plan.frames, to);
   const auto forward = [&arm](const Eigen::VectorXd& q) { return arm.forward(q); };
-  const auto j =
-      scrubplan::time_parameterize(plan.frames, arm.ik(), arm.limits(), to, starts, forward);
+  // The same clearance from the whole observed cloud as the segmented planner's.
+  const auto scene =
+      scrubplan::ClearanceMap<double>::build(frame.cloud, c.o.base_T_camera, to.clearance);
+  const auto j = scrubplan::time_parameterize(plan.frames, arm.ik(), arm.limits(), to, starts,
+                                              forward, {&scene, arm.forearm_fn()});
   b.timing_s = seconds_since(t1);
   b.ok = j.ok();
   b.message = j.message;
@@ -250,6 +254,37 @@ int run(int argc, char** argv) {
       scrubplan::robot::StreamSinkOptions ko;
       ko.move_to_start_v = move_v;
       ko.max_joint_speed = Joints(arm.limits().max_speed);  // the move's timeout from its duration
+      // The move to the start goes by the first setpoint lifted 0.1 m (or 70, 50, 30 mm) off the
+      // skin along the tool axis, the highest the arm reaches (its IK nearest the setpoint): the
+      // last leg a short move towards the skin,
+      // not a joint-space swing across it.
+      ko.start_via = [&](const Joints& q) -> std::optional<Joints> {
+        const Eigen::VectorXd q_first(q);
+        for (const double lift : {0.10, 0.07, 0.05, 0.03}) {  // the highest the arm reaches
+          auto lifted = arm.forward(q_first);
+          lifted.translation() -= lift * lifted.linear().col(2);
+          const auto via = arm.inverse(lifted, &q_first);
+          if (via) return Joints(*via);
+        }
+        return std::nullopt;
+      };
+      // Every leg, from wherever the arm is, keeps the clearance from the whole observed cloud
+      // (its own map: the producer builds the planner's at the same time).
+      if (to.clearance.enabled) {
+        ko.check_start_move = [&](const Joints& from,
+                                  const Joints& q) -> std::optional<std::string> {
+          const auto map =
+              scrubplan::ClearanceMap<double>::build(frame.cloud, c.o.base_T_camera, to.clearance);
+          const auto forward = [&arm](const Eigen::VectorXd& x) { return arm.forward(x); };
+          const auto& target = planner.first_contact();  // written before the first setpoint
+          const auto chk = scrubplan::check_joint_move<double>(
+              map, Eigen::VectorXd(from), Eigen::VectorXd(q), forward, arm.forearm_fn(),
+              to.tool.tool_length, to.clearance, target ? &*target : nullptr, 0.005,
+              to.tool.press_depth);  // the brush may touch its target within the press
+          if (chk.ok) return std::nullopt;
+          return chk.message;
+        };
+      }
       scrubplan::robot::ClientSink sink(client, ko);
       scrubplan::StreamOptions so;
       so.period = to.period;

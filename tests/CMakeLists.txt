@@ -550,22 +550,22 @@ if(TARGET scrubplan-run AND TARGET rm65-sim)
   set(_short "--roi|290|220|350|300")
   string(REPLACE "|290|220|350|300" "|290,220,350,300" _short "${_short}")
   scrubplan_loopback_test(app.run.loopback_gen3 0 "--log|${_run_dir}/exec3.csv"
-    "-DARGS=--robot|127.0.0.1:@PORT@|${_short}|--lines|2|--standoff|0.01|--move-v|50|--sim-log|${_run_dir}/exec3.csv"
+    "-DARGS=--robot|127.0.0.1:@PORT@|${_short}|--lines|2|--move-v|50|--sim-log|${_run_dir}/exec3.csv"
     "-DEXPECT_STDOUT=motion +[0-9.]+ s streaming \\([0-9]+ setpoints sent, [0-9]+ acknowledged.*0 underruns.*tracking +TCP vs planned path: max 0\\.[0-4][0-9]* mm")
   # The link dropped mid-stream (2nd generation): slow stop, exit 4, the stop index named.
   scrubplan_loopback_test(app.run.loopback_drop 4 "--generation|2|--drop-after|300"
-    "-DARGS=--robot|127.0.0.1:@PORT@|--generation|2|${_short}|--lines|2|--standoff|0.01|--move-v|50"
+    "-DARGS=--robot|127.0.0.1:@PORT@|--generation|2|${_short}|--lines|2|--move-v|50"
     "-DEXPECT_STDERR=stream sink failed: .*slow stop (confirmed|sent, unconfirmed); last acknowledged setpoint [0-9]+ of [0-9]+ sent")
   # The link dropped during the move to the start (message 1: the joints read, 2: the movej):
   # the run reconnects, slow-stops and names where the arm came to rest (issue 21).
   scrubplan_loopback_test(app.run.loopback_drop_move 4 "--drop-after|2"
-    "-DARGS=--robot|127.0.0.1:@PORT@|${_short}|--lines|2|--standoff|0.01|--move-v|50|--no-compare"
+    "-DARGS=--robot|127.0.0.1:@PORT@|${_short}|--lines|2|--move-v|50|--no-compare"
     "-DEXPECT_STDERR=stream sink failed: disconnected: the controller closed the link; slow stop confirmed; last acknowledged setpoint none of 0 sent.*the arm stopped at q = ")
   # Ctrl-C during a slow move to the start (v = 1 %: tens of seconds) stops the arm at once.
   add_test(NAME app.run.sigint_move COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/with-sim.sh
     $<TARGET_FILE:rm65-sim> "" ${CMAKE_COMMAND} -DAPP=timeout -DEXPECT_RC=4
     "-DARGS=--preserve-status|-s|INT|8|$<TARGET_FILE:scrubplan-run>|--robot|127.0.0.1:@PORT@|${_short}|--lines|2|--move-v|1|--no-compare"
-    "-DEXPECT_STDERR=stream cancelled: cancelled \\(the move to the first setpoint: interrupted while moving\\); slow stop confirmed; last acknowledged setpoint none of 0 sent.*the arm stopped at q = "
+    "-DEXPECT_STDERR=stream cancelled: cancelled \\(the move to the first setpoint('s via point)?: interrupted while moving\\); slow stop confirmed; last acknowledged setpoint none of 0 sent.*the arm stopped at q = "
     -P ${CMAKE_CURRENT_SOURCE_DIR}/app/expect.cmake)
   set_tests_properties(app.run.sigint_move PROPERTIES LABELS app TIMEOUT 180)
 endif()

@@ -332,6 +332,10 @@ struct BodyClearance {
   Body body = Body::brush;
   Scalar target = std::numeric_limits<Scalar>::infinity();
   Body target_body = Body::brush;
+  /// The least distance to the target surface of the bodies but the brush (the brush is meant to
+  /// touch it; the others never).
+  Scalar target_rest = std::numeric_limits<Scalar>::infinity();
+  Body target_rest_body = Body::tool;
 };
 
 /// The bodies' capsules at a flange pose (tool length d), with the forearm if given: brush,
@@ -385,6 +389,10 @@ BodyClearance<Scalar> body_clearance(const ClearanceMap<Scalar>& map,
       out.target = d.inside;
       out.target_body = body;
     }
+    if (body != Body::brush && d.inside < out.target_rest) {
+      out.target_rest = d.inside;
+      out.target_rest_body = body;
+    }
   }
   return out;
 }
@@ -406,15 +414,23 @@ struct JointMoveClearance {
 /// base_T_flange, `forearm(q)` the elbow and wrist centre (empty: the tool only). `target`: the
 /// contact point below the move's end (the first setpoint is the standoff above it): the points
 /// within o.touch_radius of it are the target surface, which no body may enter (distance ≥ 0)
-/// but which the clearance does not apply to (the standoff is what keeps the brush off it).
-/// @throws Error on mismatched sizes, non-finite joints or step ≤ 0.
+/// but which the clearance does not apply to (the standoff is what keeps the brush off it) —
+/// except the brush, by at most `brush_into_target` (≥ 0; e.g. the press depth: the brush is
+/// compliant and meant to touch that surface, so a touch within the press is not "into the
+/// body beyond the press"; a controller's joint-space move ends its swing towards the standoff
+/// pose from the side, which on the default scene puts the brush capsule 0.3 mm into it).
+/// @throws Error on mismatched sizes, non-finite joints, step ≤ 0 or brush_into_target < 0.
 template <typename Scalar, typename Fk>
 JointMoveClearance<Scalar> check_joint_move(
     const ClearanceMap<Scalar>& map, const Eigen::VectorX<Scalar>& from,
     const Eigen::VectorX<Scalar>& to, Fk&& fk,
     const std::function<Forearm<Scalar>(const Eigen::VectorX<Scalar>&)>& forearm,
     Scalar tool_length, const ClearanceOptions<Scalar>& o,
-    const Eigen::Vector3<Scalar>* target = nullptr, Scalar step = Scalar(0.005)) {
+    const Eigen::Vector3<Scalar>* target = nullptr, Scalar step = Scalar(0.005),
+    Scalar brush_into_target = Scalar(0)) {
+  detail::require(brush_into_target >= 0 && std::isfinite(brush_into_target),
+                  "check_joint_move: brush_into_target must be finite and >= 0, got ",
+                  brush_into_target);
   detail::require(from.size() == to.size() && from.size() > 0 && from.allFinite() && to.allFinite(),
                   "check_joint_move: need two finite joint vectors of one size, got ", from.size(),
                   " and ", to.size());
@@ -436,15 +452,20 @@ JointMoveClearance<Scalar> check_joint_move(
       out.at = w;
       out.body = c.body;
     }
-    if (c.target < 0 && out.ok) {
+    // The brush within its allowance, every other body outside the target surface.
+    const bool rest_in = c.target_rest < 0;
+    const bool brush_in = c.target_body == Body::brush && c.target < -brush_into_target;
+    if ((rest_in || brush_in) && out.ok) {
+      const Body b = rest_in ? c.target_rest_body : Body::brush;
+      const Scalar depth = rest_in ? -c.target_rest : -c.target;
       out.ok = false;
-      out.body = c.target_body;
+      out.body = b;
       out.at = w;
       char what[200];
       std::snprintf(what, sizeof what,
                     "the move to start would take the %s %.1f mm into the target surface (%.0f %% "
                     "of the way)",
-                    to_string(c.target_body), double(-c.target) * 1e3, double(w) * 100);
+                    to_string(b), double(depth) * 1e3, double(w) * 100);
       out.message = what;
     }
   }

@@ -88,26 +88,45 @@ std::optional<SinkError> ClientSink::watch_state(Clock::time_point now) {
 }
 
 std::optional<SinkError> ClientSink::move_to_start(const Joints& q) {
-  const auto fail = [](std::string text, int code = 0) {
-    return SinkError{"the move to the first setpoint: " + std::move(text), code};
-  };
   auto st = client_.get_current_arm_state();
   if (!st.ok()) return error_of(st.status());
   if (const int code = st->first_error(); code != 0) return controller_error(code);
   const Joints from = st->q;
-  if (o_.check_start_move) {
-    if (auto why = o_.check_start_move(from, q)) return fail("refused before moving: " + *why);
+  std::optional<Joints> via;
+  if (o_.start_via) via = o_.start_via(q);
+  if (o_.check_start_move) {  // every leg before anything moves
+    const auto refuse = [](const std::string& why) {
+      return SinkError{"the move to the first setpoint: refused before moving: " + why, 0};
+    };
+    if (auto why = o_.check_start_move(from, via ? *via : q)) return refuse(*why);
+    if (via) {
+      if (auto why = o_.check_start_move(*via, q)) return refuse(*why + " (the last leg)");
+    }
   }
+  if (via) {
+    if (auto e = move_leg(from, *via, "the move to the first setpoint's via point")) return e;
+    return move_leg(*via, q, "the move to the first setpoint");
+  }
+  return move_leg(from, q, "the move to the first setpoint");
+}
+
+// One planned movej from `from` (where the arm is) to `to`, its arrival awaited within the
+// timeout derived from its duration, the state watched, interrupt() honoured.
+std::optional<SinkError> ClientSink::move_leg(const Joints& from, const Joints& to,
+                                              const char* what) {
+  const auto fail = [what](std::string text, int code = 0) {
+    return SinkError{std::string(what) + ": " + std::move(text), code};
+  };
   double planned = 0;
   move_timeout_used_ = o_.move_timeout;
   if (o_.max_joint_speed) {
-    planned = planned_move_duration(from, q, *o_.max_joint_speed, o_.move_to_start_v);
+    planned = planned_move_duration(from, to, *o_.max_joint_speed, o_.move_to_start_v);
     move_timeout_used_ = std::chrono::milliseconds(static_cast<long long>(
                              std::ceil(planned * o_.move_timeout_factor * 1000.0))) +
                          o_.move_timeout_margin;
   }
   if (interrupted_.load(std::memory_order_acquire)) return fail("interrupted before moving");
-  if (const Status m = client_.movej(q, o_.move_to_start_v); !m.ok()) return error_of(m);
+  if (const Status m = client_.movej(to, o_.move_to_start_v); !m.ok()) return error_of(m);
   const auto t0 = Clock::now(), deadline = t0 + move_timeout_used_;
   next_state_ = t0 + o_.state_interval;
   for (;;) {
@@ -128,7 +147,7 @@ std::optional<SinkError> ClientSink::move_to_start(const Joints& q) {
     if (!arrival->arrived) return fail("stopped before arriving (stopped or refused)");
     break;
   }
-  // A state query still on its way: its reply (or its timeout) before streaming starts, so that
+  // A state query still on its way: its reply (or its timeout) before what follows, so that
   // generation 2, which polls no state while streaming, leaves none pending.
   while (client_.arm_state_query_pending()) {
     if (const Status p = client_.poll(std::chrono::milliseconds(1)); !p.ok()) return error_of(p);

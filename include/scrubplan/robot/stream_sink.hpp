@@ -17,7 +17,8 @@
 //
 // Move to start (move_to_start_v > 0): the first send() reads the arm's joints, asks
 // `check_start_move` (e.g. a clearance check of the joint-space line) and refuses before moving
-// if it objects, then sends a movej to the first setpoint and waits for its
+// if it objects, then sends a movej to the first setpoint (by `start_via` first, when given: two
+// legs, each checked, the second checked before the first moves) and waits for its
 // current_trajectory_state push, within a timeout derived from the move's planned duration (the
 // largest joint travel at v% of that joint's speed limit, × `move_timeout_factor`, +
 // `move_timeout_margin`; the fixed `move_timeout` without the limits). While it waits, the arm's
@@ -66,6 +67,11 @@ struct StreamSinkOptions {
   /// Asked before the move to start with the arm's joints and the first setpoint (rad): a reason
   /// refuses the move (nothing is sent). Empty: no check.
   std::function<std::optional<std::string>(const Joints& from, const Joints& to)> check_start_move;
+  /// A via point for the move to the start (e.g. the first setpoint lifted off the skin along the
+  /// tool axis): the arm goes there first, then to the first setpoint, each a checked movej, so
+  /// that the last leg is a short move towards the skin rather than a swing across it. Empty, or
+  /// nullopt: one movej.
+  std::function<std::optional<Joints>(const Joints& to)> start_via;
   std::chrono::milliseconds stop_settle_timeout{3000};  ///< stop(): longest wait for rest
   double rest_tolerance = 2e-4;  ///< rad: two readings 50 ms apart this close = at rest
 };
@@ -99,6 +105,7 @@ class ClientSink {
  private:
   static SinkError error_of(const Status& s);
   std::optional<SinkError> move_to_start(const Joints& q);
+  std::optional<SinkError> move_leg(const Joints& from, const Joints& to, const char* what);
   std::optional<SinkError> watch_state(std::chrono::steady_clock::time_point now);
   std::optional<Joints> settle();
   Client& client_;
