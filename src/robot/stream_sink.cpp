@@ -119,8 +119,9 @@ std::optional<SinkError> ClientSink::move_leg(const Joints& from, const Joints& 
   };
   double planned = 0;
   move_timeout_used_ = o_.move_timeout;
-  if (o_.max_joint_speed) {
-    planned = planned_move_duration(from, to, *o_.max_joint_speed, o_.move_to_start_v);
+  const bool derived = (o_.max_joint_speed.array() > 0).all();
+  if (derived) {
+    planned = planned_move_duration(from, to, o_.max_joint_speed, o_.move_to_start_v);
     move_timeout_used_ = std::chrono::milliseconds(static_cast<long long>(
                              std::ceil(planned * o_.move_timeout_factor * 1000.0))) +
                          o_.move_timeout_margin;
@@ -134,7 +135,7 @@ std::optional<SinkError> ClientSink::move_leg(const Joints& from, const Joints& 
     const auto now = Clock::now();
     if (now >= deadline) {
       return fail("no arrival within " + seconds_text(1e-3 * double(move_timeout_used_.count())) +
-                  (o_.max_joint_speed ? " (planned " + seconds_text(planned) + ")" : ""));
+                  (derived ? " (planned " + seconds_text(planned) + ")" : ""));
     }
     if (auto e = watch_state(now)) return e;
     const auto slice = std::min<Clock::duration>(std::chrono::milliseconds(20), deadline - now);

@@ -59,8 +59,9 @@ struct StreamSinkOptions {
   /// > 0: the first setpoint is reached by a planned movej at this v% and its arrival awaited
   /// before the first pass-through frame; 0: stream from where the arm is.
   int move_to_start_v = 0;
-  /// The arm's joint speed limits (rad/s, > 0): the move's timeout is derived from them.
-  std::optional<Joints> max_joint_speed;
+  /// The arm's joint speed limits (rad/s): all > 0, the move's timeout is derived from them;
+  /// otherwise (the default, zeros) the fixed move_timeout applies.
+  Joints max_joint_speed = Joints::Zero();
   double move_timeout_factor = 2.0;                     ///< × the planned duration
   std::chrono::milliseconds move_timeout_margin{2000};  ///< + this
   std::chrono::milliseconds move_timeout{60000};        ///< without max_joint_speed
