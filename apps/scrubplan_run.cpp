@@ -254,31 +254,27 @@ int run(int argc, char** argv) {
       scrubplan::robot::StreamSinkOptions ko;
       ko.move_to_start_v = move_v;
       ko.max_joint_speed = Joints(arm.limits().max_speed);  // the move's timeout from its duration
-      // The move to the start goes by the first setpoint lifted 0.1 m (or 70, 50, 30 mm) off the
-      // skin along the tool axis, the highest the arm reaches (its IK nearest the setpoint): the
-      // last leg a short move towards the skin,
-      // not a joint-space swing across it.
+      // The move to the start goes by the first setpoint lifted 100 mm (or 70, 50, 30) along
+      // the tool axis (Arm::lifted), and every leg keeps the clearance from the whole observed
+      // cloud (check_joint_move; one map, built on the streaming thread at the first check: the
+      // producer builds the planner's at the same time).
       ko.start_via = [&](const Joints& q) -> std::optional<Joints> {
-        const Eigen::VectorXd q_first(q);
-        for (const double lift : {0.10, 0.07, 0.05, 0.03}) {  // the highest the arm reaches
-          auto lifted = arm.forward(q_first);
-          lifted.translation() -= lift * lifted.linear().col(2);
-          const auto via = arm.inverse(lifted, &q_first);
-          if (via) return Joints(*via);
-        }
-        return std::nullopt;
+        const auto via = arm.lifted(Eigen::VectorXd(q), {0.10, 0.07, 0.05, 0.03});
+        if (!via) return std::nullopt;
+        return Joints(*via);
       };
-      // Every leg, from wherever the arm is, keeps the clearance from the whole observed cloud
-      // (its own map: the producer builds the planner's at the same time).
+      std::optional<scrubplan::ClearanceMap<double>> start_map;
       if (to.clearance.enabled) {
         ko.check_start_move = [&](const Joints& from,
                                   const Joints& q) -> std::optional<std::string> {
-          const auto map =
-              scrubplan::ClearanceMap<double>::build(frame.cloud, c.o.base_T_camera, to.clearance);
+          if (!start_map) {
+            start_map = scrubplan::ClearanceMap<double>::build(frame.cloud, c.o.base_T_camera,
+                                                               to.clearance);
+          }
           const auto forward = [&arm](const Eigen::VectorXd& x) { return arm.forward(x); };
           const auto& target = planner.first_contact();  // written before the first setpoint
           const auto chk = scrubplan::check_joint_move<double>(
-              map, Eigen::VectorXd(from), Eigen::VectorXd(q), forward, arm.forearm_fn(),
+              *start_map, Eigen::VectorXd(from), Eigen::VectorXd(q), forward, arm.forearm_fn(),
               to.tool.tool_length, to.clearance, target ? &*target : nullptr, 0.005,
               to.tool.press_depth);  // the brush may touch its target within the press
           if (chk.ok) return std::nullopt;

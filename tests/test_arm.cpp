@@ -404,3 +404,21 @@ TEST_CASE("solve_joints: a line's joints sample to sample, as Arm::inverse gives
   Eigen::VectorXd five(5);
   CHECK_THROWS_AS(arm.inverse_into(scrubplan::Pose3d::Identity(), nullptr, five), scrubplan::Error);
 }
+
+TEST_CASE("Arm::lifted: the flange moved back along its own z by the first lift the IK reaches") {
+  const auto arm = scrubplan::Arm<double>::from_rm65(scrubplan::rm65::rm65_b());
+  const Eigen::VectorXd q = (Eigen::VectorXd(6) << 0.1, 0.4, 1.1, 0.05, 0.9, -0.2).finished();
+  const auto T = arm.forward(q);
+  const auto via = arm.lifted(q, {0.05});
+  REQUIRE(via.has_value());
+  const auto V = arm.forward(*via);
+  // Same orientation, the position 50 mm back along the flange's z (FK round trip).
+  CHECK((V.linear() - T.linear()).cwiseAbs().maxCoeff() < 1e-9);
+  CHECK((V.translation() - (T.translation() - 0.05 * T.linear().col(2))).norm() < 1e-9);
+  CHECK((*via - q).cwiseAbs().maxCoeff() < 0.5);  // the branch continued, not flipped
+  // A lift far beyond the reach is skipped for the next; none reachable gives nullopt.
+  const auto second = arm.lifted(q, {5.0, 0.05});
+  REQUIRE(second.has_value());
+  CHECK((*second - *via).cwiseAbs().maxCoeff() < 1e-12);
+  CHECK_FALSE(arm.lifted(q, {5.0}).has_value());
+}

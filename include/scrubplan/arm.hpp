@@ -17,6 +17,7 @@
 #include <cmath>
 #include <cstdint>
 #include <functional>
+#include <initializer_list>
 #include <limits>
 #include <optional>
 #include <random>
@@ -124,6 +125,19 @@ class Arm {
   /// The forearm as the callable SceneClearance takes.
   std::function<Forearm<Scalar>(const Vec&)> forearm_fn() const {
     return [this](const Vec& q) { return forearm(q); };
+  }
+
+  /// The joints of `q`'s flange lifted back along its own z (the tool axis, towards the arm) by
+  /// the first of `lifts` (m) that the IK reaches, continuing `q`; nullopt when none is reached.
+  /// The via point of a move to a pose near the skin: the last leg a short move along the tool
+  /// axis, not a joint-space swing across the surface.
+  std::optional<Vec> lifted(const Vec& q, std::initializer_list<Scalar> lifts) const {
+    for (const Scalar lift : lifts) {
+      auto pose = forward(q);
+      pose.translation() -= lift * pose.linear().col(2);
+      if (auto via = inverse(pose, &q)) return via;
+    }
+    return std::nullopt;
   }
 
   /// Joints within the limits that reach base_T_flange, continuing `previous`: the branch with

@@ -148,13 +148,18 @@ std::optional<SinkError> ClientSink::move_leg(const Joints& from, const Joints& 
     if (!arrival->arrived) return fail("stopped before arriving (stopped or refused)");
     break;
   }
-  // A state query still on its way: its reply (or its timeout) before what follows, so that
-  // generation 2, which polls no state while streaming, leaves none pending.
+  // Generation 2 polls no state while streaming: none may be left pending.
+  if (auto e = finish_state_query()) return e;
+  next_state_ = Clock::now() + o_.state_interval;
+  return std::nullopt;
+}
+
+// A state query still on its way: its reply taken (or its timeout reported) now.
+std::optional<SinkError> ClientSink::finish_state_query() {
   while (client_.arm_state_query_pending()) {
     if (const Status p = client_.poll(std::chrono::milliseconds(1)); !p.ok()) return error_of(p);
     if (auto e = watch_state(Clock::now())) return e;
   }
-  next_state_ = Clock::now() + o_.state_interval;
   return std::nullopt;
 }
 
@@ -184,11 +189,7 @@ std::optional<SinkError> ClientSink::finish(double timeout_s) {
   const Status s = client_.wait_pass_through_acks(ms);
   if (!s.ok()) return error_of(s);
   in_flight_.clear();
-  // A state query still on its way is answered (or times out) first.
-  while (client_.arm_state_query_pending()) {
-    if (const Status p = client_.poll(std::chrono::milliseconds(1)); !p.ok()) return error_of(p);
-    if (auto e = watch_state(Clock::now())) return e;
-  }
+  if (auto e = finish_state_query()) return e;  // a query on its way answered first
   if (sent_ == 0) return std::nullopt;
   // The end confirmed by the arm itself (generation 3 answers no frame): no error code, and the
   // joints at the last setpoint.

@@ -108,6 +108,7 @@ class ClientSink {
   std::optional<SinkError> move_to_start(const Joints& q);
   std::optional<SinkError> move_leg(const Joints& from, const Joints& to, const char* what);
   std::optional<SinkError> watch_state(std::chrono::steady_clock::time_point now);
+  std::optional<SinkError> finish_state_query();
   std::optional<Joints> settle();
   Client& client_;
   StreamSinkOptions o_;
