@@ -100,9 +100,12 @@ struct Outcome {
   std::uint64_t messages = 0;
 };
 
-// One run with `fault` at message k (Fault::interrupt with k = 0: at `at_s` after run()).
-Outcome run_once(int generation, Fault fault, std::uint64_t k, double at_s = 0) {
+// One run with `fault` at message k (Fault::interrupt with k = 0: at `at_s` after run()), and the
+// link dropped after message `drop_too` as well when it is not 0.
+Outcome run_once(int generation, Fault fault, std::uint64_t k, double at_s = 0,
+                 std::uint64_t drop_too = 0) {
   SimFaults f;
+  f.drop_after = drop_too;
   if (fault == Fault::drop) f.drop_after = k;
   if (fault == Fault::stall) f.stall_after = k;  // until the client closes the link
   if (fault == Fault::garbage) f.malformed_reply_at = k;
@@ -289,4 +292,33 @@ TEST_CASE("fault sweep: interrupt at a set of times, the move to start included"
   }
   std::printf("sweep interrupts at 0-0.6 s: the arm at rest at most %.3f s after one\n",
               g_worst_stop);
+}
+
+// A second fault under the stop: a controller error mid-stream, then the link dropped after every
+// later message — the stop's own messages included (the slow stop, the state reads while waiting
+// for rest). ClientSink::stop() re-dials and stops again: every run ends stopped and confirmed.
+TEST_CASE("fault sweep: the link dropped during the stop that follows an error",
+          "[sweep][threads]") {
+  const auto plan = motion();
+  for (int generation : {2, 3}) {
+    const Outcome clean = run_once(generation, Fault::none, 0);
+    const std::uint64_t k0 = clean.messages / 2;  // mid-stream
+    const Outcome once = run_once(generation, Fault::error, k0);
+    REQUIRE(once.report.status != StreamStatus::ok);
+    check_outcome(generation, once, plan);
+    std::size_t redialed = 0;
+    for (std::uint64_t j = k0 + 1; j <= once.messages + 1; j += stride()) {
+      INFO("generation " << generation << ", error at message " << k0 << ", link dropped after "
+                         << j << " of " << once.messages);
+      const Outcome o = run_once(generation, Fault::error, k0, 0, j);
+      check_outcome(generation, o, plan);
+      redialed += o.messages > once.messages;  // the stop's messages sent again
+    }
+    // Drops among the stop's own messages made the sink re-dial and stop again.
+    CHECK(redialed >= 1);
+    std::printf("sweep gen %d error at %llu then drop: %llu later messages, %zu runs re-dialed "
+                "the stop, the arm at rest at most %.3f s after a fault so far\n",
+                generation, static_cast<unsigned long long>(k0),
+                static_cast<unsigned long long>(once.messages - k0), redialed, g_worst_stop);
+  }
 }

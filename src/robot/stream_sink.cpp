@@ -240,18 +240,29 @@ std::optional<Joints> ClientSink::settle() {
 }
 
 bool ClientSink::stop() {
-  Status s = client_.slow_stop();  // one reconnect attempt when the link is down
-  if (!s.ok() && !client_.connected() && client_.reconnect().ok()) s = client_.slow_stop();
-  std::optional<Joints> rest = s.ok() ? settle() : std::nullopt;
-  if (s.ok() && !rest && client_.connected()) {  // still moving: halt at once
-    if (client_.stop().ok()) rest = settle();
+  // Two tries at most: the second only when the link was lost (before the slow stop's reply or
+  // while waiting for rest): re-dial, send the slow stop again, wait for rest again.
+  bool acked = false;
+  std::optional<Joints> rest;
+  for (int attempt = 0; attempt < 2 && !rest; ++attempt) {
+    if (!client_.connected() && !client_.reconnect().ok()) break;
+    if (!client_.slow_stop().ok()) {
+      if (client_.connected()) break;  // refused by a live controller: nothing to retry
+      continue;
+    }
+    acked = true;
+    rest = settle();
+    if (!rest && client_.connected()) {  // still moving: halt at once
+      if (client_.stop().ok()) rest = settle();
+      if (!rest && client_.connected()) break;
+    }
   }
   if (rest) {
     stop_q_ = rest;
   } else if (client_.connected()) {
     if (auto st = client_.get_current_arm_state(); st.ok()) stop_q_ = st->q;
   }
-  return s.ok() && rest.has_value();
+  return acked && rest.has_value();
 }
 
 }  // namespace scrubplan::robot

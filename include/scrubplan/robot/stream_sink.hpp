@@ -34,8 +34,10 @@
 // stop(): set_arm_slow_stop (when the link is down: one reconnect attempt, then the client's
 // reconnect policy), then the arm's state read every 50 ms until two readings agree within
 // `rest_tolerance` (at rest); not at rest within `stop_settle_timeout`: set_arm_stop, and the state
-// read once more. Confirmed = a stop was acknowledged and the arm was seen at rest; stop_joints()
-// is where it rests (the stop point).
+// read once more. A link lost after the slow stop was sent (no reply, or while waiting for rest)
+// is re-dialed once by the policy, and the slow stop sent and the rest awaited again: a stop is
+// never left unconfirmed only because the link dropped under it. Confirmed = a stop was
+// acknowledged and the arm was seen at rest; stop_joints() is where it rests (the stop point).
 #pragma once
 
 #include <atomic>
