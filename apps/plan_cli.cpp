@@ -317,6 +317,12 @@ void configure(PlanCli& c, const Frame& frame, bool robot) {
     const auto v = parse_list<6>(base ? c.box_base_text : c.box_camera_text,
                                  base ? "--box-base" : "--box-camera");
     c.o.region = c.auto_region_flag ? RegionMode::automatic : RegionMode::box;
+    for (const char* opt : {"--inset", "--region-stride", "--max-incidence"}) {
+      if (!c.auto_region_flag && c.app != nullptr && c.app->count(opt) > 0)
+        throw BadInput{
+            std::string(opt) +
+            " does not apply to a box without --auto-region (only the automatic region)"};
+    }
     c.o.box_in_base = base;
     c.o.box =
         Eigen::AlignedBox3d(Eigen::Vector3d(v[0], v[1], v[2]), Eigen::Vector3d(v[3], v[4], v[5]));
@@ -361,6 +367,12 @@ void configure(PlanCli& c, const Frame& frame, bool robot) {
       {"smooth", OrientationMode::smooth}};
   if (c.orientation.empty()) c.orientation = robot ? "smooth" : "deviation";
   c.o.frames.mode = modes.at(c.orientation);
+  const bool smooth = c.o.frames.mode == OrientationMode::smooth;
+  const char* unused_orientation = smooth ? "--contour-threshold" : "--smooth-window";
+  if (c.app != nullptr && c.app->count(unused_orientation) > 0) {
+    throw BadInput{std::string(unused_orientation) + " does not apply to --orientation " +
+                   c.orientation + (smooth ? " (only deviation, threshold)" : " (only smooth)")};
+  }
   c.o.frames.smooth_half_window = c.smooth_window >= 0 ? c.smooth_window : (robot ? 10 : 3);
   if (!c.base_T_camera_path.empty()) {
     c.o.base_T_camera = value_or_throw(io::read_pose_json(c.base_T_camera_path, "base_T_camera"));

@@ -346,6 +346,15 @@ if(TARGET scrubplan-plan)
   scrubplan_plan_test(app.plan.inset_with_roi 2
     "-DARGS=--roi|200,200,400,300|--inset|2|--out|${_plan_dir}/n_inset.csv"
     "-DEXPECT_STDERR=--inset does not apply to --roi" -DEXPECT_NO_FILE=${_plan_dir}/n_inset.csv)
+  scrubplan_plan_test(app.plan.max_incidence_with_box 2
+    "-DARGS=--box-camera|-0.2,-0.3,0.5,0.2,0.3,1.0|--max-incidence|50|--out|${_plan_dir}/n_mi.csv"
+    "-DEXPECT_STDERR=--max-incidence does not apply to a box without --auto-region" -DEXPECT_NO_FILE=${_plan_dir}/n_mi.csv)
+  scrubplan_plan_test(app.plan.smooth_window_with_deviation 2
+    "-DARGS=--smooth-window|5|--out|${_plan_dir}/n_sw.csv"
+    "-DEXPECT_STDERR=--smooth-window does not apply to --orientation deviation" -DEXPECT_NO_FILE=${_plan_dir}/n_sw.csv)
+  scrubplan_plan_test(app.plan.contour_threshold_with_smooth 2
+    "-DARGS=--orientation|smooth|--contour-threshold|3|--out|${_plan_dir}/n_ct.csv"
+    "-DEXPECT_STDERR=--contour-threshold does not apply to --orientation smooth" -DEXPECT_NO_FILE=${_plan_dir}/n_ct.csv)
   scrubplan_plan_test(app.plan.speed_without_robot 2 "-DARGS=--speed|0.1|--out|${_plan_dir}/n_speed.csv"
     "-DEXPECT_STDERR=--speed needs --robot" -DEXPECT_NO_FILE=${_plan_dir}/n_speed.csv)
   scrubplan_plan_test(app.plan.noise_with_depth 2

@@ -316,9 +316,10 @@ TEST_CASE("fault sweep: the link dropped during the stop that follows an error",
     }
     // Drops among the stop's own messages made the sink re-dial and stop again.
     CHECK(redialed >= 1);
-    std::printf("sweep gen %d error at %llu then drop: %llu later messages, %zu runs re-dialed "
-                "the stop, the arm at rest at most %.3f s after a fault so far\n",
-                generation, static_cast<unsigned long long>(k0),
-                static_cast<unsigned long long>(once.messages - k0), redialed, g_worst_stop);
+    std::printf(
+        "sweep gen %d error at %llu then drop: %llu later messages, %zu runs re-dialed "
+        "the stop, the arm at rest at most %.3f s after a fault so far\n",
+        generation, static_cast<unsigned long long>(k0),
+        static_cast<unsigned long long>(once.messages - k0), redialed, g_worst_stop);
   }
 }
