@@ -8,7 +8,8 @@
 # executions, their rate, the corpus size and the coverage; exits 1 if any target crashed, leaked,
 # broke an invariant or ran out of its limits (the input is kept in build/fuzz/artifacts/).
 # Limits per input: FUZZ_MAX_LEN bytes (default 65536; the full-size seeds are still replayed
-# whole), FUZZ_RSS_MB (default 2048, also the malloc limit), 10 s.
+# whole), FUZZ_RSS_MB (default 2048, also the malloc limit), 10 s. FUZZ_RUNS=N ends each target
+# after N executions as well (whichever comes first: the records of docs/RELIABILITY.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds=${1:-15}
@@ -17,6 +18,8 @@ jobs=${FUZZ_JOBS:-2}
 max_len=${FUZZ_MAX_LEN:-65536}
 rss_mb=${FUZZ_RSS_MB:-2048}
 timeout=${FUZZ_TIMEOUT:-10}
+runs=()
+[ -n "${FUZZ_RUNS:-}" ] && runs=(-runs="${FUZZ_RUNS}")
 build=build/fuzz
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
@@ -39,7 +42,7 @@ run_one() {  # run_one NAME: replay the seeds, then fuzz; the exit code goes to 
     find "${seeds[@]}" -type f -print0 | xargs -0 -r "${bin}" -rss_limit_mb="${rss_mb}" \
       -malloc_limit_mb="${rss_mb}" -timeout="${timeout}" && \
     "${bin}" -max_total_time="${seconds}" -max_len="${max_len}" -rss_limit_mb="${rss_mb}" \
-      -malloc_limit_mb="${rss_mb}" -timeout="${timeout}" -print_final_stats=1 \
+      -malloc_limit_mb="${rss_mb}" -timeout="${timeout}" -print_final_stats=1 "${runs[@]}" \
       -artifact_prefix="${build}/artifacts/${name}-" "${build}/corpus/${name}" "${seeds[@]}"
   } >"${log}" 2>&1 || rc=$?
   echo "${rc}" >"${build}/logs/${name}.rc"
