@@ -95,6 +95,7 @@ add_library(scrubplan_robot
   src/robot/arm_model.cpp
   src/robot/client.cpp
   src/robot/sim_core.cpp
+  src/robot/sim_info.cpp
   src/robot/sim_server.cpp
   src/robot/stream_sink.cpp
   src/robot/exec_log.cpp)

@@ -9,6 +9,8 @@
 // SIGINT/SIGTERM (or --duration), then prints its counters. Model and faults: docs/PROTOCOL.md.
 // Exit codes: 0 stopped (signal or --duration), 1 cannot listen, 2 a bad option (one line on
 // stderr).
+#include <arpa/inet.h>
+
 #include <CLI/CLI.hpp>
 #include <atomic>
 #include <cerrno>
@@ -80,7 +82,7 @@ int main(int argc, char** argv) {
   std::string state_form = "both";
   std::string variant = "B";
   std::string error_code = "0x1001";
-  std::vector<double> home_deg;
+  std::vector<double> home_deg, install_deg;
   double stall_ms = 0, ack_delay_ms = 0, hold_ms = 0, duration = 0, tick_ms = 2;
   SimConfig cfg;
   app.add_option("--listen", listen, "HOST:PORT to listen on (port 0: ephemeral)")
@@ -139,6 +141,39 @@ int main(int argc, char** argv) {
                  "(a vCPU not run); the controller goes on")
       ->check(message_no);
   app.add_option("--hold-ms", hold_ms, "fault: the hold's length (ms)")->check(ms);
+  bool no_push = false;
+  std::string push_ip = cfg.realtime_push.ip;
+  std::vector<double> work_frame;
+  app.add_flag("--no-push", no_push,
+               "start with the UDP realtime push off (a client may enable it: set_realtime_push)");
+  app.add_option("--push-port", cfg.realtime_push.port, "UDP realtime push: target port")
+      ->check(count_in(1, 65535))
+      ->capture_default_str();
+  app.add_option("--push-ip", push_ip,
+                 "UDP realtime push: target address (a loopback address, or a client's own)")
+      ->capture_default_str();
+  app.add_option("--push-cycle", cfg.realtime_push.cycle,
+                 "UDP realtime push: period in units of 5 ms (1..100)")
+      ->check(count_in(1, 100))
+      ->capture_default_str();
+  app.add_option("--push-stop-after", cfg.faults.push_stop_after,
+                 "fault: no realtime-push datagram after the N-th")
+      ->check(message_no);
+  app.add_option("--push-truncate-at", cfg.faults.push_truncate_at,
+                 "fault: realtime-push datagram K is sent cut in half")
+      ->check(message_no);
+  app.add_option("--work-frame", work_frame,
+                 "the current work frame as x,y,z (m),roll,pitch,yaw (rad) in the base frame: "
+                 "every pose on the wire is in it (default: the base)")
+      ->expected(6)
+      ->delimiter(',')
+      ->check(number_in(-10, 10));
+  app.add_option("--install-pose", install_deg, "installation angles x,y,z (whole degrees)")
+      ->expected(3)
+      ->delimiter(',')
+      ->check(number_in(-360, 360));
+  app.add_option("--product-version", cfg.info.product_version,
+                 "the model named by get_arm_software_info (default RM65-BI / RM65-6FI)");
   app.add_option("--duration", duration, "exit after this many seconds (0: until a signal)")
       ->check(number_in(0, kMaxDuration));
   app.footer(
@@ -177,6 +212,29 @@ int main(int argc, char** argv) {
   cfg.faults.hold_seconds = hold_ms / 1000.0;
   cfg.faults.ack_delay_seconds = ack_delay_ms / 1000.0;
   cfg.keep_logs_in_memory = false;
+  cfg.realtime_push.enable = !no_push;
+  {
+    in_addr a{};
+    if (::inet_pton(AF_INET, push_ip.c_str(), &a) != 1) {
+      std::cerr << "rm65-sim: --push-ip: expected an IPv4 address, got '" << push_ip << "'\n";
+      return 2;
+    }
+    cfg.realtime_push.ip = push_ip;
+  }
+  if (work_frame.size() == 6) {
+    scrubplan::XyzRpy<double> v;
+    for (int i = 0; i < 6; ++i) v[i] = work_frame[static_cast<std::size_t>(i)];
+    cfg.info.base_T_work = scrubplan::pose_from_xyz_rpy<double>(v);
+  }
+  if (install_deg.size() == 3) {
+    for (int i = 0; i < 3; ++i) {
+      if (install_deg[std::size_t(i)] != std::floor(install_deg[std::size_t(i)])) {
+        std::cerr << "rm65-sim: --install-pose: whole degrees expected\n";
+        return 2;
+      }
+      cfg.info.install_pose_deg[i] = install_deg[std::size_t(i)];
+    }
+  }
   if (home_deg.size() == 6) {
     for (int i = 0; i < 6; ++i) {
       cfg.initial_q[i] = home_deg[static_cast<std::size_t>(i)] * wire::kPi / 180.0;
@@ -208,7 +266,7 @@ int main(int argc, char** argv) {
     std::printf(
         "rm65-sim: %llu messages, %llu framing errors, %llu malformed, %llu bad arguments, %llu "
         "unknown, %llu connections (%llu refused), %llu pushes, %llu pass-through frames (%llu "
-        "read >= 1 ms after they arrived)\n",
+        "read >= 1 ms after they arrived), %llu realtime-push datagrams\n",
         static_cast<unsigned long long>(c.messages),
         static_cast<unsigned long long>(c.framing_errors),
         static_cast<unsigned long long>(c.malformed),
@@ -216,7 +274,8 @@ int main(int argc, char** argv) {
         static_cast<unsigned long long>(c.unknown), static_cast<unsigned long long>(c.connections),
         static_cast<unsigned long long>(c.refused), static_cast<unsigned long long>(c.pushes),
         static_cast<unsigned long long>(c.pass_through),
-        static_cast<unsigned long long>(c.late_reads));
+        static_cast<unsigned long long>(c.late_reads),
+        static_cast<unsigned long long>(c.udp_pushes));
   } catch (const std::exception& e) {
     std::cerr << "rm65-sim: " << e.what() << "\n";
     return 2;

@@ -107,11 +107,11 @@ class Model {
     scrubplan::detail::require((max_speed.array() > Scalar(0)).all(),
                                "rm65::Model: max speeds must be > 0, got ", max_speed.transpose());
     const Scalar h = Scalar(EIGEN_PI / 2);
-    const std::vector<MdhRow<Scalar>> rows{{0, 0, d1, 0}, {h, 0, 0, h},  {0, a2, 0, h},
-                                           {h, 0, d4, 0}, {-h, 0, 0, 0}, {h, 0, d6, 0}};
+    mdh_ = {
+        {{0, 0, d1, 0}, {h, 0, 0, h}, {0, a2, 0, h}, {h, 0, d4, 0}, {-h, 0, 0, 0}, {h, 0, d6, 0}}};
     std::vector<JointLimits<Scalar>> limits(6);
     for (int i = 0; i < 6; ++i) limits[std::size_t(i)] = {lower[i], upper[i], max_speed[i]};
-    chain_ = SerialChain<Scalar>::from_mdh(rows, limits);
+    chain_ = SerialChain<Scalar>::from_mdh({mdh_.begin(), mdh_.end()}, limits);
   }
 
   const std::string& name() const { return name_; }
@@ -122,6 +122,8 @@ class Model {
   const Joints<Scalar>& lower() const { return lower_; }
   const Joints<Scalar>& upper() const { return upper_; }
   const Joints<Scalar>& max_speed() const { return max_speed_; }
+  /// The MDH rows (alpha_{i-1}, a_{i-1}, d_i, offset_i; rad, m), joint 1 first.
+  const std::array<MdhRow<Scalar>, 6>& mdh() const { return mdh_; }
   /// The MDH table as a generic chain (for jacobian(), inverse_dls(), cross-checks).
   const SerialChain<Scalar>& chain() const { return chain_; }
 
@@ -134,6 +136,7 @@ class Model {
   std::string name_;
   Scalar d1_, a2_, d4_, d6_;
   Joints<Scalar> lower_, upper_, max_speed_;
+  std::array<MdhRow<Scalar>, 6> mdh_;
   SerialChain<Scalar> chain_;
 };
 

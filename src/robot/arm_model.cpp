@@ -22,6 +22,11 @@ class Rm65Arm final : public ArmModel {
   Joints lower() const override { return m_.lower(); }
   Joints upper() const override { return m_.upper(); }
   Joints max_speed() const override { return m_.max_speed(); }
+  std::vector<std::array<double, 4>> mdh() const override {
+    std::vector<std::array<double, 4>> rows;
+    for (const auto& r : m_.mdh()) rows.push_back({r.alpha, r.a, r.d, r.offset});
+    return rows;
+  }
 
  private:
   rm65::Model<double> m_;

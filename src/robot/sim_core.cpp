@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "scrubplan/robot/simulator.hpp"
+#include "sim_info.hpp"
 #include "wire_json.hpp"
 
 namespace scrubplan::robot {
@@ -121,6 +122,8 @@ struct SimCore::Impl {
   // the frame came) to canfd_target, covered in canfd_interval; q_t is the time of q.
   Joints canfd_from = Joints::Zero();
   double canfd_t0 = 0, canfd_interval = 0.01, q_t = 0;
+  Joints qd = Joints::Zero();        // rad/s over the last tick (the push's joint_speed)
+  std::string motion_mode = "idle";  // the last tick's mode (ExecRecord::mode)
   double last_frame_t = -kInf;
   // The last intervals between pass-through frames (a ring): their median is the stream's
   // nominal period, the longest a high-follow setpoint is paced over.
@@ -139,10 +142,13 @@ struct SimCore::Impl {
   std::string last_mode = "idle";
   Joints last_logged;
   SimCounters counters;
+  RealtimePush push;           // set_realtime_push (SimServer sends it)
+  std::string canfd_command;   // movej_canfd or movep_canfd: the pass-through in progress
+  std::string peer_ip;         // the sender of the message being handled
   std::vector<SimOutput> out;  // replies and pushes of the current call
   std::string last_command;    // the command name of the message handled last ("" if none)
 
-  explicit Impl(SimConfig c) : cfg(std::move(c)) {
+  explicit Impl(SimConfig c) : cfg(std::move(c)), push(cfg.realtime_push) {
     detail::require(cfg.arm != nullptr, "SimCore: config.arm is required");
     detail::require(cfg.generation == 2 || cfg.generation == 3,
                     "SimCore: generation must be 2 or 3, got ", cfg.generation);
@@ -238,8 +244,10 @@ struct SimCore::Impl {
     }
     return j;
   }
+  // Poses on the wire are work_T_tool (the current work frame, SimControllerInfo).
   wire::WirePose tool_pose_wire() const {
-    return wire::pose_to_wire(cfg.arm->forward(q) * flange_T_tool());
+    return wire::pose_to_wire(cfg.info.base_T_work.inverse() * cfg.arm->forward(q) *
+                              flange_T_tool());
   }
 
   // ---- motion ----
@@ -259,6 +267,8 @@ struct SimCore::Impl {
 
   void step(double t) {
     const double dt = cfg.tick_s;
+    const Joints q_before = q;
+    const double t_before = q_t;
     std::string mode = "idle";
     if (canfd) {
       mode = "canfd";
@@ -295,7 +305,9 @@ struct SimCore::Impl {
         }
       }
     }
+    qd = t > t_before ? Joints((q - q_before) / (t - t_before)) : Joints::Zero();
     q_t = t;
+    motion_mode = mode;
     log_if_changed(t, mode);
   }
 
@@ -361,6 +373,12 @@ struct SimCore::Impl {
       return std::nullopt;
     }
   }
+  // A motion target ("pose" or "pose_quat", in the work frame) as base_T_tool.
+  std::optional<Pose3d> parse_target_pose(const json& j) {
+    const auto work_T_tool = parse_pose(j, "pose");
+    if (!work_T_tool) return std::nullopt;
+    return Pose3d(cfg.info.base_T_work * *work_T_tool);
+  }
   std::optional<int> parse_v(const json& j) {
     try {
       const auto v = wirejson::get_int(j, "v", 1, 100);
@@ -410,7 +428,7 @@ struct SimCore::Impl {
   }
 
   void on_movel(const json& j, double t, std::uint64_t seq) {
-    const auto pose = parse_pose(j, "pose");
+    const auto pose = parse_target_pose(j);
     const auto v = parse_v(j);
     if (!pose || !v) return refuse_move("movel", t, seq, 0, Joints::Zero());
     if (queue.size() >= queue_depth()) return refuse_move("movel", t, seq, 0, Joints::Zero());
@@ -529,7 +547,7 @@ struct SimCore::Impl {
       if (!target) return;
       if (code == 0 && !within(*target)) code = 0x1002;
     } else {
-      const auto pose = parse_pose(j, "pose");
+      const auto pose = parse_target_pose(j);
       if (!pose) return;
       const IkOutcome ik =
           cfg.arm->inverse(*pose * flange_T_tool().inverse(), canfd ? canfd_target : q);
@@ -540,6 +558,7 @@ struct SimCore::Impl {
     if (code == 0) {
       arm_err = 0;
       sys_err = 0;
+      canfd_command = name;
       set_canfd_target(*target, follow_flag, t);
       ++counters.pass_through;
     } else {
@@ -597,6 +616,88 @@ struct SimCore::Impl {
                {"pose", wire::pose_to_wire(flange_T_tool())},
                {"payload", 0},
                {"position", std::array<int, 3>{0, 0, 0}}});
+  }
+
+  // ---- the controller's self-description, state and realtime push (sim_info.hpp) ----
+  siminfo::ArmSnapshot snapshot() const {
+    siminfo::ArmSnapshot s;
+    s.q = q;
+    s.qd = qd;
+    s.work_T_tool = tool_pose_wire();
+    s.arm_err = arm_err;
+    s.sys_err = sys_err;
+    s.status = arm_status();
+    return s;
+  }
+
+  // The realtime push's arm_current_status (udpConfig.md's values).
+  std::string arm_status() const {
+    if (canfd) {
+      if ((canfd_target - q).cwiseAbs().maxCoeff() <= 1e-12 && qd.isZero()) return "idle";
+      return canfd_command == "movep_canfd" ? "move_through_pose" : "move_through_joint";
+    }
+    if (queue.empty() || !queue.front().started) return "idle";
+    const Move& m = queue.front();
+    if (m.paused) return "pause";
+    if (m.prof.stop || m.discard) return "slow_stop";
+    return m.command == "movel" ? "move_L" : "move_J";
+  }
+
+  // get_arm_current_trajectory: the planned move running now (none / movej / movel) with the
+  // current joints (none, movej; 0.001°) or tool pose (movel; µm, mrad).
+  json current_trajectory() const {
+    const bool planned = !queue.empty() && queue.front().started;
+    const std::string type = planned ? queue.front().command : "none";
+    json j{{"state", "arm_current_trajectory"}, {"type", type}};
+    if (type == "movel") {
+      j["data"] = tool_pose_wire();
+    } else {
+      j["data"] = wire::joints_to_wire(q);
+    }
+    return j;
+  }
+
+  // The queries and settings of sim_info.hpp and the state queries beside them; false when
+  // `name` is none of them (or this generation does not answer it).
+  bool on_controller_query(const json& j, const std::string& name) {
+    if (name == "set_realtime_push") {
+      if (cfg.generation != 3) return false;
+      std::string why;
+      const auto p = siminfo::parse_realtime_push(j, push, peer_ip, why);
+      if (p) {
+        push = *p;
+      } else {
+        ++counters.bad_arguments;
+      }
+      reply(json{{"command", name}, {"state", p.has_value()}});
+      return true;
+    }
+    if (name == "set_install_pose") {
+      bool ok = true;
+      try {
+        const auto w = wirejson::get_int_array<3>(j, "pose");  // whole degrees
+        for (const auto v : w) ok = ok && std::abs(v) <= 360;
+        for (int i = 0; ok && i < 3; ++i) cfg.info.install_pose_deg[i] = double(w[std::size_t(i)]);
+      } catch (const wirejson::Fail&) {
+        ok = false;
+      }
+      if (!ok) ++counters.bad_arguments;
+      reply(json{{"command", name}, {"set_state", ok}});
+      return true;
+    }
+    if (name == "get_arm_current_trajectory") {
+      reply(current_trajectory());
+      return true;
+    }
+    if (name == "get_arm_all_state") {
+      reply(siminfo::all_state(cfg, snapshot()));
+      return true;
+    }
+    if (auto r = siminfo::answer_query(name, cfg, push)) {
+      reply(*r);
+      return true;
+    }
+    return false;
   }
 
   void handle(std::string_view text, double t, std::uint64_t seq, int injected) {
@@ -657,7 +758,7 @@ struct SimCore::Impl {
     } else if (name == "set_manual_tool_frame" || name == "set_change_tool_frame" ||
                name == "set_delete_tool_frame" || name == "get_current_tool_frame") {
       on_tool(j, name);
-    } else {
+    } else if (!on_controller_query(j, name)) {
       ++counters.unknown;  // undocumented: a real controller's answer is unknown (FACTS §6.2)
     }
   }
@@ -681,8 +782,10 @@ std::vector<std::string> SimCore::handle(std::string_view message, double t, std
 }
 
 std::vector<SimOutput> SimCore::handle_tagged(std::string_view message, double t, std::uint64_t seq,
-                                              int injected_error, std::string* command) {
+                                              int injected_error, std::string* command,
+                                              std::string_view peer_ip) {
   impl_->out.clear();
+  impl_->peer_ip = std::string(peer_ip);
   impl_->handle(message, t, seq, injected_error);
   if (command != nullptr) *command = impl_->last_command;
   return std::move(impl_->out);
@@ -696,6 +799,15 @@ std::vector<std::string> SimCore::advance(double t) {
 
 Joints SimCore::joints() const {
   return impl_->q;
+}
+Joints SimCore::joint_speeds() const {
+  return impl_->qd;
+}
+const RealtimePush& SimCore::realtime_push() const {
+  return impl_->push;
+}
+std::string SimCore::realtime_datagram() const {
+  return siminfo::realtime_datagram(impl_->cfg, impl_->push, impl_->snapshot()).dump();
 }
 Pose3d SimCore::base_T_flange() const {
   return impl_->cfg.arm->forward(impl_->q);

@@ -63,8 +63,9 @@ struct SimServer::Impl {
     double last_send_t = 0;
     bool stalled = false;
     double stall_until = 0;
-    double floor_t = 0;  // no message is handled before this (the previous one, a stall's end)
-    double empty_t = 0;  // when the socket was last seen without unread bytes
+    double floor_t = 0;   // no message is handled before this (the previous one, a stall's end)
+    double empty_t = 0;   // when the socket was last seen without unread bytes
+    std::string peer_ip;  // the client's address (set_realtime_push may aim at it)
     explicit Session(const FramingLimits& l) : splitter(l) {}
   };
 
@@ -85,6 +86,8 @@ struct SimServer::Impl {
   std::uint64_t msg_count = 0;
   bool held = false;  // the hold fault fired (once)
   std::vector<char> read_buf = std::vector<char>(64 * 1024);
+  int udp_fd = -1;         // the realtime push's socket, bound to the listening address
+  double next_push_t = 0;  // when the next datagram is due
 
   explicit Impl(SimConfig c) : cfg(c), faults(c.faults), core(std::move(c)) {
     detail::require(cfg.max_clients >= 1, "SimServer: max_clients must be >= 1");
@@ -253,7 +256,7 @@ struct SimServer::Impl {
     if (t_read - t >= kLateRead) ++core.counters().late_reads;
     if (p.ev.is_message()) {
       const int injected = k == faults.error_at ? faults.error_code : 0;
-      outs = core.handle_tagged(p.ev.text, t, k, injected, &command);
+      outs = core.handle_tagged(p.ev.text, t, k, injected, &command, s.peer_ip);
     } else {
       ++core.counters().framing_errors;
     }
@@ -342,6 +345,8 @@ struct SimServer::Impl {
       auto s = std::make_unique<Session>(limits(cfg));
       s->fd = fd;
       s->id = ++next_id;
+      char ip[INET_ADDRSTRLEN] = {};
+      if (::inet_ntop(AF_INET, &addr.sin_addr, ip, sizeof ip) != nullptr) s->peer_ip = ip;
       sock::set_nonblocking(fd);
       sock::set_nodelay(fd);
       sock::enable_rx_timestamps(fd);  // refused: read times (see arrival())
@@ -362,6 +367,37 @@ struct SimServer::Impl {
         s->floor_t = std::max(s->floor_t, t);
         process_events(*s, t);
       }
+    }
+  }
+
+  // The UDP realtime push (RealtimePush): while enabled and a client is connected, a datagram
+  // every period with the arm's state at t, to the configured address. A send that comes late
+  // (this thread ran late) is not made up: the next is one period after it.
+  void realtime_push(double t) {
+    std::string datagram;
+    sockaddr_in to{};
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      const RealtimePush& p = core.realtime_push();
+      if (udp_fd < 0 || !p.enable || open_count() == 0 ||
+          (faults.push_stop_after != 0 && core.counters().udp_pushes >= faults.push_stop_after)) {
+        next_push_t = t;
+        return;
+      }
+      if (t < next_push_t) return;
+      next_push_t = t - next_push_t >= p.period() ? t + p.period() : next_push_t + p.period();
+      to.sin_family = AF_INET;
+      to.sin_port = htons(p.port);
+      if (::inet_pton(AF_INET, p.ip.c_str(), &to.sin_addr) != 1) return;  // checked when set
+      datagram = core.realtime_datagram() + "\r\n";
+      const std::uint64_t k = ++core.counters().udp_pushes;
+      if (k == faults.push_truncate_at) datagram.resize(datagram.size() / 2);
+    }
+    const ssize_t w = ::sendto(udp_fd, datagram.data(), datagram.size(), MSG_DONTWAIT,
+                               reinterpret_cast<const sockaddr*>(&to), sizeof to);
+    if (w < 0) {
+      std::lock_guard<std::mutex> lock(mu);
+      ++core.counters().udp_errors;  // e.g. ECONNREFUSED after an ICMP: nobody listens yet
     }
   }
 
@@ -409,6 +445,7 @@ struct SimServer::Impl {
       for (auto& s : sessions) {
         if (s->fd >= 0 && !s->stalled && !flush(*s, t, false)) close_session(*s);
       }
+      realtime_push(t);
       sessions.erase(
           std::remove_if(sessions.begin(), sessions.end(), [](const auto& s) { return s->fd < 0; }),
           sessions.end());
@@ -447,6 +484,15 @@ Status SimServer::start(const std::string& host, std::uint16_t port) {
   ::getsockname(fd, reinterpret_cast<sockaddr*>(&bound), &len);
   impl_->bound_port = ntohs(bound.sin_port);
   impl_->listen_fd = fd;
+  // The push leaves from the address clients connect to (RealMan's SDK names the arm by the
+  // datagram's sender address).
+  impl_->udp_fd = ::socket(AF_INET, SOCK_DGRAM, 0);
+  sockaddr_in udp_addr = *addr;
+  udp_addr.sin_port = 0;
+  if (impl_->udp_fd >= 0 &&
+      ::bind(impl_->udp_fd, reinterpret_cast<const sockaddr*>(&udp_addr), sizeof udp_addr) != 0) {
+    sock::close_fd(impl_->udp_fd);  // no push; TCP still served
+  }
   impl_->t0 = std::chrono::steady_clock::now();
   impl_->running = true;
   impl_->thread = std::thread([this] { impl_->loop(); });
@@ -467,6 +513,7 @@ void SimServer::stop() {
   impl_->sessions.clear();
   impl_->open_clients = 0;
   sock::close_fd(impl_->listen_fd);
+  sock::close_fd(impl_->udp_fd);
   std::lock_guard<std::mutex> lock(impl_->mu);
   impl_->core.flush_logs();
 }

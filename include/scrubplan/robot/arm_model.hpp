@@ -6,9 +6,11 @@
 // other arms can supply their own implementation.
 #pragma once
 
+#include <array>
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "scrubplan/pose.hpp"
 #include "scrubplan/robot/wire.hpp"
@@ -34,6 +36,9 @@ class ArmModel {
   virtual Joints lower() const = 0;      ///< rad
   virtual Joints upper() const = 0;      ///< rad
   virtual Joints max_speed() const = 0;  ///< rad/s
+  /// The modified-DH table the controller reports (get_DH_data): per joint alpha_{i-1}, a_{i-1},
+  /// d_i, offset_i (rad, m, m, rad). Empty when the model has none.
+  virtual std::vector<std::array<double, 4>> mdh() const { return {}; }
 };
 
 enum class Rm65Variant { b, six_f };

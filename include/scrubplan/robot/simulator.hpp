@@ -77,6 +77,39 @@ struct SimFaults {
   /// the times the kernel received them (see SimServer).
   std::uint64_t hold_after_frame = 0;
   double hold_seconds = 0.0;
+  /// The realtime push: no datagram after the N-th (the push stops, TCP goes on).
+  std::uint64_t push_stop_after = 0;
+  /// The realtime push: datagram K is sent cut in half (a truncated datagram).
+  std::uint64_t push_truncate_at = 0;
+};
+
+/// The UDP realtime push (set_realtime_push / get_realtime_push; docs/PROTOCOL.md §3.4): every
+/// `cycle` × 5 ms, while enabled and a client is connected, SimServer sends the arm's state as
+/// one JSON datagram to ip:port. A client may only aim it at a loopback address or at its own
+/// address (a simulator must not be made to flood another host).
+struct RealtimePush {
+  bool enable = true;
+  int cycle = 1;              ///< × 5 ms, 1..100
+  std::uint16_t port = 8089;  ///< the controller's documented default
+  std::string ip = "127.0.0.1";
+  int force_coordinate = -1;       ///< as set; the simulated arm has no force sensor
+  bool joint_speed = true;         ///< custom.joint_speed: "joint_speed" in joint_status
+  bool arm_current_status = true;  ///< custom.arm_current_status
+  bool lift_state = false, expand_state = false, hand_state = false, aloha_state = false;
+  double period() const { return 0.005 * cycle; }  ///< s
+};
+
+/// What the simulated controller says about itself and its set-up at connect (docs/PROTOCOL.md
+/// §3.4). The work frame is the frame of every pose on the wire (arm state, movel, movep_canfd,
+/// the push's waypoint): base_T_work ≠ identity moves them, as on a real controller.
+struct SimControllerInfo {
+  std::string product_version;  ///< "" = the arm model's name (RM65-B, RM65-6F)
+  /// ctrl_info / plan_info "version": ≥ V1.6.7, the firmware whose "err" arrays RealMan's SDK
+  /// 1.1 reads (RM_API2 issues #3 and #6).
+  std::string controller_version = "V1.7.5";
+  std::string work_frame = "Base";
+  Pose3d base_T_work = Pose3d::Identity();
+  Eigen::Vector3d install_pose_deg = Eigen::Vector3d::Zero();  ///< set_install_pose x, y, z (°)
 };
 
 struct SimConfig {
@@ -101,6 +134,8 @@ struct SimConfig {
   bool keep_logs_in_memory = true;
   std::size_t max_log_records = 2000000;  ///< in-memory bound (oldest kept, later dropped)
   SimFaults faults;
+  RealtimePush realtime_push;
+  SimControllerInfo info;
 };
 
 /// One executed tick: time (s since start), mode ("movej", "movel", "canfd", "stop", "idle"),
@@ -147,9 +182,11 @@ struct SimCounters {
   std::uint64_t unknown = 0;         ///< unknown command names (no reply)
   std::uint64_t connections = 0;     ///< connections served (SimServer)
   std::uint64_t refused = 0;         ///< connections closed at once: max_clients were open
-  std::uint64_t pushes = 0;
-  std::uint64_t pass_through = 0;  ///< movej_canfd / movep_canfd frames accepted
-  std::uint64_t late_reads = 0;    ///< frames read ≥ 1 ms after the kernel received them
+  std::uint64_t pushes = 0;          ///< current_trajectory_state pushes (TCP)
+  std::uint64_t udp_pushes = 0;      ///< realtime-push datagrams sent (UDP)
+  std::uint64_t udp_errors = 0;      ///< datagrams the kernel refused (sendto failed)
+  std::uint64_t pass_through = 0;    ///< movej_canfd / movep_canfd frames accepted
+  std::uint64_t late_reads = 0;      ///< frames read ≥ 1 ms after the kernel received them
 };
 
 /// One output of SimCore::handle_tagged: a reply to the message handled, or a push
@@ -174,14 +211,21 @@ class SimCore {
   std::vector<std::string> handle(std::string_view message, double t, std::uint64_t seq = 0,
                                   int injected_error = 0);
   /// handle() with each output tagged as reply or push, in the same order; `command` (if not
-  /// null) gets the message's command name ("" when it has none).
+  /// null) gets the message's command name ("" when it has none). `peer_ip` is the sender's
+  /// address (set_realtime_push may aim the push at it; "" = loopback targets only).
   std::vector<SimOutput> handle_tagged(std::string_view message, double t, std::uint64_t seq = 0,
-                                       int injected_error = 0, std::string* command = nullptr);
+                                       int injected_error = 0, std::string* command = nullptr,
+                                       std::string_view peer_ip = {});
   /// Advances the arm to time t (s); returns the pushes (current_trajectory_state).
   std::vector<std::string> advance(double t);
 
   Joints joints() const;
+  Joints joint_speeds() const;  ///< rad/s over the last tick
   Pose3d base_T_flange() const;
+  /// The realtime push as configured now (SimConfig::realtime_push, then set_realtime_push).
+  const RealtimePush& realtime_push() const;
+  /// The push's datagram for the arm's state now (JSON, without the CRLF SimServer appends).
+  std::string realtime_datagram() const;
   int arm_error() const;
   bool moving() const;
   std::size_t queued() const;  ///< planned moves not yet finished (the running one included)

@@ -37,6 +37,13 @@ inline constexpr double kEulerUnit = 1e-3;
 inline constexpr double kQuatUnit = 1e-6;
 /// One wire unit of a payload (g) in kg.
 inline constexpr double kPayloadUnit = 1e-3;
+/// One wire unit of a joint speed limit (0.001 RPM, get_joint_max_speed) in rad/s; of a joint
+/// acceleration limit (0.001 RPM/s, get_joint_max_acc) in rad/s².
+inline constexpr double kJointSpeedUnit = 2.0 * kPi / 60.0 * 1e-3;
+inline constexpr double kJointAccelUnit = kJointSpeedUnit;
+/// One wire unit of the realtime push's joint_speed (0.01 RPM: RealMan's udpConfig and the
+/// SDK's rm_joint_status_t; a newer page says 0.02 RPM, docs/PROTOCOL.md §3.4) in rad/s.
+inline constexpr double kPushJointSpeedUnit = 2.0 * kPi / 60.0 * 1e-2;
 /// Wire integers must fit a signed 32-bit value (the controller's C structs use int).
 inline constexpr std::int64_t kMaxWire = 2147483647;
 
