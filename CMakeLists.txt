@@ -94,6 +94,7 @@ add_library(scrubplan_robot
   src/robot/protocol.cpp
   src/robot/arm_model.cpp
   src/robot/client.cpp
+  src/robot/controller_info.cpp
   src/robot/sim_core.cpp
   src/robot/sim_info.cpp
   src/robot/sim_server.cpp

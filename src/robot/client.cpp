@@ -300,6 +300,25 @@ bool Client::connected() const {
 const ClientOptions& Client::options() const {
   return impl_->opt;
 }
+void Client::set_generation(int generation) {
+  detail::require(generation == 2 || generation == 3,
+                  "robot::Client: generation must be 2 or 3, got ", generation);
+  impl_->opt.generation = generation;
+}
+std::optional<std::string> Client::local_address() const {
+  if (impl_->fd < 0) return std::nullopt;
+  sockaddr_in a{};
+  socklen_t len = sizeof a;
+  char ip[INET_ADDRSTRLEN] = {};
+  if (::getsockname(impl_->fd, reinterpret_cast<sockaddr*>(&a), &len) != 0 ||
+      ::inet_ntop(AF_INET, &a.sin_addr, ip, sizeof ip) == nullptr) {
+    return std::nullopt;
+  }
+  return std::string(ip);
+}
+std::optional<Endpoint> Client::endpoint() const {
+  return impl_->endpoint;
+}
 
 Result<Message> Client::request(const std::string& wire_text, const ReplyKey& key) {
   return impl_->request(wire_text, key);

@@ -315,6 +315,12 @@ Result<Message> decode_message(std::string_view text) {
       Ack a;
       a.command = command->get<std::string>();
       if (a.command.empty()) return fail("'command' is empty", text);  // no request has no name
+      // Query replies keyed by "command" whose booleans are data, not a result (docs/PROTOCOL.md
+      // §1: get_realtime_push's "enable"); the others carry none.
+      if (a.command == "get_realtime_push" || a.command == "get_DH_data" ||
+          a.command == "arm_software_info") {
+        return Message{OtherMessage{a.command, std::string(text)}};
+      }
       // The result key: the first boolean member (receive_state, arm_stop, set_state, state, …).
       for (auto it = j.begin(); it != j.end(); ++it) {
         if (it.value().is_boolean()) {

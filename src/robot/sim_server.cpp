@@ -279,6 +279,10 @@ struct SimServer::Impl {
       std::vector<SimOutput> outs = handle_one(s, p, k, t_read, t, command, hold);
       s.floor_t = t;
       if (is_motion_command(command)) motion_id = s.id;
+      if (!faults.ignore_command.empty() && command == faults.ignore_command) {
+        outs.erase(std::remove_if(outs.begin(), outs.end(), [](auto& o) { return !o.push; }),
+                   outs.end());
+      }
       if (k == faults.malformed_reply_at) {
         const auto reply = std::find_if(outs.begin(), outs.end(), [](auto& o) { return !o.push; });
         if (reply == outs.end()) {

@@ -103,6 +103,14 @@ class Client {
   void disconnect();
   bool connected() const;
   const ClientOptions& options() const;
+  /// Switches the pass-through handling to `generation` (2 or 3; read_controller_info() finds
+  /// it). @throws Error on another value.
+  void set_generation(int generation);
+  /// This host's address on the link as the controller sees it (the realtime push's target);
+  /// nullopt when not connected.
+  std::optional<std::string> local_address() const;
+  /// The endpoint of the last connect().
+  std::optional<Endpoint> endpoint() const;
 
   // ---- queries ----
   Result<ArmState> get_current_arm_state();

@@ -40,6 +40,7 @@
 
 #include "scrubplan/pose.hpp"
 #include "scrubplan/robot/arm_model.hpp"
+#include "scrubplan/robot/controller_info.hpp"
 #include "scrubplan/robot/endpoint.hpp"
 #include "scrubplan/robot/status.hpp"
 #include "scrubplan/robot/wire.hpp"
@@ -77,27 +78,20 @@ struct SimFaults {
   /// the times the kernel received them (see SimServer).
   std::uint64_t hold_after_frame = 0;
   double hold_seconds = 0.0;
+  /// Messages with this command get no reply (a controller that does not know it, e.g. older
+  /// firmware); "" none.
+  std::string ignore_command;
   /// The realtime push: no datagram after the N-th (the push stops, TCP goes on).
   std::uint64_t push_stop_after = 0;
   /// The realtime push: datagram K is sent cut in half (a truncated datagram).
   std::uint64_t push_truncate_at = 0;
 };
 
-/// The UDP realtime push (set_realtime_push / get_realtime_push; docs/PROTOCOL.md §3.4): every
-/// `cycle` × 5 ms, while enabled and a client is connected, SimServer sends the arm's state as
-/// one JSON datagram to ip:port. A client may only aim it at a loopback address or at its own
-/// address (a simulator must not be made to flood another host).
-struct RealtimePush {
-  bool enable = true;
-  int cycle = 1;              ///< × 5 ms, 1..100
-  std::uint16_t port = 8089;  ///< the controller's documented default
-  std::string ip = "127.0.0.1";
-  int force_coordinate = -1;       ///< as set; the simulated arm has no force sensor
-  bool joint_speed = true;         ///< custom.joint_speed: "joint_speed" in joint_status
-  bool arm_current_status = true;  ///< custom.arm_current_status
-  bool lift_state = false, expand_state = false, hand_state = false, aloha_state = false;
-  double period() const { return 0.005 * cycle; }  ///< s
-};
+/// The simulator's UDP realtime push (set_realtime_push / get_realtime_push; docs/PROTOCOL.md
+/// §3.4): every `cycle` × 5 ms, while enabled and a client is connected, SimServer sends the
+/// arm's state as one JSON datagram to ip:port. A client may only aim it at a loopback address
+/// or at its own address (a simulator must not be made to flood another host).
+using RealtimePush = RealtimePushConfig;
 
 /// What the simulated controller says about itself and its set-up at connect (docs/PROTOCOL.md
 /// §3.4). The work frame is the frame of every pose on the wire (arm state, movel, movep_canfd,
