@@ -156,6 +156,8 @@ int main(int argc, char** argv) {
                  "UDP realtime push: period in units of 5 ms (1..100)")
       ->check(count_in(1, 100))
       ->capture_default_str();
+  app.add_option("--drop-on-command", cfg.faults.drop_on_command,
+                 "fault: close the link after the first message with this command (e.g. movej)");
   app.add_option("--ignore-command", cfg.faults.ignore_command,
                  "fault: never answer this command (a controller that does not know it)");
   app.add_option("--push-stop-after", cfg.faults.push_stop_after,

@@ -32,6 +32,7 @@
 #include "scrubplan/clearance.hpp"
 #include "scrubplan/realtime_memory.hpp"
 #include "scrubplan/robot/client.hpp"
+#include "scrubplan/robot/controller_info.hpp"
 #include "scrubplan/robot/simulator.hpp"
 #include "scrubplan/robot/stream_sink.hpp"
 #include "scrubplan/segmented_plan.hpp"
@@ -103,6 +104,75 @@ Baseline plan_everything_first(const PlanCli& c, const Frame& frame,
   return b;
 }
 
+// What the controller said at connect (robot/controller_info.hpp), printed, and applied to the
+// run: the generation (unless forced), the tighter joint limits, the work frame (refused unless
+// --camera-in-work-frame applies it to base_T_camera), the tool frame (set on request).
+struct ControllerSetup {
+  std::string generation = "auto";
+  bool camera_in_work_frame = false;
+  std::string tool_frame;  // set_manual_tool_frame + change_tool_frame to this name ("" no)
+};
+
+scrubplan::robot::ControllerInfo check_controller(scrubplan::robot::Client& client,
+                                                  const ControllerSetup& setup, PlanCli& c,
+                                                  scrubplan::Arm<double>& arm) {
+  namespace robot = scrubplan::robot;
+  auto r = robot::read_controller_info(client);
+  if (!r.ok()) throw robot::Status(r.status());
+  robot::ControllerInfo info = std::move(r).value();
+  std::printf("  controller %s %s, generation %d%s; work frame '%s', tool frame '%s', installed "
+              "at %g, %g, %g deg\n",
+              info.product.empty() ? "(model not named)" : info.product.c_str(),
+              info.controller_version.c_str(), info.generation,
+              setup.generation == "auto" ? " (found)" : "", info.work_frame.c_str(),
+              info.tool.name.c_str(), info.install_pose_deg[0], info.install_pose_deg[1],
+              info.install_pose_deg[2]);
+  if (setup.generation != "auto" && std::stoi(setup.generation) != info.generation) {
+    std::printf("  generation          --generation %s overrides the controller's %d\n",
+                setup.generation.c_str(), info.generation);
+    client.set_generation(std::stoi(setup.generation));
+  }
+  const auto& L = arm.limits();
+  const auto t = robot::tighter_limits(Joints(L.lower), Joints(L.upper), Joints(L.max_speed), info);
+  for (const auto& d : t.differences) std::printf("  limits differ       %s\n", d.c_str());
+  if (!t.differences.empty()) {
+    Eigen::VectorXd accel = L.max_accel;
+    if (info.max_accel) accel = accel.cwiseMin(Eigen::VectorXd(*info.max_accel));
+    arm = arm.with_limits({Eigen::VectorXd(t.lower), Eigen::VectorXd(t.upper),
+                           Eigen::VectorXd(t.max_speed), accel});
+    std::printf("  limits              planning within the tighter of the model's and the "
+                "controller's\n");
+  }
+  if (!info.work_frame_is_base()) {
+    if (!setup.camera_in_work_frame) {
+      throw BadInput{"the controller's work frame '" + info.work_frame +
+                     "' is not its base frame: scrubplan plans in the base frame; select the "
+                     "base work frame on the controller, or pass --camera-in-work-frame if "
+                     "--base-T-camera is given in '" + info.work_frame + "'"};
+    }
+    c.o.base_T_camera = info.base_T_work * c.o.base_T_camera;
+    std::printf("  work frame          base_T_camera = base_T_work('%s') * the given pose\n",
+                info.work_frame.c_str());
+  }
+  const auto& tool = c.o.frames.flange_T_tool;
+  if (!setup.tool_frame.empty()) {
+    if (auto s = client.set_manual_tool_frame(setup.tool_frame, tool, 0.0, Eigen::Vector3d::Zero());
+        !s.ok()) {
+      throw s;
+    }
+    if (auto s = client.change_tool_frame(setup.tool_frame); !s.ok()) throw s;
+    std::printf("  tool frame          '%s' set to the brush (%.4f m along the flange z)\n",
+                setup.tool_frame.c_str(), tool.translation().z());
+  } else if ((info.tool.flange_T_tool.translation() - tool.translation()).norm() > 1e-3) {
+    std::printf("  tool frame          the controller's '%s' is %.4f m from the flange, the brush "
+                "%.4f m: the arm's reported poses are of its tool (joints are streamed, so the "
+                "motion is not affected; --set-tool-frame NAME sets the brush)\n",
+                info.tool.name.c_str(), info.tool.flange_T_tool.translation().norm(),
+                tool.translation().norm());
+  }
+  return info;
+}
+
 int run(int argc, char** argv) {
   CLI::App app{
       "scrubplan-run: plan the scrubbing of a back segment by segment and stream the joint\n"
@@ -110,7 +180,8 @@ int run(int argc, char** argv) {
       "is planned. Units: m, rad, s (ms and deg where an option says so)."};
   PlanCli c;
   std::string camera = "virtual", robot_text, arm_spec = "rm65-b", sim_log;
-  int generation = 3, move_v = 20, rt_priority = 50;
+  int move_v = 20, rt_priority = 50;
+  ControllerSetup setup;
   bool dry_run = false, compare = true;
   std::size_t segment_points = 16, segment_overlap = 4, start_after = 1;
   app.add_option("--camera", camera,
@@ -119,8 +190,16 @@ int run(int argc, char** argv) {
   add_plan_options(app, c);
   app.add_option("--robot", robot_text, "the controller: HOST:PORT (e.g. 127.0.0.1:8080)");
   app.add_option("--arm", arm_spec, "arm model for planning: rm65-b (default), rm65-6f, URDF");
-  app.add_option("--generation", generation, "controller generation: 2 (a reply per frame), 3")
-      ->check(CLI::IsMember({2, 3}));
+  app.add_option("--generation", setup.generation,
+                 "controller generation: auto (default: from its software info), 2 (a reply per "
+                 "frame), 3")
+      ->check(CLI::IsMember({"auto", "2", "3"}));
+  app.add_flag("--camera-in-work-frame", setup.camera_in_work_frame,
+               "--base-T-camera is given in the controller's current work frame (applied: "
+               "base_T_work * it); without it a work frame other than the base is refused");
+  app.add_option("--set-tool-frame", setup.tool_frame,
+                 "set and select a controller tool frame of this name (at most 10 characters) "
+                 "for the brush (its reported poses are then the brush tip's)");
   add_motion_options(app, c, "");
   app.add_option("--segment-points", segment_points, "data points per segment N (default 16)")
       ->check(CLI::Range(4, 100000));
@@ -170,8 +249,29 @@ int run(int argc, char** argv) {
   if (c.normals == "dense" && !c.o.intrinsics) {
     c.o.intrinsics = scrubplan::estimate_intrinsics(frame.cloud);
   }
-  const auto arm = make_arm(arm_spec);
+  auto arm = make_arm(arm_spec);
   if (arm.dof() != 6) throw BadInput{arm.name() + ": the RM-65 link streams 6 joints"};
+  // ---- the controller: connected and read before planning (its limits and frames apply) ----
+  std::optional<scrubplan::robot::Client> client;
+  std::optional<scrubplan::robot::ControllerInfo> info;
+  if (!dry_run) {
+    scrubplan::robot::ClientOptions co;
+    co.generation = setup.generation == "2" ? 2 : 3;
+    co.reply_timeout = std::chrono::milliseconds(500);
+    client.emplace(co);
+    if (const auto s = client->connect(*endpoint); !s.ok()) {
+      std::fprintf(stderr, "scrubplan-run: link failed: --robot %s: %s (nothing was sent)\n",
+                   robot_text.c_str(), s.describe().c_str());
+      return 4;
+    }
+    try {
+      info = check_controller(*client, setup, c, arm);
+    } catch (const scrubplan::robot::Status& s) {
+      std::fprintf(stderr, "scrubplan-run: controller: %s (nothing was sent)\n",
+                   s.describe().c_str());
+      return 4;
+    }
+  }
   const auto to = timing_options(c);
   std::printf("scrubplan-run  %s%s\n", frame.description.c_str(),
               frame.depth ? " (planned from the 16-bit depth image itself)" : "");
@@ -242,15 +342,6 @@ int run(int argc, char** argv) {
       t_run = std::chrono::steady_clock::now();
       rep = stream.run(produce);
     } else {
-      scrubplan::robot::ClientOptions co;
-      co.generation = generation;
-      co.reply_timeout = std::chrono::milliseconds(500);
-      scrubplan::robot::Client client(co);
-      if (const auto s = client.connect(*endpoint); !s.ok()) {
-        std::fprintf(stderr, "scrubplan-run: link failed: --robot %s: %s (nothing was sent)\n",
-                     robot_text.c_str(), s.describe().c_str());
-        return 4;
-      }
       scrubplan::robot::StreamSinkOptions ko;
       ko.move_to_start_v = move_v;
       ko.max_joint_speed = Joints(arm.limits().max_speed);  // the move's timeout from its duration
@@ -281,7 +372,7 @@ int run(int argc, char** argv) {
           return chk.message;
         };
       }
-      scrubplan::robot::ClientSink sink(client, ko);
+      scrubplan::robot::ClientSink sink(*client, ko);
       scrubplan::StreamOptions so;
       so.period = to.period;
       so.start_after = start_after;
@@ -318,7 +409,7 @@ int run(int argc, char** argv) {
       done.store(true);
       monitor.join();
       stop_q = sink.stop_joints();
-      client.disconnect();  // the simulator flushes its log
+      client->disconnect();  // the simulator flushes its log
     }
     const double wall_s = seconds_since(t_start);
 

@@ -568,9 +568,9 @@ if(TARGET scrubplan-run AND TARGET rm65-sim)
   scrubplan_loopback_test(app.run.loopback_drop 4 "--generation|2|--drop-after|300"
     "-DARGS=--robot|127.0.0.1:@PORT@|--generation|2|${_short}|--lines|2|--move-v|50"
     "-DEXPECT_STDERR=stream sink failed: .*slow stop (confirmed|sent, unconfirmed); last acknowledged setpoint [0-9]+ of [0-9]+ sent")
-  # The link dropped during the move to the start (message 1: the joints read, 2: the movej):
-  # the run reconnects, slow-stops and names where the arm came to rest (issue 21).
-  scrubplan_loopback_test(app.run.loopback_drop_move 4 "--drop-after|2"
+  # The link dropped during the move to the start (after the first movej): the run reconnects,
+  # slow-stops and names where the arm came to rest (issue 21).
+  scrubplan_loopback_test(app.run.loopback_drop_move 4 "--drop-on-command|movej"
     "-DARGS=--robot|127.0.0.1:@PORT@|${_short}|--lines|2|--move-v|50|--no-compare"
     "-DEXPECT_STDERR=stream sink failed: disconnected: the controller closed the link; slow stop confirmed; last acknowledged setpoint none of 0 sent.*the arm stopped at q = ")
   # Ctrl-C during a slow move to the start (v = 1 %: tens of seconds) stops the arm at once.

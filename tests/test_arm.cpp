@@ -69,6 +69,38 @@ TEST_CASE("RM-65 arm: limits with accelerations 1.5 x speed, IK continuing the p
   CHECK(arm.inverse_all(far).empty());
 }
 
+TEST_CASE("RM-65 arm with narrower limits: no IK solution outside them") {
+  const auto arm = scrubplan::Arm<double>::from_rm65(scrubplan::rm65::rm65_b());
+  auto L = arm.limits();
+  L.lower[0] = -0.5;  // joint 1 within ±0.5 rad (a controller's tighter range)
+  L.upper[0] = 0.5;
+  L.max_speed[4] = 1.0;
+  const auto narrow = arm.with_limits(L);
+  CHECK(narrow.limits().upper[0] == 0.5);
+  CHECK(narrow.limits().max_speed[4] == 1.0);
+  std::mt19937 rng(5);
+  int outside = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    const Eigen::VectorXd q = random_q(arm.limits(), rng, 0.8);
+    const auto T = arm.forward(q);
+    for (const auto& s : narrow.inverse_all(T)) {  // every candidate within the narrow range
+      CHECK(std::abs(s[0]) <= 0.5 + 1e-12);
+      CHECK(pose_gap(narrow.forward(s), T) <= 1e-9);
+    }
+    if (std::abs(q[0]) > 0.5) {
+      ++outside;
+      const auto wide = arm.inverse_all(T);
+      std::size_t inside = 0;
+      for (const auto& s : wide) inside += std::abs(s[0]) <= 0.5 ? 1 : 0;
+      CHECK(narrow.inverse_all(T).size() == inside);
+    }
+  }
+  CHECK(outside > 50);
+  auto bad = L;
+  bad.lower[2] = bad.upper[2];
+  CHECK_THROWS_AS(arm.with_limits(bad), scrubplan::Error);
+}
+
 TEST_CASE("chain arm: DLS from the previous joints and from no reference") {
   const auto model = scrubplan::rm65::rm65_b();
   const auto arm = scrubplan::Arm<double>::from_chain("RM-65-B (MDH chain)", model.chain());

@@ -85,6 +85,25 @@ class Arm {
     return a;
   }
 
+  /// This arm with narrower limits (e.g. the tighter of the model's and a controller's,
+  /// robot::tighter_limits): the planner, the timing and (RM-65) the closed-form IK's branch
+  /// choice all use them. A chain's DLS IK keeps its chain's own limits.
+  /// @throws Error if `limits` are malformed (ArmLimits::check) or of another size.
+  Arm with_limits(const ArmLimits<Scalar>& limits) const {
+    limits.check();
+    detail::require(limits.dof() == dof(), "Arm::with_limits: need ", dof(), " joints, got ",
+                    limits.dof());
+    Arm a = *this;
+    a.limits_ = limits;
+    if (const auto* m = std::get_if<rm65::Model<Scalar>>(&model_)) {
+      a.model_ = rm65::Model<Scalar>(m->name(), m->d1(), m->a2(), m->d4(), m->d6(),
+                                     rm65::Joints<Scalar>(limits.lower),
+                                     rm65::Joints<Scalar>(limits.upper),
+                                     rm65::Joints<Scalar>(limits.max_speed));
+    }
+    return a;
+  }
+
   const std::string& name() const { return name_; }
   Eigen::Index dof() const { return limits_.dof(); }
   const ArmLimits<Scalar>& limits() const { return limits_; }

@@ -294,7 +294,9 @@ struct SimServer::Impl {
       route(&s, std::move(outs), t);
       Session* m = motion_session();
       Session& target = m != nullptr ? *m : s;
-      if (faults.drop_after != 0 && k == faults.drop_after) {
+      const bool drop_here = !faults.drop_on_command.empty() && command == faults.drop_on_command;
+      if (drop_here) faults.drop_on_command.clear();  // once
+      if ((faults.drop_after != 0 && k == faults.drop_after) || drop_here) {
         flush(target, t, true);
         close_session(target);
         continue;

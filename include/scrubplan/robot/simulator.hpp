@@ -81,6 +81,9 @@ struct SimFaults {
   /// Messages with this command get no reply (a controller that does not know it, e.g. older
   /// firmware); "" none.
   std::string ignore_command;
+  /// Close the link after handling the first message with this command (its replies sent), as
+  /// drop_after does at a message number; "" none.
+  std::string drop_on_command;
   /// The realtime push: no datagram after the N-th (the push stops, TCP goes on).
   std::uint64_t push_stop_after = 0;
   /// The realtime push: datagram K is sent cut in half (a truncated datagram).
