@@ -92,6 +92,7 @@ find_package(Threads REQUIRED)
 add_library(scrubplan_robot
   src/robot/framing.cpp
   src/robot/protocol.cpp
+  src/robot/realtime_push.cpp
   src/robot/arm_model.cpp
   src/robot/client.cpp
   src/robot/sim_core.cpp

@@ -8,7 +8,8 @@ target_link_libraries(scrubplan_test_main PUBLIC Catch2::Catch2)
 # get the label `threads` beside `unit`, and the target scrubplan_threaded_tests builds whichever
 # of them are added (a name not added yet costs nothing): the tsan preset builds only that target
 # and runs only that label.
-set(SCRUBPLAN_THREADED_TESTS test_robot_client test_rm65_sim test_rm65_sim_sdk test_streaming)
+set(SCRUBPLAN_THREADED_TESTS test_robot_client test_rm65_sim test_rm65_sim_sdk test_realtime_push
+  test_streaming)
 add_custom_target(scrubplan_threaded_tests)
 
 # One test executable per public header (STYLE.md §12).
@@ -401,6 +402,7 @@ target_link_libraries(test_rm65 PRIVATE scrubplan::io)
 scrubplan_add_test(test_robot_protocol scrubplan::robot nlohmann_json::nlohmann_json)
 scrubplan_add_test(test_rm65_sim scrubplan::robot)
 scrubplan_add_test(test_rm65_sim_sdk scrubplan::robot nlohmann_json::nlohmann_json)
+scrubplan_add_test(test_realtime_push scrubplan::robot nlohmann_json::nlohmann_json)
 target_compile_definitions(test_rm65_sim PRIVATE SCRUBPLAN_TEST_TMPDIR="${CMAKE_CURRENT_BINARY_DIR}")
 scrubplan_add_test(test_robot_client scrubplan::robot)
 if(TARGET rm65-sim)
