@@ -3,7 +3,7 @@
 // A 3rd-generation controller (and rm65-sim) sends, every `cycle` × 5 ms while a TCP client is
 // connected, one datagram of compact JSON + "\r\n" from the address the clients connect to, to
 // the configured ip:port (default 8089; get_realtime_push / set_realtime_push). RealMan's
-// documented shape (docs/PROTOCOL.md, "The realtime push"):
+// documented shape (docs/PROTOCOL.md §2, "The realtime push receiver"):
 //   {"state":"realtime_arm_joint_state",
 //    "joint_status":{"joint_position":[6 × 0.001°], "joint_speed":[6 × 0.01 RPM] (optional),
 //                    "joint_err_code":[6], "joint_current":[0.001 mA], …},
