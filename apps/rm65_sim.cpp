@@ -168,7 +168,7 @@ int main(int argc, char** argv) {
       ->check(message_no);
   app.add_option("--work-frame", work_frame,
                  "the current work frame as x,y,z (m),roll,pitch,yaw (rad) in the base frame: "
-                 "every pose on the wire is in it (default: the base)")
+                 "every pose on the wire is in it (named work1; default: the base, named Base)")
       ->expected(6)
       ->delimiter(',')
       ->check(number_in(-10, 10));
@@ -229,6 +229,7 @@ int main(int argc, char** argv) {
     scrubplan::XyzRpy<double> v;
     for (int i = 0; i < 6; ++i) v[i] = work_frame[static_cast<std::size_t>(i)];
     cfg.info.base_T_work = scrubplan::pose_from_xyz_rpy<double>(v);
+    cfg.info.work_frame = "work1";
   }
   if (install_deg.size() == 3) {
     for (int i = 0; i < 3; ++i) {

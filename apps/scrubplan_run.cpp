@@ -33,6 +33,7 @@
 #include "scrubplan/realtime_memory.hpp"
 #include "scrubplan/robot/client.hpp"
 #include "scrubplan/robot/controller_info.hpp"
+#include "scrubplan/robot/realtime_push.hpp"
 #include "scrubplan/robot/simulator.hpp"
 #include "scrubplan/robot/stream_sink.hpp"
 #include "scrubplan/segmented_plan.hpp"
@@ -120,13 +121,13 @@ scrubplan::robot::ControllerInfo check_controller(scrubplan::robot::Client& clie
   auto r = robot::read_controller_info(client);
   if (!r.ok()) throw robot::Status(r.status());
   robot::ControllerInfo info = std::move(r).value();
-  std::printf("  controller %s %s, generation %d%s; work frame '%s', tool frame '%s', installed "
-              "at %g, %g, %g deg\n",
-              info.product.empty() ? "(model not named)" : info.product.c_str(),
-              info.controller_version.c_str(), info.generation,
-              setup.generation == "auto" ? " (found)" : "", info.work_frame.c_str(),
-              info.tool.name.c_str(), info.install_pose_deg[0], info.install_pose_deg[1],
-              info.install_pose_deg[2]);
+  std::printf(
+      "  controller %s %s, generation %d%s; work frame '%s', tool frame '%s', installed "
+      "at %g, %g, %g deg\n",
+      info.product.empty() ? "(model not named)" : info.product.c_str(),
+      info.controller_version.c_str(), info.generation,
+      setup.generation == "auto" ? " (found)" : "", info.work_frame.c_str(), info.tool.name.c_str(),
+      info.install_pose_deg[0], info.install_pose_deg[1], info.install_pose_deg[2]);
   if (setup.generation != "auto" && std::stoi(setup.generation) != info.generation) {
     std::printf("  generation          --generation %s overrides the controller's %d\n",
                 setup.generation.c_str(), info.generation);
@@ -138,17 +139,19 @@ scrubplan::robot::ControllerInfo check_controller(scrubplan::robot::Client& clie
   if (!t.differences.empty()) {
     Eigen::VectorXd accel = L.max_accel;
     if (info.max_accel) accel = accel.cwiseMin(Eigen::VectorXd(*info.max_accel));
-    arm = arm.with_limits({Eigen::VectorXd(t.lower), Eigen::VectorXd(t.upper),
-                           Eigen::VectorXd(t.max_speed), accel});
-    std::printf("  limits              planning within the tighter of the model's and the "
-                "controller's\n");
+    arm = arm.with_limits(
+        {Eigen::VectorXd(t.lower), Eigen::VectorXd(t.upper), Eigen::VectorXd(t.max_speed), accel});
+    std::printf(
+        "  limits              planning within the tighter of the model's and the "
+        "controller's\n");
   }
   if (!info.work_frame_is_base()) {
     if (!setup.camera_in_work_frame) {
       throw BadInput{"the controller's work frame '" + info.work_frame +
                      "' is not its base frame: scrubplan plans in the base frame; select the "
                      "base work frame on the controller, or pass --camera-in-work-frame if "
-                     "--base-T-camera is given in '" + info.work_frame + "'"};
+                     "--base-T-camera is given in '" +
+                     info.work_frame + "'"};
     }
     c.o.base_T_camera = info.base_T_work * c.o.base_T_camera;
     std::printf("  work frame          base_T_camera = base_T_work('%s') * the given pose\n",
@@ -164,13 +167,66 @@ scrubplan::robot::ControllerInfo check_controller(scrubplan::robot::Client& clie
     std::printf("  tool frame          '%s' set to the brush (%.4f m along the flange z)\n",
                 setup.tool_frame.c_str(), tool.translation().z());
   } else if ((info.tool.flange_T_tool.translation() - tool.translation()).norm() > 1e-3) {
-    std::printf("  tool frame          the controller's '%s' is %.4f m from the flange, the brush "
-                "%.4f m: the arm's reported poses are of its tool (joints are streamed, so the "
-                "motion is not affected; --set-tool-frame NAME sets the brush)\n",
-                info.tool.name.c_str(), info.tool.flange_T_tool.translation().norm(),
-                tool.translation().norm());
+    std::printf(
+        "  tool frame          the controller's '%s' is %.4f m from the flange, the brush "
+        "%.4f m: the arm's reported poses are of its tool (joints are streamed, so the "
+        "motion is not affected; --set-tool-frame NAME sets the brush)\n",
+        info.tool.name.c_str(), info.tool.flange_T_tool.translation().norm(),
+        tool.translation().norm());
   }
   return info;
+}
+
+// The realtime push aimed at a receiver on this host (an ephemeral port), every 5 ms; nullopt
+// and `why` when it cannot be (the run then watches the arm by state polling only).
+std::optional<scrubplan::robot::RealtimeReceiver> aim_push(scrubplan::robot::Client& client,
+                                                           const scrubplan::robot::Endpoint& ep,
+                                                           std::string& why) {
+  namespace robot = scrubplan::robot;
+  const auto local = client.local_address();
+  if (!local) {
+    why = "this host's address on the link is unknown";
+    return std::nullopt;
+  }
+  auto rx = robot::RealtimeReceiver::open(*local, 0, ep.host);
+  if (!rx.ok()) {
+    why = rx.status().describe();
+    return std::nullopt;
+  }
+  if (const auto s = robot::set_realtime_push(client, *local, rx.value().port(), 1); !s.ok()) {
+    why = s.describe();
+    return std::nullopt;
+  }
+  return std::move(rx).value();
+}
+
+// The tracking error from the realtime push's executed joints (the live figure, on a real arm
+// as in the simulator): every datagram from the first pass-through frame on, its receive time on
+// the planned setpoints' clock.
+struct LiveTracking {
+  scrubplan::PathDeviation<double> path;
+  scrubplan::TimeAlignedDeviation<double> timed;
+  std::size_t samples = 0;
+};
+std::optional<LiveTracking> live_tracking(const scrubplan::robot::RealtimeReceiver& push,
+                                          std::chrono::steady_clock::time_point first_frame,
+                                          const scrubplan::Arm<double>& arm,
+                                          const scrubplan::Pose3d& tool,
+                                          const std::vector<Joints>& planned_q, double period) {
+  std::vector<Joints> q;
+  std::vector<double> t;
+  for (const auto& s : push.log()) {
+    if (s.received < first_frame) continue;
+    q.push_back(s.q);
+    t.push_back(std::chrono::duration<double>(s.received - first_frame).count());
+  }
+  if (q.empty() || planned_q.empty()) return std::nullopt;
+  const auto forward = [&arm](const auto& x) { return arm.forward(x); };
+  scrubplan::TimeAlignOptions ao;
+  ao.clock_offset = 0.0;  // received times are on the sink's clock: setpoint k at k · period
+  return LiveTracking{
+      scrubplan::tcp_path_deviation(forward, tool, planned_q, q),
+      scrubplan::tcp_time_aligned_deviation(forward, tool, planned_q, period, t, q, ao), q.size()};
 }
 
 int run(int argc, char** argv) {
@@ -182,6 +238,8 @@ int run(int argc, char** argv) {
   std::string camera = "virtual", robot_text, arm_spec = "rm65-b", sim_log;
   int move_v = 20, rt_priority = 50;
   ControllerSetup setup;
+  bool use_push = true;
+  int push_timeout_ms = 200;
   bool dry_run = false, compare = true;
   std::size_t segment_points = 16, segment_overlap = 4, start_after = 1;
   app.add_option("--camera", camera,
@@ -197,6 +255,12 @@ int run(int argc, char** argv) {
   app.add_flag("--camera-in-work-frame", setup.camera_in_work_frame,
                "--base-T-camera is given in the controller's current work frame (applied: "
                "base_T_work * it); without it a work frame other than the base is refused");
+  app.add_flag("!--no-push", use_push,
+               "do not use the controller's UDP realtime push (3rd generation): no live tracking "
+               "error, no push watchdog; the arm is watched by state polling only");
+  app.add_option("--push-timeout-ms", push_timeout_ms,
+                 "a realtime push silent this long is a fault: slow stop (default 200)")
+      ->check(CLI::Range(20, 10000));
   app.add_option("--set-tool-frame", setup.tool_frame,
                  "set and select a controller tool frame of this name (at most 10 characters) "
                  "for the brush (its reported poses are then the brush tip's)");
@@ -272,6 +336,20 @@ int run(int argc, char** argv) {
       return 4;
     }
   }
+  // ---- the realtime push: the arm's live state every 5 ms (3rd generation) ----
+  std::optional<scrubplan::robot::RealtimeReceiver> rt_push;
+  if (info && client->options().generation == 3 && use_push) {
+    std::string why;
+    rt_push = aim_push(*client, *endpoint, why);
+    if (rt_push) {
+      std::printf(
+          "  realtime push       to %s:%u every 5 ms: live tracking, silent %d ms = fault\n",
+          client->local_address()->c_str(), unsigned(rt_push->port()), push_timeout_ms);
+    } else {
+      std::printf("  realtime push       not used (%s): the arm watched by state polling only\n",
+                  why.c_str());
+    }
+  }
   const auto to = timing_options(c);
   std::printf("scrubplan-run  %s%s\n", frame.description.c_str(),
               frame.depth ? " (planned from the 16-bit depth image itself)" : "");
@@ -333,6 +411,7 @@ int run(int argc, char** argv) {
 
     scrubplan::StreamReport rep;
     std::optional<Joints> stop_q;
+    std::optional<LiveTracking> live;
     if (dry_run) {
       // Plan only: the producer into a sink that takes every setpoint at once.
       scrubplan::NullSink<Joints> null;
@@ -372,6 +451,8 @@ int run(int argc, char** argv) {
           return chk.message;
         };
       }
+      ko.realtime = rt_push ? &*rt_push : nullptr;
+      ko.push_timeout = std::chrono::milliseconds(push_timeout_ms);
       scrubplan::robot::ClientSink sink(*client, ko);
       scrubplan::StreamOptions so;
       so.period = to.period;
@@ -409,6 +490,17 @@ int run(int argc, char** argv) {
       done.store(true);
       monitor.join();
       stop_q = sink.stop_joints();
+      if (rt_push) {
+        rt_push->poll(std::chrono::milliseconds(20));  // the last datagrams
+        if (sink.first_frame_time()) {
+          live = live_tracking(*rt_push, *sink.first_frame_time(), arm, tool, planned_q, to.period);
+        }
+        // The controller's push as it was before the run (best effort).
+        if (client->connected() && info->push && info->push->port != 0 && info->push->cycle >= 1 &&
+            info->push->cycle <= 100) {
+          (void)scrubplan::robot::set_realtime_push(*client, *info->push);
+        }
+      }
       client->disconnect();  // the simulator flushes its log
     }
     const double wall_s = seconds_since(t_start);
@@ -478,6 +570,18 @@ int run(int argc, char** argv) {
             "  tracking            TCP vs planned path: max %.4f mm, mean %.4f mm (%zu "
             "executed ticks)\n",
             tracking->max * 1e3, tracking->mean * 1e3, exec_rows);
+      }
+      if (live) {
+        std::printf(
+            "  live tracking       from the realtime push (%zu datagrams): TCP vs planned path "
+            "max %.4f mm, mean %.4f mm; vs the setpoint of the same instant max %.4f mm, lag "
+            "%.2f ms, max %.4f mm with the lag removed\n",
+            live->samples, live->path.max * 1e3, live->path.mean * 1e3, live->timed.max * 1e3,
+            live->timed.lag * 1e3, live->timed.max_lag_removed * 1e3);
+      }
+      if (live && tracking) {
+        std::printf("  cross-check         push vs simulator log: path max differs by %.4f mm\n",
+                    std::abs(live->path.max - tracking->max) * 1e3);
       }
       if (timed) {
         std::printf(

@@ -9,7 +9,7 @@ target_link_libraries(scrubplan_test_main PUBLIC Catch2::Catch2)
 # of them are added (a name not added yet costs nothing): the tsan preset builds only that target
 # and runs only that label.
 set(SCRUBPLAN_THREADED_TESTS test_robot_client test_controller_info test_rm65_sim test_rm65_sim_sdk
-  test_realtime_push  test_streaming)
+  test_realtime_push test_streaming)
 add_custom_target(scrubplan_threaded_tests)
 
 # One test executable per public header (STYLE.md §12).
@@ -564,10 +564,19 @@ if(TARGET scrubplan-run AND TARGET rm65-sim)
   string(REPLACE "|290|220|350|300" "|290,220,350,300" _short "${_short}")
   scrubplan_loopback_test(app.run.loopback_gen3 0 "--log|${_run_dir}/exec3.csv"
     "-DARGS=--robot|127.0.0.1:@PORT@|${_short}|--lines|2|--move-v|50|--sim-log|${_run_dir}/exec3.csv"
-    "-DEXPECT_STDOUT=motion +[0-9.]+ s streaming \\([0-9]+ setpoints sent, [0-9]+ acknowledged.*0 underruns.*tracking +TCP vs planned path: max 0\\.[0-4][0-9]* mm")
-  # The link dropped mid-stream (2nd generation): slow stop, exit 4, the stop index named.
+    "-DEXPECT_STDOUT=controller RM65-BI V[0-9.]+, generation 3 \\(found\\).*realtime push +to 127\\.0\\.0\\.1:[0-9]+ every 5 ms.*motion +[0-9.]+ s streaming \\([0-9]+ setpoints sent, [0-9]+ acknowledged.*0 underruns.*tracking +TCP vs planned path: max 0\\.[0-4][0-9]* mm.*live tracking +from the realtime push \\([0-9]+ datagrams\\): TCP vs planned path max 0\\.[0-4][0-9]* mm.*cross-check +push vs simulator log: path max differs by 0\\.0[0-4][0-9]* mm")
+  # The realtime push stops mid-stream: a fault (slow stop, exit 4, the stop point named).
+  scrubplan_loopback_test(app.run.push_stops 4 "--push-stop-after|300"
+    "-DARGS=--robot|127.0.0.1:@PORT@|${_short}|--lines|2|--move-v|50|--no-compare"
+    "-DEXPECT_STDERR=stream sink failed: realtime push stopped: no datagram for [0-9]+ ms \\(bound 200 ms\\); slow stop confirmed.*the arm stopped at q = ")
+  # A controller whose work frame is not its base: refused before anything moves.
+  scrubplan_loopback_test(app.run.work_frame_refused 2 "--work-frame|0.1,0,0,0,0,0"
+    "-DARGS=--robot|127.0.0.1:@PORT@|${_short}|--lines|2|--no-compare"
+    "-DEXPECT_STDERR=the controller's work frame 'work1' is not its base frame.*--camera-in-work-frame")
+  # The link dropped mid-stream (2nd generation, found from the controller's software info):
+  # slow stop, exit 4, the stop index named.
   scrubplan_loopback_test(app.run.loopback_drop 4 "--generation|2|--drop-after|300"
-    "-DARGS=--robot|127.0.0.1:@PORT@|--generation|2|${_short}|--lines|2|--move-v|50"
+    "-DARGS=--robot|127.0.0.1:@PORT@|${_short}|--lines|2|--move-v|50"
     "-DEXPECT_STDERR=stream sink failed: .*slow stop (confirmed|sent, unconfirmed); last acknowledged setpoint [0-9]+ of [0-9]+ sent")
   # The link dropped during the move to the start (after the first movej): the run reconnects,
   # slow-stops and names where the arm came to rest (issue 21).

@@ -25,6 +25,10 @@
 // kStopBound = 1.0 s leaves the rest for a loaded 2-core machine under a sanitizer (the
 // simulator's thread not run for a while: its clock is the kernel's receive time, see
 // simulator.hpp). SCRUBPLAN_SWEEP_STRIDE=n tests every n-th index only (the asan preset).
+#include <arpa/inet.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
 #include <catch2/catch.hpp>
@@ -32,12 +36,14 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <functional>
 #include <optional>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include "scrubplan/robot/client.hpp"
+#include "scrubplan/robot/realtime_push.hpp"
 #include "scrubplan/robot/simulator.hpp"
 #include "scrubplan/robot/stream_sink.hpp"
 #include "scrubplan/streaming.hpp"
@@ -98,12 +104,16 @@ struct Outcome {
   bool moving_at_end = false;
   std::optional<double> fault_t;  // simulator time (s) when message k had been handled
   std::uint64_t messages = 0;
+  robot::RealtimeReceiverCounters push;  // with the realtime push watched
 };
 
 // One run with `fault` at message k (Fault::interrupt with k = 0: at `at_s` after run()), and the
 // link dropped after message `drop_too` as well when it is not 0.
+// `with_push`: the sink watches the simulator's UDP realtime push (a receiver on an ephemeral
+// port); `tweak` changes the simulator's configuration further (push faults).
 Outcome run_once(int generation, Fault fault, std::uint64_t k, double at_s = 0,
-                 std::uint64_t drop_too = 0) {
+                 std::uint64_t drop_too = 0, bool with_push = false,
+                 const std::function<void(robot::SimConfig&)>& tweak = {}) {
   SimFaults f;
   f.drop_after = drop_too;
   if (fault == Fault::drop) f.drop_after = k;
@@ -115,6 +125,14 @@ Outcome run_once(int generation, Fault fault, std::uint64_t k, double at_s = 0,
   c.arm = robot::rm65_arm();
   c.initial_q = kHome;
   c.faults = f;
+  std::optional<robot::RealtimeReceiver> rx;
+  if (with_push) {
+    auto r = robot::RealtimeReceiver::open("127.0.0.1", 0, "127.0.0.1");
+    REQUIRE(r.ok());
+    rx = std::move(r).value();
+    c.realtime_push.port = rx->port();
+  }
+  if (tweak) tweak(c);
   robot::SimServer sim(c);
   REQUIRE(sim.start("127.0.0.1", 0).ok());
   robot::ClientOptions co;
@@ -127,6 +145,8 @@ Outcome run_once(int generation, Fault fault, std::uint64_t k, double at_s = 0,
   ko.max_joint_speed = robot::rm65_arm()->max_speed();
   ko.state_interval = 50ms;
   ko.stall_timeout = 100ms;
+  ko.realtime = rx ? &*rx : nullptr;
+  ko.push_timeout = 100ms;
   ClientSink sink(client, ko);
   StreamOptions so;
   so.period = kPeriod;
@@ -167,6 +187,7 @@ Outcome run_once(int generation, Fault fault, std::uint64_t k, double at_s = 0,
     if (cmd.command == "movej_canfd" && cmd.accepted) out.received.push_back(cmd.target);
   }
   out.executed = sim.executed();
+  if (rx) out.push = rx->counters();
   sim.stop();
   return out;
 }
@@ -322,4 +343,78 @@ TEST_CASE("fault sweep: the link dropped during the stop that follows an error",
         generation, static_cast<unsigned long long>(k0),
         static_cast<unsigned long long>(once.messages - k0), redialed, g_worst_stop);
   }
+}
+
+// The realtime push watched (issue 22): it stops after every count from its first datagram to
+// past the run's end, a datagram truncated, a controller error, and datagrams from a foreign
+// address. A push that stops while the arm moves ends the run stopped and confirmed (the TCP link
+// still serves the stop); a truncated or foreign datagram is ignored; an error code stops it.
+TEST_CASE(
+    "fault sweep: the realtime push stops, is truncated, carries an error, has a foreign "
+    "sender",
+    "[sweep][threads][push]") {
+  const auto plan = motion();
+  const Outcome clean = run_once(3, Fault::none, 0, 0, 0, true);
+  REQUIRE(clean.report.status == StreamStatus::ok);
+  check_outcome(3, clean, plan);
+  const std::uint64_t n = clean.push.accepted;
+  CHECK(n >= 10);  // ≈ 0.5 s at 5 ms
+  std::size_t stopped = 0;
+  for (std::uint64_t k = 1; k <= n + 2; k += stride()) {
+    INFO("the push stops after datagram " << k << " of " << n);
+    const Outcome o = run_once(3, Fault::none, 0, 0, 0, true,
+                               [k](robot::SimConfig& c) { c.faults.push_stop_after = k; });
+    check_outcome(3, o, plan);
+    if (o.report.status != StreamStatus::ok) {
+      ++stopped;
+      CHECK(o.report.message.find("realtime push stopped") != std::string::npos);
+    }
+  }
+  CHECK(stopped >= (n / 2) / stride());
+  // A truncated datagram: ignored (counted), the run completes.
+  const Outcome cut = run_once(3, Fault::none, 0, 0, 0, true,
+                               [](robot::SimConfig& c) { c.faults.push_truncate_at = 20; });
+  CHECK(cut.report.status == StreamStatus::ok);
+  CHECK(cut.push.malformed == 1);
+  check_outcome(3, cut, plan);
+  // A controller error raised mid-stream shows in the push (or the state poll, whichever comes
+  // first): the run stops, confirmed.
+  const Outcome err = run_once(3, Fault::error, clean.messages / 2, 0, 0, true);
+  CHECK(err.report.status != StreamStatus::ok);
+  CHECK(err.report.message.find("0x1001") != std::string::npos);
+  check_outcome(3, err, plan);
+  // A foreign sender (127.0.0.2) sends well-formed datagrams claiming an error and other joints
+  // to the receiver's port all through the run: ignored (counted foreign), the run completes.
+  std::thread foreign;
+  std::atomic<bool> run_done{false};
+  const Outcome spoofed = run_once(3, Fault::none, 0, 0, 0, true, [&](robot::SimConfig& c) {
+    const std::uint16_t port = c.realtime_push.port;
+    foreign = std::thread([port, &run_done] {
+      const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
+      sockaddr_in from{}, to{};
+      from.sin_family = to.sin_family = AF_INET;
+      ::inet_pton(AF_INET, "127.0.0.2", &from.sin_addr);
+      ::inet_pton(AF_INET, "127.0.0.1", &to.sin_addr);
+      to.sin_port = htons(port);
+      REQUIRE(::bind(fd, reinterpret_cast<sockaddr*>(&from), sizeof from) == 0);
+      const std::string d =
+          R"({"state":"realtime_arm_joint_state","err":[4097],"joint_status":{"joint_position":[0,0,0,0,0,0]},"waypoint":{"position":[0,0,0],"euler":[0,0,0]}})"
+          "\r\n";
+      while (!run_done.load()) {
+        ::sendto(fd, d.data(), d.size(), 0, reinterpret_cast<sockaddr*>(&to), sizeof to);
+        std::this_thread::sleep_for(2ms);
+      }
+      ::close(fd);
+    });
+  });
+  run_done.store(true);
+  foreign.join();
+  CHECK(spoofed.report.status == StreamStatus::ok);
+  CHECK(spoofed.push.foreign > 10);
+  check_outcome(3, spoofed, plan);
+  std::printf(
+      "sweep push: %llu datagrams in the clean run, %zu of %llu stop points ended the "
+      "run; the arm at rest at most %.3f s after a fault so far\n",
+      static_cast<unsigned long long>(n), stopped,
+      static_cast<unsigned long long>((n + 2 + stride() - 1) / stride()), g_worst_stop);
 }

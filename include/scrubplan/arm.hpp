@@ -96,10 +96,9 @@ class Arm {
     Arm a = *this;
     a.limits_ = limits;
     if (const auto* m = std::get_if<rm65::Model<Scalar>>(&model_)) {
-      a.model_ = rm65::Model<Scalar>(m->name(), m->d1(), m->a2(), m->d4(), m->d6(),
-                                     rm65::Joints<Scalar>(limits.lower),
-                                     rm65::Joints<Scalar>(limits.upper),
-                                     rm65::Joints<Scalar>(limits.max_speed));
+      a.model_ = rm65::Model<Scalar>(
+          m->name(), m->d1(), m->a2(), m->d4(), m->d6(), rm65::Joints<Scalar>(limits.lower),
+          rm65::Joints<Scalar>(limits.upper), rm65::Joints<Scalar>(limits.max_speed));
     }
     return a;
   }

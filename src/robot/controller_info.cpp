@@ -227,23 +227,40 @@ Result<ControllerInfo> read_controller_info(Client& c) {
   return info;
 }
 
-Status set_realtime_push(Client& c, const std::string& ip, std::uint16_t port, int cycle) {
-  detail::require(cycle >= 1 && cycle <= 100, "set_realtime_push: cycle must be 1..100, got ",
-                  cycle);
-  const json j{{"command", "set_realtime_push"},
-               {"cycle", cycle},
-               {"enable", true},
-               {"port", port},
-               {"ip", ip},
-               {"custom", {{"joint_speed", true}, {"arm_current_status", true}}}};
+Status set_realtime_push(Client& c, const RealtimePushConfig& p) {
+  detail::require(p.cycle >= 1 && p.cycle <= 100 && p.port != 0,
+                  "set_realtime_push: cycle must be 1..100 and the port > 0, got ", p.cycle, ", ",
+                  p.port);
+  json j{{"command", "set_realtime_push"},
+         {"cycle", p.cycle},
+         {"enable", p.enable},
+         {"port", p.port},
+         {"ip", p.ip},
+         {"custom",
+          {{"joint_speed", p.joint_speed},
+           {"arm_current_status", p.arm_current_status},
+           {"lift_state", p.lift_state},
+           {"expand_state", p.expand_state},
+           {"hand", p.hand_state},
+           {"aloha_state", p.aloha_state}}}};
+  if (p.force_coordinate >= 0) j["force_coordinate"] = p.force_coordinate;
   Result<Message> r = c.request(j.dump() + "\r\n", ReplyKey{false, "set_realtime_push"});
   if (!r.ok()) return r.status();
   const auto* a = std::get_if<Ack>(&r.value());
   if (a == nullptr || !a->accepted) {
-    return Status::failure(StatusCode::controller, "set_realtime_push refused (to " + ip + ":" +
-                                                       std::to_string(port) + ")");
+    return Status::failure(StatusCode::controller, "set_realtime_push refused (to " + p.ip + ":" +
+                                                       std::to_string(p.port) + ")");
   }
   return Status::success();
+}
+
+Status set_realtime_push(Client& c, const std::string& ip, std::uint16_t port, int cycle) {
+  RealtimePushConfig p;
+  p.ip = ip;
+  p.port = port;
+  p.cycle = cycle;
+  p.enable = p.joint_speed = p.arm_current_status = true;
+  return set_realtime_push(c, p);
 }
 
 LimitsCheck tighter_limits(const Joints& lo, const Joints& hi, const Joints& speed,

@@ -52,12 +52,40 @@ double planned_move_duration(const Joints& from, const Joints& to, const Joints&
   return ((to - from).cwiseAbs().array() / (v * max_speed.array())).maxCoeff();
 }
 
+// The realtime push (StreamSinkOptions::realtime): what arrived read, an error code or a push
+// silent for push_timeout (counted from the first watch, so the push has that long to start) a
+// fault.
+std::optional<SinkError> ClientSink::watch_push(Clock::time_point now) {
+  if (o_.realtime == nullptr) return std::nullopt;
+  o_.realtime->poll();
+  if (!push_watch_start_) push_watch_start_ = now;
+  const auto& st = o_.realtime->latest();
+  const bool fresh = st && st->received >= *push_watch_start_;
+  if (fresh && st->first_error() != 0) {
+    SinkError e = controller_error(st->first_error());
+    e.message += " (realtime push)";
+    return e;
+  }
+  const auto last = fresh ? st->received : *push_watch_start_;
+  if (now - last > o_.push_timeout) {
+    return SinkError{
+        "realtime push stopped: no datagram for " +
+            std::to_string(
+                std::chrono::duration_cast<std::chrono::milliseconds>(now - last).count()) +
+            " ms (bound " + std::to_string(o_.push_timeout.count()) + " ms)",
+        0};
+  }
+  return std::nullopt;
+}
+
 std::optional<SinkError> ClientSink::send(std::size_t /*index*/, const Joints& q) {
+  if (auto e = watch_push(Clock::now())) return e;
   if (sent_ == 0 && o_.move_to_start_v > 0) {
     if (auto e = move_to_start(q)) return e;
   }
   const Status s = client_.movej_canfd(q, o_.follow);
   if (!s.ok()) return error_of(s);
+  if (sent_ == 0) first_frame_ = Clock::now();
   ++sent_;
   last_q_ = q;
   if (client_.options().generation == 2) in_flight_.push_back(Clock::now());
@@ -138,6 +166,7 @@ std::optional<SinkError> ClientSink::move_leg(const Joints& from, const Joints& 
                   (derived ? " (planned " + seconds_text(planned) + ")" : ""));
     }
     if (auto e = watch_state(now)) return e;
+    if (auto e = watch_push(now)) return e;
     const auto slice = std::min<Clock::duration>(std::chrono::milliseconds(20), deadline - now);
     const auto arrival =
         client_.wait_trajectory(std::chrono::duration_cast<std::chrono::milliseconds>(slice));
@@ -167,6 +196,7 @@ std::optional<SinkError> ClientSink::poll() {
   const Status s = client_.poll();
   if (!s.ok()) return error_of(s);
   const auto now = Clock::now();
+  if (auto e = watch_push(now)) return e;
   if (client_.options().generation == 2) {
     const std::uint64_t acked = client_.pass_through().frames_acked - acked0_;
     while (!in_flight_.empty() && sent_ - in_flight_.size() < acked) in_flight_.pop_front();
@@ -202,6 +232,7 @@ std::optional<SinkError> ClientSink::finish(double timeout_s) {
     }
     last_state_ = st.value();
     if (const int code = st->first_error(); code != 0) return controller_error(code);
+    if (auto e = watch_push(Clock::now())) return e;
     const double off = (st->q - last_q_).cwiseAbs().maxCoeff();
     if (off <= o_.rest_tolerance) return std::nullopt;
     if (Clock::now() >= deadline) {

@@ -85,8 +85,11 @@ Result<Eigen::Vector3d> decode_install_pose(std::string_view json_text);
 /// (its reply timeout, the link then closed) or answers malformed is a status naming it.
 Result<ControllerInfo> read_controller_info(Client& client);
 
-/// set_realtime_push: the push to ip:port every cycle × 5 ms, with joint speeds and the arm's
-/// status. A refusal (state false) is a controller status. @throws Error if cycle ∉ [1, 100].
+/// set_realtime_push with every field of `push` (enable, cycle, port, ip, the custom flags;
+/// force_coordinate when ≥ 0). A refusal (state false) is a controller status.
+/// @throws Error if push.cycle ∉ [1, 100] or push.port is 0.
+Status set_realtime_push(Client& client, const RealtimePushConfig& push);
+/// The push to ip:port every cycle × 5 ms, with joint speeds and the arm's status.
 Status set_realtime_push(Client& client, const std::string& ip, std::uint16_t port, int cycle);
 
 /// The tighter of a model's limits and the controller's (per joint: the larger lower, the

@@ -50,6 +50,7 @@
 #include <string>
 
 #include "scrubplan/robot/client.hpp"
+#include "scrubplan/robot/realtime_push.hpp"
 #include "scrubplan/streaming.hpp"
 
 namespace scrubplan::robot {
@@ -75,6 +76,12 @@ struct StreamSinkOptions {
   /// that the last leg is a short move towards the skin rather than a swing across it. Empty, or
   /// nullopt: one movej.
   std::function<std::optional<Joints>(const Joints& to)> start_via;
+  /// The controller's UDP realtime push (a RealtimeReceiver the caller opened and aimed the
+  /// push at), polled on every call from the move to the start to the end: a datagram with an
+  /// error code is a fault, and so is no datagram for push_timeout (the push stopped: the arm's
+  /// live state is lost). nullptr: not used. The receiver's log is the run's executed motion.
+  RealtimeReceiver* realtime = nullptr;
+  std::chrono::milliseconds push_timeout{200};
   std::chrono::milliseconds stop_settle_timeout{3000};  ///< stop(): longest wait for rest
   double rest_tolerance = 2e-4;  ///< rad: two readings 50 ms apart this close = at rest
 };
@@ -102,6 +109,11 @@ class ClientSink {
   /// The last arm state read while streaming (generation 3 polling), if any.
   const std::optional<ArmState>& last_state() const { return last_state_; }
   std::size_t state_queries() const { return state_queries_; }
+  /// When the first pass-through frame was written (nullopt before): t = 0 of the planned
+  /// setpoints' clock (setpoint k at k · period).
+  const std::optional<std::chrono::steady_clock::time_point>& first_frame_time() const {
+    return first_frame_;
+  }
   /// The move to start's timeout as used (ms; 0 before it).
   std::chrono::milliseconds move_timeout_used() const { return move_timeout_used_; }
 
@@ -111,6 +123,7 @@ class ClientSink {
   std::optional<SinkError> move_leg(const Joints& from, const Joints& to, const char* what);
   std::optional<SinkError> watch_state(std::chrono::steady_clock::time_point now);
   std::optional<SinkError> finish_state_query();
+  std::optional<SinkError> watch_push(std::chrono::steady_clock::time_point now);
   std::optional<Joints> settle();
   Client& client_;
   StreamSinkOptions o_;
@@ -123,6 +136,8 @@ class ClientSink {
   std::chrono::milliseconds move_timeout_used_{0};
   Joints last_q_ = Joints::Zero();  // the last setpoint sent
   std::atomic<bool> interrupted_{false};
+  std::optional<std::chrono::steady_clock::time_point> push_watch_start_;  // the first watch
+  std::optional<std::chrono::steady_clock::time_point> first_frame_;
 };
 
 }  // namespace scrubplan::robot
