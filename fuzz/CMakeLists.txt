@@ -8,7 +8,7 @@ endif()
 
 set(_sp_fuzz_io pcd ply obj png tiff intrinsics urdf pose_json hand_eye_json trajectory_csv
   setpoint_csv points_csv spline_json)
-set(_sp_fuzz_robot exec_log decode framing sim)
+set(_sp_fuzz_robot exec_log decode framing sim realtime_push)
 set(SCRUBPLAN_FUZZ_TARGETS)
 foreach(_t IN LISTS _sp_fuzz_io _sp_fuzz_robot)
   add_executable(fuzz_${_t} fuzz_${_t}.cpp)

@@ -24,7 +24,7 @@ build=build/fuzz
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
   targets=(pcd ply obj png tiff intrinsics urdf pose_json hand_eye_json trajectory_csv
-    setpoint_csv points_csv spline_json exec_log decode framing sim)
+    setpoint_csv points_csv spline_json exec_log decode framing sim realtime_push)
 fi
 
 cmake --preset fuzz >/dev/null
