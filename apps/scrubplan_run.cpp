@@ -128,6 +128,9 @@ scrubplan::robot::ControllerInfo check_controller(scrubplan::robot::Client& clie
       info.controller_version.c_str(), info.generation,
       setup.generation == "auto" ? " (found)" : "", info.work_frame.c_str(), info.tool.name.c_str(),
       info.install_pose_deg[0], info.install_pose_deg[1], info.install_pose_deg[2]);
+  for (const auto& q : info.unanswered) {
+    std::printf("  not answered        %s (older firmware?): its defaults assumed\n", q.c_str());
+  }
   if (setup.generation != "auto" && std::stoi(setup.generation) != info.generation) {
     std::printf("  generation          --generation %s overrides the controller's %d\n",
                 setup.generation.c_str(), info.generation);

@@ -44,8 +44,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (const auto p = decode_realtime_push_config(text); p.ok()) {
     fuzz::check(p.value().port <= 65535 && p.value().force_coordinate >= -1, "push in range");
   }
-  if (const auto j = decode_joint_array(text, "joint_max_speed", "joint_speed",
-                                        wire::kJointSpeedUnit);
+  if (const auto j =
+          decode_joint_array(text, "joint_max_speed", "joint_speed", wire::kJointSpeedUnit);
       j.ok()) {
     fuzz::check(j.value().allFinite(), "finite joint array");
   }

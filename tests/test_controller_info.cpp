@@ -7,6 +7,7 @@
 #include <chrono>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "scrubplan/robot/client.hpp"
 #include "scrubplan/robot/controller_info.hpp"
@@ -114,7 +115,7 @@ TEST_CASE("controller info: a 3rd-generation controller at connect, in SI",
   CHECK_THROWS_AS(set_realtime_push(client, *local, 40123, 0), scrubplan::Error);
 }
 
-TEST_CASE("controller info: a 2nd generation names no model; a silent query is retried",
+TEST_CASE("controller info: a 2nd generation names no model, a silent query is retried",
           "[robot][controller][threads]") {
   SimServer sim(config(2));
   REQUIRE(sim.start("127.0.0.1", 0).ok());
@@ -150,6 +151,18 @@ TEST_CASE("controller info: a 2nd generation names no model; a silent query is r
   REQUIRE(slow3.connect({"127.0.0.1", stalled3.port()}).ok());
   r = read_controller_info(slow3);
   REQUIRE_FALSE(r.ok());
+  // Older firmware without the optional queries: listed, the rest read.
+  SimConfig old_fw = config(3);
+  old_fw.faults.ignore_command = "get_install_pose";
+  SimServer older(old_fw);
+  REQUIRE(older.start("127.0.0.1", 0).ok());
+  Client c_old(o);
+  REQUIRE(c_old.connect({"127.0.0.1", older.port()}).ok());
+  const auto r_old = read_controller_info(c_old);
+  REQUIRE(r_old.ok());
+  CHECK(r_old.value().unanswered == std::vector<std::string>{"get_install_pose"});
+  CHECK(r_old.value().max_speed.isApprox(rm65_arm()->max_speed(), 1e-4));
+  CHECK(c_old.connected());
   CHECK(r.status().text.find("neither get_arm_software_info nor get_arm_software_version") !=
         std::string::npos);
 }

@@ -242,6 +242,15 @@ TEST_CASE("sdk: set_realtime_push checks every field and keeps the rest", "[robo
   CHECK(after["port"] == 8089);
   CHECK(after["custom"]["joint_speed"] == false);
   CHECK(after["custom"]["arm_current_status"] == true);
+  // RealMan's SDK marks a custom flag it does not set with −1 ("不设置，保持之前的状态"), and
+  // may leave ip empty: both keep what was set.
+  CHECK(
+      ask(core,
+          R"({"command":"set_realtime_push","ip":"","custom":{"joint_speed":-1,"arm_current_status":-1,"lift_state":0}})")
+          ["state"] == true);
+  CHECK(get()["custom"]["joint_speed"] == false);
+  CHECK(get()["custom"]["arm_current_status"] == true);
+  CHECK(get()["ip"] == "127.0.0.1");
   // The client's own address is allowed (SimServer passes it).
   const auto r = core.handle_tagged(R"({"command":"set_realtime_push","ip":"10.0.0.7"})", 0, 0, 0,
                                     nullptr, "10.0.0.7");

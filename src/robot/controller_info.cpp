@@ -166,37 +166,24 @@ Status read_generation(Client& c, ControllerInfo& info) {
 
 }  // namespace
 
-Result<ControllerInfo> read_controller_info(Client& c) {
-  ControllerInfo info;
-  if (Status s = read_generation(c, info); !s.ok()) return s;
-  c.set_generation(info.generation);
-  if (info.generation == 3) {
-    const auto t = ask(c, "get_realtime_push", "get_realtime_push");
-    if (!t.ok()) return t.status();
-    auto p = decode_realtime_push_config(t.value());
-    if (!p.ok()) return p.status();
-    info.push = p.value();
-  }
-  {
-    const auto t = ask(c, "get_current_work_frame", "current_work_frame");
-    if (!t.ok()) return t.status();
-    auto w = decode_work_frame(t.value());
-    if (!w.ok()) return w.status();
-    info.work_frame = w.value().first;
-    info.base_T_work = w.value().second;
-  }
-  {
-    auto tool = c.get_current_tool_frame();
-    if (!tool.ok()) return tool.status();
-    info.tool = tool.value();
-  }
-  {
-    const auto t = ask(c, "get_install_pose", "install_pose");
-    if (!t.ok()) return t.status();
-    auto ip = decode_install_pose(t.value());
-    if (!ip.ok()) return ip.status();
-    info.install_pose_deg = ip.value();
-  }
+namespace {
+
+// An optional query: its reply text, or nullopt when the controller did not answer it (the
+// link, closed by the timeout, re-dialed) — its name then added to `unanswered`. Another failure
+// is the status.
+Result<std::optional<std::string>> ask_optional(Client& c, const char* command,
+                                                const char* reply_name,
+                                                std::vector<std::string>& unanswered) {
+  auto t = ask(c, command, reply_name);
+  if (t.ok()) return std::optional<std::string>(std::move(t).value());
+  if (t.status().code != StatusCode::timeout) return t.status();
+  if (Status s = c.reconnect(); !s.ok()) return s;
+  unanswered.emplace_back(command);
+  return std::optional<std::string>();
+}
+
+// The joint limits and speeds (required) and accelerations (optional).
+Status read_joint_limits(Client& c, ControllerInfo& info) {
   struct Query {
     const char* command;
     const char* state;
@@ -204,26 +191,73 @@ Result<ControllerInfo> read_controller_info(Client& c) {
     double unit;
     Joints* out;
   };
-  Joints accel = Joints::Zero();
-  const std::array<Query, 4> queries{
+  const std::array<Query, 3> required{
       {{"get_joint_min_pos", "joint_min_pos", "min_pos", wire::kJointUnit, &info.lower},
        {"get_joint_max_pos", "joint_max_pos", "max_pos", wire::kJointUnit, &info.upper},
-       {"get_joint_max_acc", "joint_max_acc", "joint_acc", wire::kJointAccelUnit, &accel},
        {"get_joint_max_speed", "joint_max_speed", "joint_speed", wire::kJointSpeedUnit,
         &info.max_speed}}};
-  for (const Query& q : queries) {
+  for (const Query& q : required) {
     const auto t = ask(c, q.command, q.state);
     if (!t.ok()) return t.status();
     auto v = decode_joint_array(t.value(), q.state, q.key, q.unit);
     if (!v.ok()) return v.status();
     *q.out = v.value();
   }
-  info.max_accel = accel;
   if (!(info.lower.array() < info.upper.array()).all() || !(info.max_speed.array() > 0).all()) {
     return Status::failure(StatusCode::protocol,
                            "the controller's joint limits are not usable (lower < upper and "
                            "speeds > 0 required)");
   }
+  auto acc = ask_optional(c, "get_joint_max_acc", "joint_max_acc", info.unanswered);
+  if (!acc.ok()) return acc.status();
+  if (acc.value()) {
+    auto v = decode_joint_array(*acc.value(), "joint_max_acc", "joint_acc", wire::kJointAccelUnit);
+    if (!v.ok()) return v.status();
+    info.max_accel = v.value();
+  }
+  return Status::success();
+}
+
+}  // namespace
+
+Result<ControllerInfo> read_controller_info(Client& c) {
+  ControllerInfo info;
+  if (Status s = read_generation(c, info); !s.ok()) return s;
+  c.set_generation(info.generation);
+  if (info.generation == 3) {
+    auto t = ask_optional(c, "get_realtime_push", "get_realtime_push", info.unanswered);
+    if (!t.ok()) return t.status();
+    if (t.value()) {
+      auto p = decode_realtime_push_config(*t.value());
+      if (!p.ok()) return p.status();
+      info.push = p.value();
+    }
+  }
+  {
+    auto t = ask_optional(c, "get_current_work_frame", "current_work_frame", info.unanswered);
+    if (!t.ok()) return t.status();
+    if (t.value()) {
+      auto w = decode_work_frame(*t.value());
+      if (!w.ok()) return w.status();
+      info.work_frame = w.value().first;
+      info.base_T_work = w.value().second;
+    }
+  }
+  {
+    auto tool = c.get_current_tool_frame();
+    if (!tool.ok()) return tool.status();
+    info.tool = tool.value();
+  }
+  {
+    auto t = ask_optional(c, "get_install_pose", "install_pose", info.unanswered);
+    if (!t.ok()) return t.status();
+    if (t.value()) {
+      auto ip = decode_install_pose(*t.value());
+      if (!ip.ok()) return ip.status();
+      info.install_pose_deg = ip.value();
+    }
+  }
+  if (Status s = read_joint_limits(c, info); !s.ok()) return s;
   return info;
 }
 

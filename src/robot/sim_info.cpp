@@ -170,7 +170,8 @@ std::optional<RealtimePush> parse_realtime_push(const json& j, RealtimePush p,
     if (wirejson::member(j, "port")) p.port = std::uint16_t(wirejson::get_int(j, "port", 1, 65535));
     if (wirejson::member(j, "force_coordinate"))
       p.force_coordinate = int(wirejson::get_int(j, "force_coordinate", -1, 2));
-    if (const json* ip = wirejson::member(j, "ip")) {
+    if (const json* ip = wirejson::member(j, "ip");
+        ip != nullptr && !(ip->is_string() && ip->get_ref<const std::string&>().empty())) {
       if (!ip->is_string()) throw wirejson::Fail{"'ip' is not a string"};
       const std::string text = ip->get<std::string>();
       in_addr a{};
@@ -190,7 +191,10 @@ std::optional<RealtimePush> parse_realtime_push(const json& j, RealtimePush p,
            {"hand", &p.hand_state},
            {"aloha_state", &p.aloha_state}}};
       for (const auto& [key, flag] : flags) {
-        if (wirejson::member(*custom, key)) *flag = wirejson::get_bool(*custom, key);
+        const json* v = wirejson::member(*custom, key);
+        // −1: "不设置，保持之前的状态" (RealMan's rm_udp_custom_config_t), as when absent.
+        if (v == nullptr || (v->is_number_integer() && v->get<std::int64_t>() == -1)) continue;
+        *flag = wirejson::get_bool(*custom, key);
       }
     }
   } catch (const wirejson::Fail& f) {

@@ -26,8 +26,8 @@ std::optional<nlohmann::json> answer_query(const std::string& name, const SimCon
 
 /// set_realtime_push: `current` updated by the request's fields (each optional, every present
 /// one checked: cycle 1..100, enable, port 1..65535, ip a dotted quad that is a loopback address
-/// or `peer_ip`, force_coordinate −1..2, custom flags as bools or 0/1); nullopt when any is bad
-/// (`why` says which).
+/// or `peer_ip` ("" keeps it), force_coordinate −1..2, custom flags as bools or 0/1, −1 keeping
+/// the flag as RealMan's SDK does); nullopt when any is bad (`why` says which).
 std::optional<RealtimePush> parse_realtime_push(const nlohmann::json& request, RealtimePush current,
                                                 std::string_view peer_ip, std::string& why);
 

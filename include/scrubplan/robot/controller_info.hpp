@@ -59,7 +59,11 @@ struct ControllerInfo {
   Pose3d base_T_work = Pose3d::Identity();
   Eigen::Vector3d install_pose_deg = Eigen::Vector3d::Zero();  ///< whole degrees, x y z
   ToolFrame tool;                                              ///< the current tool frame
-  std::optional<RealtimePushConfig> push;                      ///< 3rd generation
+  std::optional<RealtimePushConfig> push;                      ///< 3rd generation, when answered
+  /// The optional queries the controller did not answer (get_realtime_push,
+  /// get_current_work_frame, get_install_pose, get_joint_max_acc): their fields keep the
+  /// defaults above (the work frame: the base, named "").
+  std::vector<std::string> unanswered;
   /// True when the work frame is the base (within 1 µm and 1 mrad: the wire's resolution).
   bool work_frame_is_base() const;
 };
@@ -81,8 +85,11 @@ Result<std::pair<std::string, Pose3d>> decode_work_frame(std::string_view json_t
 Result<Eigen::Vector3d> decode_install_pose(std::string_view json_text);
 
 /// Sends the connect queries (file comment) on a connected client, switches the client to the
-/// controller's generation, and returns what it said. A query the controller does not answer
-/// (its reply timeout, the link then closed) or answers malformed is a status naming it.
+/// controller's generation, and returns what it said. Required: the software info (or the 2nd
+/// generation's version), the tool frame, the joint limits and speeds — one not answered
+/// (its reply timeout, the link then closed) is a status naming it. The others are optional
+/// (older firmware may not know them): unanswered, the link is re-dialed and the query listed in
+/// ControllerInfo::unanswered. A malformed reply is always a status.
 Result<ControllerInfo> read_controller_info(Client& client);
 
 /// set_realtime_push with every field of `push` (enable, cycle, port, ip, the custom flags;
