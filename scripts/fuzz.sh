@@ -35,7 +35,8 @@ export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 
 run_one() {  # run_one NAME: replay the seeds, then fuzz; the exit code goes to logs/NAME.rc
   local name=$1 bin="${build}/fuzz/fuzz_$1" log="${build}/logs/$1.log" rc=0
-  local seeds=("${build}/fuzz/seeds/${name}")
+  local seeds=()
+  [ -d "${build}/fuzz/seeds/${name}" ] && seeds+=("${build}/fuzz/seeds/${name}")
   [ -d "fuzz/corpus/${name}" ] && seeds+=("fuzz/corpus/${name}")
   mkdir -p "${build}/corpus/${name}"
   {
