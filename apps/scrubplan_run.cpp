@@ -37,6 +37,7 @@
 #include "scrubplan/robot/simulator.hpp"
 #include "scrubplan/robot/stream_sink.hpp"
 #include "scrubplan/segmented_plan.hpp"
+#include "scrubplan/spsc_queue.hpp"
 #include "scrubplan/streaming.hpp"
 #include "scrubplan/tracking.hpp"
 
@@ -202,6 +203,31 @@ std::optional<scrubplan::robot::RealtimeReceiver> aim_push(scrubplan::robot::Cli
   }
   return std::move(rx).value();
 }
+
+// One live tracking sample: a datagram's executed joints and the planned ones of its instant.
+struct LiveSample {
+  Joints executed = Joints::Zero();
+  Joints planned = Joints::Zero();
+};
+
+// The live tracking error as the run goes (the monitor thread): the TCP distance of each sample
+// (executed against planned, the same instant, the lag included).
+struct LiveError {
+  double last = 0, max = 0;  // m
+  std::size_t samples = 0;
+  void drain(scrubplan::SpscQueue<LiveSample>& q, const scrubplan::Arm<double>& arm,
+             const scrubplan::Pose3d& tool) {
+    LiveSample s;
+    while (q.try_pop(s)) {
+      const auto tcp = [&](const Joints& j) {
+        return (arm.forward(Eigen::VectorXd(j)) * tool).translation();
+      };
+      last = (tcp(s.executed) - tcp(s.planned)).norm();
+      max = std::max(max, last);
+      ++samples;
+    }
+  }
+};
 
 // The tracking error from the realtime push's executed joints (the live figure, on a real arm
 // as in the simulator): every datagram from the first pass-through frame on, its receive time on
@@ -424,6 +450,10 @@ int run(int argc, char** argv) {
       t_run = std::chrono::steady_clock::now();
       rep = stream.run(produce);
     } else {
+      scrubplan::SpscQueue<LiveSample> live_q(4096);  // ≈ 20 s of 5 ms datagrams
+      std::atomic<std::size_t> live_dropped{0};
+      if (rt_push)
+        rt_push->reserve_log(std::size_t(1) << 15);  // ≈ 160 s at 5 ms, before the thread
       scrubplan::robot::StreamSinkOptions ko;
       ko.move_to_start_v = move_v;
       ko.max_joint_speed = Joints(arm.limits().max_speed);  // the move's timeout from its duration
@@ -456,6 +486,14 @@ int run(int argc, char** argv) {
       }
       ko.realtime = rt_push ? &*rt_push : nullptr;
       ko.push_timeout = std::chrono::milliseconds(push_timeout_ms);
+      // The live tracking error in the progress line: each datagram's executed joints and the
+      // planned ones of its instant, handed from the streaming thread to the monitor (which
+      // runs the forward kinematics) through a lock-free queue; a full queue drops samples.
+      ko.period = to.period;
+      ko.on_live_sample = [&live_q, &live_dropped](const scrubplan::robot::RealtimeState& st,
+                                                   const Joints& planned) {
+        if (!live_q.try_push(LiveSample{st.q, planned})) live_dropped.fetch_add(1);
+      };
       scrubplan::robot::ClientSink sink(*client, ko);
       scrubplan::StreamOptions so;
       so.period = to.period;
@@ -465,11 +503,13 @@ int run(int argc, char** argv) {
       std::signal(SIGINT, on_sigint);  // Ctrl-C, and a supervisor's SIGTERM: slow stop, exit 4
       std::signal(SIGTERM, on_sigint);
       std::atomic<bool> done{false};
+      LiveError live_now;
       std::thread monitor([&] {
         auto next = std::chrono::steady_clock::now() + std::chrono::seconds(1);
         while (!done.load()) {
           std::this_thread::sleep_for(std::chrono::milliseconds(20));
           if (g_interrupted.load()) stream.cancel();
+          live_now.drain(live_q, arm, tool);
           if (std::chrono::steady_clock::now() < next) continue;
           next += std::chrono::seconds(1);
           const std::size_t sent = stream.sent();
@@ -481,10 +521,18 @@ int run(int argc, char** argv) {
             lines = progress.lines;
             all = progress.planning_done;
           }
+          std::string live_text;
+          if (live_now.samples > 0) {
+            char b[96];
+            std::snprintf(b, sizeof b, ", live error %.3f mm (max %.3f)", live_now.last * 1e3,
+                          live_now.max * 1e3);
+            live_text = b;
+          }
           std::printf(
-              "  [%6.1f s] line %zu of %zu, %zu of %zu%s setpoints sent (%.0f%%), queue %zu\n",
+              "  [%6.1f s] line %zu of %zu, %zu of %zu%s setpoints sent (%.0f%%), queue %zu%s\n",
               seconds_since(t_start), progress.line_of(sent), lines, sent, total, all ? "" : "+",
-              total ? 100.0 * double(sent) / double(total) : 0.0, stream.queue_depth());
+              total ? 100.0 * double(sent) / double(total) : 0.0, stream.queue_depth(),
+              live_text.c_str());
           std::fflush(stdout);
         }
       });
@@ -492,6 +540,13 @@ int run(int argc, char** argv) {
       rep = stream.run(produce);
       done.store(true);
       monitor.join();
+      live_now.drain(live_q, arm, tool);
+      if (live_now.samples > 0) {
+        std::printf(
+            "  live error          max %.4f mm over %zu datagrams (the progress figure: "
+            "the TCP vs the setpoint of the same instant, lag included; %zu dropped)\n",
+            live_now.max * 1e3, live_now.samples, live_dropped.load());
+      }
       stop_q = sink.stop_joints();
       if (rt_push) {
         rt_push->poll(std::chrono::milliseconds(20));  // the last datagrams

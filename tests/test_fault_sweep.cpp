@@ -40,6 +40,8 @@
 #include <optional>
 #include <string>
 #include <thread>
+#include <tuple>
+#include <utility>
 #include <vector>
 
 #include "scrubplan/robot/client.hpp"
@@ -105,6 +107,9 @@ struct Outcome {
   std::optional<double> fault_t;  // simulator time (s) when message k had been handled
   std::uint64_t messages = 0;
   robot::RealtimeReceiverCounters push;  // with the realtime push watched
+  // The live samples (on_live_sample): receive time after the first frame (s), executed and
+  // planned joints.
+  std::vector<std::tuple<double, Joints6, Joints6>> live;
 };
 
 // One run with `fault` at message k (Fault::interrupt with k = 0: at `at_s` after run()), and the
@@ -147,6 +152,11 @@ Outcome run_once(int generation, Fault fault, std::uint64_t k, double at_s = 0,
   ko.stall_timeout = 100ms;
   ko.realtime = rx ? &*rx : nullptr;
   ko.push_timeout = 100ms;
+  ko.period = kPeriod;
+  std::vector<std::pair<robot::RealtimeState, Joints6>> live;
+  ko.on_live_sample = [&live](const robot::RealtimeState& st, const Joints6& planned) {
+    live.emplace_back(st, planned);
+  };
   ClientSink sink(client, ko);
   StreamOptions so;
   so.period = kPeriod;
@@ -188,6 +198,11 @@ Outcome run_once(int generation, Fault fault, std::uint64_t k, double at_s = 0,
   }
   out.executed = sim.executed();
   if (rx) out.push = rx->counters();
+  for (const auto& [st, planned] : live) {
+    REQUIRE(sink.first_frame_time().has_value());
+    const double t = std::chrono::duration<double>(st.received - *sink.first_frame_time()).count();
+    out.live.emplace_back(t, st.q, planned);
+  }
   sim.stop();
   return out;
 }
@@ -359,6 +374,22 @@ TEST_CASE(
   check_outcome(3, clean, plan);
   const std::uint64_t n = clean.push.accepted;
   CHECK(n >= 10);  // ≈ 0.5 s at 5 ms
+  // The live samples: each datagram after the first frame, its planned joints the setpoints
+  // interpolated at its instant (computed here from the plan), the executed ones within two
+  // periods' travel of them (high follow lags one period; the largest step is 0.05·π/29 rad,
+  // 5.4 mrad: 0.02 rad leaves room for the datagram's age and the wire's rounding).
+  REQUIRE(clean.live.size() >= 5);
+  for (const auto& [t, executed, planned] : clean.live) {
+    INFO("live sample at " << t << " s");
+    REQUIRE(t >= 0);
+    const double f = t / kPeriod;
+    const auto k = static_cast<std::size_t>(f);
+    const Joints6 want = k + 1 < plan.size()
+                             ? Joints6(plan[k] + (f - double(k)) * (plan[k + 1] - plan[k]))
+                             : plan.back();
+    CHECK((planned - want).cwiseAbs().maxCoeff() <= 1e-12);
+    CHECK((executed - planned).cwiseAbs().maxCoeff() <= 0.02);
+  }
   std::size_t stopped = 0;
   for (std::uint64_t k = 1; k <= n + 2; k += stride()) {
     INFO("the push stops after datagram " << k << " of " << n);

@@ -361,6 +361,10 @@ const RealtimeReceiverCounters& RealtimeReceiver::counters() const {
 const std::string& RealtimeReceiver::last_error() const {
   return last_error_;
 }
+void RealtimeReceiver::reserve_log(std::size_t n) {
+  log_.reserve(std::min(n, max_log_));
+}
+
 void RealtimeReceiver::set_max_log(std::size_t n) {
   max_log_ = n;
   if (log_.size() > n) log_.resize(n);

@@ -52,12 +52,39 @@ double planned_move_duration(const Joints& from, const Joints& to, const Joints&
   return ((to - from).cwiseAbs().array() / (v * max_speed.array())).maxCoeff();
 }
 
+// Each datagram logged since the last call, from the first frame on, with the planned joints of
+// its instant (StreamSinkOptions::on_live_sample). One between the last setpoint sent and the
+// next waits for the next (`at_end`: the plan holds its last setpoint).
+void ClientSink::report_live_samples(bool at_end) {
+  const auto& log = o_.realtime->log();
+  if (!o_.on_live_sample || o_.period <= 0 || !first_frame_ || sent_ == 0) {
+    live_seen_ = log.size();
+    return;
+  }
+  for (; live_seen_ < log.size(); ++live_seen_) {
+    const RealtimeState& st = log[live_seen_];
+    if (st.received < *first_frame_) continue;
+    const double f = std::chrono::duration<double>(st.received - *first_frame_).count() / o_.period;
+    const auto k = static_cast<std::uint64_t>(f);
+    if (k + kLiveHistory <= sent_) continue;  // older than the ring
+    if (k + 1 >= sent_ && !at_end) break;     // the next setpoint is not sent yet
+    Joints planned = history_[(sent_ - 1) % kLiveHistory];
+    if (k + 1 < sent_) {
+      const double u = f - double(k);
+      const Joints& a = history_[k % kLiveHistory];
+      planned = a + u * (history_[(k + 1) % kLiveHistory] - a);
+    }
+    o_.on_live_sample(st, planned);
+  }
+}
+
 // The realtime push (StreamSinkOptions::realtime): what arrived read, an error code or a push
 // silent for push_timeout (counted from the first watch, so the push has that long to start) a
 // fault.
 std::optional<SinkError> ClientSink::watch_push(Clock::time_point now) {
   if (o_.realtime == nullptr) return std::nullopt;
   o_.realtime->poll();
+  report_live_samples(false);
   if (!push_watch_start_) push_watch_start_ = now;
   const auto& st = o_.realtime->latest();
   const bool fresh = st && st->received >= *push_watch_start_;
@@ -86,6 +113,7 @@ std::optional<SinkError> ClientSink::send(std::size_t /*index*/, const Joints& q
   const Status s = client_.movej_canfd(q, o_.follow);
   if (!s.ok()) return error_of(s);
   if (sent_ == 0) first_frame_ = Clock::now();
+  history_[sent_ % kLiveHistory] = q;
   ++sent_;
   last_q_ = q;
   if (client_.options().generation == 2) in_flight_.push_back(Clock::now());
@@ -234,7 +262,10 @@ std::optional<SinkError> ClientSink::finish(double timeout_s) {
     if (const int code = st->first_error(); code != 0) return controller_error(code);
     if (auto e = watch_push(Clock::now())) return e;
     const double off = (st->q - last_q_).cwiseAbs().maxCoeff();
-    if (off <= o_.rest_tolerance) return std::nullopt;
+    if (off <= o_.rest_tolerance) {
+      if (o_.realtime != nullptr) report_live_samples(true);
+      return std::nullopt;
+    }
     if (Clock::now() >= deadline) {
       char b[160];
       std::snprintf(b, sizeof b,

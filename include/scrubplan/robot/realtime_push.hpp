@@ -107,6 +107,9 @@ class RealtimeReceiver {
   const std::string& last_error() const;
   /// The log's bound (default 2'000'000); a log already longer keeps its first `n` states.
   void set_max_log(std::size_t n);
+  /// Room for `n` states in the log now (at most the bound), so that a poll on a real-time thread
+  /// does not grow it.
+  void reserve_log(std::size_t n);
 
  private:
   RealtimeReceiver() = default;

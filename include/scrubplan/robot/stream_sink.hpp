@@ -40,6 +40,7 @@
 // acknowledged and the arm was seen at rest; stop_joints() is where it rests (the stop point).
 #pragma once
 
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cstddef>
@@ -82,6 +83,15 @@ struct StreamSinkOptions {
   /// live state is lost). nullptr: not used. The receiver's log is the run's executed motion.
   RealtimeReceiver* realtime = nullptr;
   std::chrono::milliseconds push_timeout{200};
+  /// With `realtime` and `period` > 0: called on the streaming thread for each datagram received
+  /// from the first pass-through frame on, with the planned joints of the same instant (the sent
+  /// setpoints, k at k · period after first_frame_time(), interpolated between two: a datagram
+  /// past the last one sent waits for the next; at the end, the last) — the live tracking
+  /// error's samples. Keep it short and allocation-free
+  /// (hand the pair to another thread). Datagrams older than the last kLiveHistory setpoints are
+  /// not reported.
+  std::function<void(const RealtimeState& executed, const Joints& planned)> on_live_sample;
+  double period = 0;  ///< s: the stream's period (0: no live samples)
   std::chrono::milliseconds stop_settle_timeout{3000};  ///< stop(): longest wait for rest
   double rest_tolerance = 2e-4;  ///< rad: two readings 50 ms apart this close = at rest
 };
@@ -93,6 +103,9 @@ double planned_move_duration(const Joints& from, const Joints& to, const Joints&
 
 class ClientSink {
  public:
+  /// Sent setpoints kept for on_live_sample (a fixed ring: no allocation while streaming).
+  static constexpr std::size_t kLiveHistory = 512;
+
   /// `client` must be connected; it is used from the streaming thread only while streaming.
   explicit ClientSink(Client& client, StreamSinkOptions options = {});
 
@@ -124,6 +137,7 @@ class ClientSink {
   std::optional<SinkError> watch_state(std::chrono::steady_clock::time_point now);
   std::optional<SinkError> finish_state_query();
   std::optional<SinkError> watch_push(std::chrono::steady_clock::time_point now);
+  void report_live_samples(bool at_end);
   std::optional<Joints> settle();
   Client& client_;
   StreamSinkOptions o_;
@@ -138,6 +152,8 @@ class ClientSink {
   std::atomic<bool> interrupted_{false};
   std::optional<std::chrono::steady_clock::time_point> push_watch_start_;  // the first watch
   std::optional<std::chrono::steady_clock::time_point> first_frame_;
+  std::array<Joints, kLiveHistory> history_{};  // sent setpoint i at history_[i % kLiveHistory]
+  std::size_t live_seen_ = 0;                   // realtime log entries already reported
 };
 
 }  // namespace scrubplan::robot
