@@ -491,8 +491,8 @@ int run(int argc, char** argv) {
       // runs the forward kinematics) through a lock-free queue; a full queue drops samples.
       ko.period = to.period;
       ko.on_live_sample = [&live_q, &live_dropped](const scrubplan::robot::RealtimeState& st,
-                                                   const Joints& planned) {
-        if (!live_q.try_push(LiveSample{st.q, planned})) live_dropped.fetch_add(1);
+                                                   const Joints& planned_now) {
+        if (!live_q.try_push(LiveSample{st.q, planned_now})) live_dropped.fetch_add(1);
       };
       scrubplan::robot::ClientSink sink(*client, ko);
       scrubplan::StreamOptions so;
