@@ -129,6 +129,12 @@ scrubplan::robot::ControllerInfo check_controller(scrubplan::robot::Client& clie
       info.controller_version.c_str(), info.generation,
       setup.generation == "auto" ? " (found)" : "", info.work_frame.c_str(), info.tool.name.c_str(),
       info.install_pose_deg[0], info.install_pose_deg[1], info.install_pose_deg[2]);
+  if (!info.install_pose_deg.isZero()) {
+    std::printf(
+        "  installation        %g, %g, %g deg: the controller's gravity and collision "
+        "model; the plan is in the arm's base frame (--base-T-camera), not changed\n",
+        info.install_pose_deg[0], info.install_pose_deg[1], info.install_pose_deg[2]);
+  }
   for (const auto& q : info.unanswered) {
     std::printf("  not answered        %s (older firmware?): its defaults assumed\n", q.c_str());
   }
