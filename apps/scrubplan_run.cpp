@@ -225,7 +225,8 @@ struct LiveError {
              const scrubplan::Pose3d& tool) {
     LiveSample s;
     while (q.try_pop(s)) {
-      const auto tcp = [&](const Joints& j) {
+      // A value, not an expression: the pose it is read from is a temporary.
+      const auto tcp = [&](const Joints& j) -> Eigen::Vector3d {
         return (arm.forward(Eigen::VectorXd(j)) * tool).translation();
       };
       last = (tcp(s.executed) - tcp(s.planned)).norm();
