@@ -564,7 +564,7 @@ if(TARGET scrubplan-run AND TARGET rm65-sim)
   string(REPLACE "|290|220|350|300" "|290,220,350,300" _short "${_short}")
   scrubplan_loopback_test(app.run.loopback_gen3 0 "--log|${_run_dir}/exec3.csv"
     "-DARGS=--robot|127.0.0.1:@PORT@|${_short}|--lines|2|--move-v|50|--sim-log|${_run_dir}/exec3.csv"
-    "-DEXPECT_STDOUT=controller RM65-BI V[0-9.]+, generation 3 \\(found\\).*realtime push +to 127\\.0\\.0\\.1:[0-9]+ every 5 ms.*live error [0-9.]+ mm \\(max [0-9.]+\\).*live error +max [0-9.]+ mm over [0-9]+ datagrams.*motion +[0-9.]+ s streaming \\([0-9]+ setpoints sent, [0-9]+ acknowledged.*0 underruns.*tracking +TCP vs planned path: max 0\\.[0-4][0-9]* mm.*live tracking +from the realtime push \\([0-9]+ datagrams\\): TCP vs planned path max 0\\.[0-4][0-9]* mm.*cross-check +push vs simulator log: path max differs by 0\\.0[0-4][0-9]* mm")
+    "-DEXPECT_STDOUT=controller RM65-BI V[0-9.]+, generation 3 \\(found\\).*realtime push +to 127\\.0\\.0\\.1:[0-9]+ every 5 ms.*live error [0-9.]+ mm \\(max [0-9.]+\\).*live error +max [0-9]+\\.[0-9]*[1-9][0-9]* mm over [0-9]+ datagrams.*motion +[0-9.]+ s streaming \\([0-9]+ setpoints sent, [0-9]+ acknowledged.*0 underruns.*tracking +TCP vs planned path: max 0\\.[0-4][0-9]* mm.*live tracking +from the realtime push \\([0-9]+ datagrams\\): TCP vs planned path max 0\\.[0-4][0-9]* mm.*cross-check +push vs simulator log: path max differs by 0\\.0[0-4][0-9]* mm")
   # The realtime push stops mid-stream: a fault (slow stop, exit 4, the stop point named).
   scrubplan_loopback_test(app.run.push_stops 4 "--push-stop-after|300"
     "-DARGS=--robot|127.0.0.1:@PORT@|${_short}|--lines|2|--move-v|50|--no-compare"
