@@ -4,6 +4,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -12,6 +13,8 @@
 #include <cstring>
 #include <string_view>
 #include <vector>
+
+#include "scrubplan/pose.hpp"
 
 namespace scrubplan::fuzz {
 
@@ -56,6 +59,13 @@ bool same_bits(const std::vector<T>& a, const std::vector<T>& b) {
 template <typename Derived>
 bool all_finite(const Eigen::MatrixBase<Derived>& m) {
   return m.allFinite();
+}
+
+/// A finite transform whose rotation is orthonormal within 1e-9.
+inline bool rigid(const Pose3d& T) {
+  const Eigen::Matrix3d R = T.linear();
+  return T.matrix().allFinite() &&
+         (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() < 1e-9;
 }
 
 }  // namespace scrubplan::fuzz

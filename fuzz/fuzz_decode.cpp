@@ -11,16 +11,10 @@ namespace {
 using namespace scrubplan;
 using namespace scrubplan::robot;
 
-bool rigid(const Pose3d& T) {
-  const Eigen::Matrix3d R = T.linear();
-  return T.matrix().allFinite() &&
-         (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() < 1e-9;
-}
-
 void check_message(const Message& m) {
   if (const auto* s = std::get_if<ArmState>(&m)) {
     fuzz::check(s->q.allFinite() && s->work_xyzrpy_tool.allFinite(), "finite arm state");
-    fuzz::check(rigid(s->work_T_tool), "rigid arm state pose");
+    fuzz::check(fuzz::rigid(s->work_T_tool), "rigid arm state pose");
     for (const int e : s->errors) fuzz::check(e != 0, "no zero in the error list");
     fuzz::check(s->first_error() == (s->errors.empty() ? 0 : s->errors.front()), "first error");
   } else if (const auto* d = std::get_if<JointDegree>(&m)) {
@@ -28,11 +22,11 @@ void check_message(const Message& m) {
   } else if (const auto* j = std::get_if<JointState>(&m)) {
     fuzz::check(j->q.allFinite(), "finite joint state");
   } else if (const auto* p = std::get_if<PoseState>(&m)) {
-    fuzz::check(p->q.allFinite() && rigid(p->work_T_tool), "finite rigid pose state");
+    fuzz::check(p->q.allFinite() && fuzz::rigid(p->work_T_tool), "finite rigid pose state");
   } else if (const auto* t = std::get_if<ToolFrame>(&m)) {
-    fuzz::check(
-        rigid(t->flange_T_tool) && std::isfinite(t->payload_kg) && t->flange_p_com.allFinite(),
-        "finite tool frame");
+    fuzz::check(fuzz::rigid(t->flange_T_tool) && std::isfinite(t->payload_kg) &&
+                    t->flange_p_com.allFinite(),
+                "finite tool frame");
   } else if (const auto* a = std::get_if<Ack>(&m)) {
     fuzz::check(!a->command.empty(), "an ack names its command");
   }

@@ -11,16 +11,8 @@
 #include "scrubplan/robot/controller_info.hpp"
 #include "scrubplan/robot/realtime_push.hpp"
 
-namespace {
 using namespace scrubplan;
 using namespace scrubplan::robot;
-
-bool rigid(const Pose3d& T) {
-  const Eigen::Matrix3d R = T.linear();
-  return T.matrix().allFinite() &&
-         (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() < 1e-9;
-}
-}  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string_view text = fuzz::bytes(data, size);
@@ -29,7 +21,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const RealtimeState& s = d.value();
     fuzz::check(s.q.allFinite(), "finite joints");
     fuzz::check(!s.qd || s.qd->allFinite(), "finite joint speeds");
-    fuzz::check(rigid(s.work_T_tool), "a rigid waypoint");
+    fuzz::check(fuzz::rigid(s.work_T_tool), "a rigid waypoint");
     for (const int e : s.errors) fuzz::check(e > 0, "no zero or negative code in the list");
     fuzz::check(s.first_error() == (s.errors.empty() ? 0 : s.errors.front()), "first error");
     if (text.size() < 2 || text.substr(text.size() - 2) != "\r\n") {
@@ -50,7 +42,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     fuzz::check(j.value().allFinite(), "finite joint array");
   }
   if (const auto w = decode_work_frame(text); w.ok()) {
-    fuzz::check(rigid(w.value().second), "a rigid work frame");
+    fuzz::check(fuzz::rigid(w.value().second), "a rigid work frame");
   }
   if (const auto i = decode_install_pose(text); i.ok()) {
     fuzz::check(i.value().allFinite(), "finite install pose");

@@ -270,23 +270,14 @@ void RealtimeReceiver::take(std::string_view bytes,
 
 namespace {
 
-// The kernel's receive time of what `msg` read (SCM_TIMESTAMPNS, CLOCK_REALTIME) mapped onto
-// steady_clock by its age now; `read_time` without a believable stamp.
+// The kernel's receive time of what `msg` read, mapped onto steady_clock by its age now;
+// `read_time` without a believable stamp.
 std::chrono::steady_clock::time_point receive_time(
     msghdr& msg, std::chrono::steady_clock::time_point read_time) {
-  for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
-    if (c->cmsg_level != SOL_SOCKET || c->cmsg_type != SCM_TIMESTAMPNS) continue;
-    timespec stamp{}, real{};
-    std::memcpy(&stamp, CMSG_DATA(c), sizeof stamp);
-    if (stamp.tv_sec == 0 || ::clock_gettime(CLOCK_REALTIME, &real) != 0) continue;
-    const double age =
-        double(real.tv_sec - stamp.tv_sec) + 1e-9 * double(real.tv_nsec - stamp.tv_nsec);
-    if (age >= 0 && age <= kMaxStampAge) {
-      return read_time - std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                             std::chrono::duration<double>(age));
-    }
-  }
-  return read_time;
+  const auto age = sock::rx_stamp_age(msg, kMaxStampAge);
+  if (!age) return read_time;
+  return read_time - std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                         std::chrono::duration<double>(*age));
 }
 
 }  // namespace

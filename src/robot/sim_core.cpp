@@ -233,15 +233,7 @@ struct SimCore::Impl {
                    true});
   }
   json err_fields(json j) const {
-    std::vector<int> errs;
-    if (arm_err != 0) errs.push_back(arm_err);
-    if (sys_err != 0) errs.push_back(sys_err);
-    if (errs.empty()) errs.push_back(0);
-    if (cfg.state_form != StateForm::codes) j["err"] = errs;
-    if (cfg.state_form != StateForm::err_array) {
-      j["arm_err"] = arm_err;
-      j["sys_err"] = sys_err;
-    }
+    siminfo::put_errors(j, cfg, arm_err, sys_err);
     return j;
   }
   // Poses on the wire are work_T_tool (the current work frame, SimControllerInfo).

@@ -87,7 +87,16 @@ bool loopback(const in_addr& a) {
   return (ntohl(a.s_addr) >> 24) == 127;
 }
 
-// The error fields of a state object in the configured form (see StateForm).
+// Simulated electrical readings (the model has no drives): 24 V, 30 °C, a current that grows
+// with the joint's speed — plausible, constant at rest, documented as simulated.
+std::vector<std::int64_t> currents(const Joints& qd) {
+  std::vector<std::int64_t> w;
+  for (int i = 0; i < 6; ++i) w.push_back(std::llround(200000 + 400000 * std::abs(qd[i])));
+  return w;  // 0.001 mA
+}
+
+}  // namespace
+
 void put_errors(json& j, const SimConfig& c, int arm_err, int sys_err) {
   std::vector<int> errs;
   if (arm_err != 0) errs.push_back(arm_err);
@@ -99,16 +108,6 @@ void put_errors(json& j, const SimConfig& c, int arm_err, int sys_err) {
     j["sys_err"] = sys_err;
   }
 }
-
-// Simulated electrical readings (the model has no drives): 24 V, 30 °C, a current that grows
-// with the joint's speed — plausible, constant at rest, documented as simulated.
-std::vector<std::int64_t> currents(const Joints& qd) {
-  std::vector<std::int64_t> w;
-  for (int i = 0; i < 6; ++i) w.push_back(std::llround(200000 + 400000 * std::abs(qd[i])));
-  return w;  // 0.001 mA
-}
-
-}  // namespace
 
 bool has_force_sensor(const SimConfig& c) {
   return c.arm->name().find("6F") != std::string::npos;

@@ -31,6 +31,10 @@ std::optional<nlohmann::json> answer_query(const std::string& name, const SimCon
 std::optional<RealtimePush> parse_realtime_push(const nlohmann::json& request, RealtimePush current,
                                                 std::string_view peer_ip, std::string& why);
 
+/// The error fields of a state object in the configured form (SimConfig::state_form): "err"
+/// (the non-zero codes, [0] when none) and/or "arm_err" + "sys_err".
+void put_errors(nlohmann::json& j, const SimConfig& c, int arm_err, int sys_err);
+
 /// The arm as the realtime push and get_arm_all_state describe it at one instant.
 struct ArmSnapshot {
   Joints q = Joints::Zero();   ///< rad

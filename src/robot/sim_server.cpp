@@ -233,17 +233,8 @@ struct SimServer::Impl {
   // (CLOCK_REALTIME, mapped onto our steady clock by its age now); the read time without one.
   double arrival(msghdr& msg) {
     const double t_read = now();
-    double t = t_read;
-    for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
-      if (c->cmsg_level != SOL_SOCKET || c->cmsg_type != SCM_TIMESTAMPNS) continue;
-      timespec stamp{}, real{};
-      std::memcpy(&stamp, CMSG_DATA(c), sizeof stamp);
-      if (stamp.tv_sec == 0 || ::clock_gettime(CLOCK_REALTIME, &real) != 0) continue;
-      const double age =
-          double(real.tv_sec - stamp.tv_sec) + 1e-9 * double(real.tv_nsec - stamp.tv_nsec);
-      if (age >= 0 && age <= kMaxStampAge) t = t_read - age;
-    }
-    return t;
+    const auto age = sock::rx_stamp_age(msg, kMaxStampAge);
+    return age ? t_read - *age : t_read;
   }
 
   // Handles one message of `s` at its arrival time; returns its outputs, the command name and

@@ -11,6 +11,7 @@
 
 #include <cerrno>
 #include <cstring>
+#include <ctime>
 #include <optional>
 #include <string>
 
@@ -30,6 +31,22 @@ inline void set_nodelay(int fd) {
 inline bool enable_rx_timestamps(int fd) {
   int one = 1;
   return ::setsockopt(fd, SOL_SOCKET, SO_TIMESTAMPNS, &one, sizeof one) == 0;
+}
+
+/// The age (s) of the SCM_TIMESTAMPNS stamp a recvmsg() into `msg` got (the kernel's receive
+/// time, CLOCK_REALTIME, against now), or nullopt without a stamp or one outside [0, max_age]
+/// (a clock step): callers map it onto their steady clock as read time − age.
+inline std::optional<double> rx_stamp_age(msghdr& msg, double max_age) {
+  for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
+    if (c->cmsg_level != SOL_SOCKET || c->cmsg_type != SCM_TIMESTAMPNS) continue;
+    timespec stamp{}, real{};
+    std::memcpy(&stamp, CMSG_DATA(c), sizeof stamp);
+    if (stamp.tv_sec == 0 || ::clock_gettime(CLOCK_REALTIME, &real) != 0) continue;
+    const double age =
+        double(real.tv_sec - stamp.tv_sec) + 1e-9 * double(real.tv_nsec - stamp.tv_nsec);
+    if (age >= 0 && age <= max_age) return age;
+  }
+  return std::nullopt;
 }
 
 inline void close_fd(int& fd) {
