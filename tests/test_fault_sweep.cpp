@@ -106,6 +106,7 @@ struct Outcome {
   bool moving_at_end = false;
   std::optional<double> fault_t;  // simulator time (s) when message k had been handled
   std::uint64_t messages = 0;
+  std::uint64_t connections = 0;  // connections the simulator served (> 1: the client re-dialed)
   robot::RealtimeReceiverCounters push;  // with the realtime push watched
   // The live samples (on_live_sample): receive time after the first frame (s), executed and
   // planned joints.
@@ -193,6 +194,7 @@ Outcome run_once(int generation, Fault fault, std::uint64_t k, double at_s = 0,
   out.moving_at_end = sim.moving();
   out.final_q = sim.joints();
   out.messages = sim.counters().messages;
+  out.connections = sim.counters().connections;
   for (const auto& cmd : sim.commands()) {
     if (cmd.command == "movej_canfd" && cmd.accepted) out.received.push_back(cmd.target);
   }
@@ -348,9 +350,11 @@ TEST_CASE("fault sweep: the link dropped during the stop that follows an error",
                          << j << " of " << once.messages);
       const Outcome o = run_once(generation, Fault::error, k0, 0, j);
       check_outcome(generation, o, plan);
-      redialed += o.messages > once.messages;  // the stop's messages sent again
+      REQUIRE(o.connections >= 1);
+      redialed += o.connections > 1;  // the stop sent again on a new link
     }
-    // Drops among the stop's own messages made the sink re-dial and stop again.
+    // A drop after the error, before or under the stop, made the client re-dial to stop: every
+    // drop index but those after the stop was confirmed (the last state reads).
     CHECK(redialed >= 1);
     std::printf(
         "sweep gen %d error at %llu then drop: %llu later messages, %zu runs re-dialed "
