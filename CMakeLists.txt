@@ -43,7 +43,7 @@ target_compile_options(scrubplan_warnings INTERFACE
     -Wno-sign-conversion -Wnon-virtual-dtor -Wold-style-cast -Werror>
   # GCC 12 at -O3 (bench/run.sh's Release build) reports a use after free inside Eigen's
   # aligned_free once the moves of std::vector<Eigen::VectorXd> are inlined (bench_streaming.cpp
-  # through timing.hpp): a diagnostic inside Eigen's header (ASan finds no such use in the suite).
+  # through arm/timing.hpp): a diagnostic inside Eigen's header (ASan finds no such use in the suite).
   $<$<AND:$<CXX_COMPILER_ID:GNU>,$<VERSION_GREATER_EQUAL:$<CXX_COMPILER_VERSION>,12>>:-Wno-use-after-free>)
 
 # ---- scrubplan::core: the header-only templated core (Eigen only) -----------------------------

@@ -8,16 +8,16 @@
 #include <map>
 #include <new>
 
-#include "scrubplan/depth_noise.hpp"
+#include "scrubplan/arm/rm65.hpp"
 #include "scrubplan/io/depth_image.hpp"
 #include "scrubplan/io/obj.hpp"
 #include "scrubplan/io/pcd.hpp"
 #include "scrubplan/io/ply.hpp"
 #include "scrubplan/io/pose_json.hpp"
 #include "scrubplan/io/urdf.hpp"
-#include "scrubplan/rm65.hpp"
-#include "scrubplan/subdivision.hpp"
-#include "scrubplan/virtual_camera.hpp"
+#include "scrubplan/scene/depth_noise.hpp"
+#include "scrubplan/scene/subdivision.hpp"
+#include "scrubplan/scene/virtual_camera.hpp"
 
 namespace scrubplan::app {
 

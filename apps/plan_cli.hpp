@@ -17,11 +17,11 @@
 #include <utility>
 #include <vector>
 
-#include "scrubplan/arm.hpp"
+#include "scrubplan/arm/arm.hpp"
+#include "scrubplan/arm/timing.hpp"
 #include "scrubplan/io/intrinsics.hpp"
 #include "scrubplan/io/result.hpp"
-#include "scrubplan/plan.hpp"
-#include "scrubplan/timing.hpp"
+#include "scrubplan/plan/plan.hpp"
 
 namespace scrubplan::app {
 

@@ -16,7 +16,7 @@
 #include <string>
 
 #include "plan_cli.hpp"  // positive()
-#include "scrubplan/hand_eye.hpp"
+#include "scrubplan/frames/hand_eye.hpp"
 #include "scrubplan/io/hand_eye_json.hpp"
 
 namespace {

@@ -23,7 +23,7 @@
 #include "scrubplan/io/csv.hpp"
 #include "scrubplan/io/ply.hpp"
 #include "scrubplan/io/trajectory.hpp"
-#include "scrubplan/plan.hpp"
+#include "scrubplan/plan/plan.hpp"
 
 namespace {
 

@@ -29,17 +29,17 @@
 
 #include "camera_source.hpp"
 #include "plan_cli.hpp"
-#include "scrubplan/clearance.hpp"
-#include "scrubplan/realtime_memory.hpp"
+#include "scrubplan/arm/clearance.hpp"
+#include "scrubplan/plan/segmented_plan.hpp"
+#include "scrubplan/plan/tracking.hpp"
+#include "scrubplan/realtime/realtime_memory.hpp"
+#include "scrubplan/realtime/spsc_queue.hpp"
+#include "scrubplan/realtime/streaming.hpp"
 #include "scrubplan/robot/client.hpp"
 #include "scrubplan/robot/controller_info.hpp"
 #include "scrubplan/robot/realtime_push.hpp"
 #include "scrubplan/robot/simulator.hpp"
 #include "scrubplan/robot/stream_sink.hpp"
-#include "scrubplan/segmented_plan.hpp"
-#include "scrubplan/spsc_queue.hpp"
-#include "scrubplan/streaming.hpp"
-#include "scrubplan/tracking.hpp"
 
 namespace {
 
@@ -333,7 +333,7 @@ int run(int argc, char** argv) {
     throw BadInput{e.what()};
   }
   // Before any thread and the frame: the producer's first frame allocates from touched pages
-  // (scrubplan/realtime_memory.hpp); with --rt-priority the pages are locked too.
+  // (scrubplan/realtime/realtime_memory.hpp); with --rt-priority the pages are locked too.
   const auto heap = scrubplan::keep_heap(std::size_t(64) << 20, rt_priority > 0);
   if (robot_text.empty() && !dry_run)
     throw BadInput{"--robot HOST:PORT is required (or --dry-run)"};

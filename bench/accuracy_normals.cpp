@@ -16,12 +16,12 @@
 #include <string>
 #include <vector>
 
-#include "scrubplan/depth_noise.hpp"
 #include "scrubplan/io/obj.hpp"
-#include "scrubplan/normals.hpp"
-#include "scrubplan/plan.hpp"
-#include "scrubplan/subdivision.hpp"
-#include "scrubplan/virtual_camera.hpp"
+#include "scrubplan/plan/plan.hpp"
+#include "scrubplan/scene/depth_noise.hpp"
+#include "scrubplan/scene/subdivision.hpp"
+#include "scrubplan/scene/virtual_camera.hpp"
+#include "scrubplan/surface/normals.hpp"
 
 #ifdef SCRUBPLAN_BENCH_HAVE_PCL
 #include <pcl/features/integral_image_normal.h>

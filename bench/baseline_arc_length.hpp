@@ -1,6 +1,6 @@
 // bench/baseline_arc_length.hpp — the constant-step sampler as it was before the per-piece
-// polynomial evaluator (commit 1d20c0a, include/scrubplan/arc_length.hpp), kept verbatim under
-// scrubplan_bench::baseline so that bench_arc_length.cpp can time the old and the new
+// polynomial evaluator (commit 1d20c0a, include/scrubplan/curve/arc_length.hpp), kept verbatim
+// under scrubplan_bench::baseline so that bench_arc_length.cpp can time the old and the new
 // implementation in the same run. Not part of the library.
 #pragma once
 
@@ -14,7 +14,7 @@
 #include <string>
 #include <vector>
 
-#include "scrubplan/arc_length.hpp"
+#include "scrubplan/curve/arc_length.hpp"
 
 namespace scrubplan_bench::baseline {
 

@@ -18,8 +18,8 @@
 
 #include "baseline_arc_length.hpp"
 #include "scan_line.hpp"
-#include "scrubplan/arc_length.hpp"
-#include "scrubplan/interpolation.hpp"
+#include "scrubplan/curve/arc_length.hpp"
+#include "scrubplan/curve/interpolation.hpp"
 
 namespace {
 

@@ -25,8 +25,8 @@
 
 #include "eigen_splines.hpp"
 #include "scan_line.hpp"
-#include "scrubplan/bspline.hpp"
-#include "scrubplan/interpolation.hpp"
+#include "scrubplan/curve/bspline.hpp"
+#include "scrubplan/curve/interpolation.hpp"
 
 namespace {
 

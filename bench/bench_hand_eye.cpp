@@ -1,4 +1,4 @@
-// bench/bench_hand_eye.cpp — hand-eye calibration (scrubplan/hand_eye.hpp), with OpenCV's
+// bench/bench_hand_eye.cpp — hand-eye calibration (scrubplan/frames/hand_eye.hpp), with OpenCV's
 // calibrateHandEye in the same binary when it is installed (SCRUBPLAN_BENCH_HAVE_OPENCV).
 //
 // Data: the protocol of OpenCV's own hand-eye test (tests/support/hand_eye_data.hpp; noise σ
@@ -24,7 +24,7 @@
 #include <utility>
 #include <vector>
 
-#include "scrubplan/hand_eye.hpp"
+#include "scrubplan/frames/hand_eye.hpp"
 #include "support/hand_eye_data.hpp"
 
 #ifdef SCRUBPLAN_BENCH_HAVE_OPENCV

@@ -13,7 +13,7 @@
 
 #include "eigen_splines.hpp"
 #include "scan_line.hpp"
-#include "scrubplan/interpolation.hpp"
+#include "scrubplan/curve/interpolation.hpp"
 
 namespace {
 

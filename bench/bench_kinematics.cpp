@@ -1,5 +1,6 @@
-// bench/bench_kinematics.cpp — RM-65 kinematics (scrubplan/rm65.hpp, kinematics.hpp) against
-// KDL (Debian liborocos-kdl-dev, optional: SCRUBPLAN_BENCH_HAVE_KDL) on the same poses and seeds.
+// bench/bench_kinematics.cpp — RM-65 kinematics (scrubplan/arm/rm65.hpp, arm/kinematics.hpp)
+// against KDL (Debian liborocos-kdl-dev, optional: SCRUBPLAN_BENCH_HAVE_KDL) on the same poses and
+// seeds.
 //
 // The poses: 10,000 flange poses of the RM-65-B from joint vectors drawn uniformly inside the
 // datasheet limits (seed 4401), so every pose is reachable within the limits. Warm seeds are
@@ -32,9 +33,9 @@
 #include <utility>
 #include <vector>
 
-#include "scrubplan/detail/atan2.hpp"
-#include "scrubplan/kinematics.hpp"
-#include "scrubplan/rm65.hpp"
+#include "scrubplan/arm/kinematics.hpp"
+#include "scrubplan/arm/rm65.hpp"
+#include "scrubplan/frames/detail/atan2.hpp"
 
 #if defined(SCRUBPLAN_BENCH_HAVE_KDL)
 #if defined(__GNUC__)

@@ -26,9 +26,9 @@
 
 #include "real_data.hpp"
 #include "scrubplan/io/pcd.hpp"
-#include "scrubplan/normals.hpp"
-#include "scrubplan/region.hpp"
-#include "scrubplan/scan_lines.hpp"
+#include "scrubplan/surface/normals.hpp"
+#include "scrubplan/surface/region.hpp"
+#include "scrubplan/surface/scan_lines.hpp"
 
 #ifdef SCRUBPLAN_BENCH_HAVE_PCL
 #include <pcl/features/integral_image_normal.h>

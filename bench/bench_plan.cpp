@@ -31,12 +31,12 @@
 #include <vector>
 
 #include "real_data.hpp"
-#include "scrubplan/arm.hpp"
-#include "scrubplan/depth_noise.hpp"
+#include "scrubplan/arm/arm.hpp"
 #include "scrubplan/io/obj.hpp"
 #include "scrubplan/io/pcd.hpp"
-#include "scrubplan/plan.hpp"
-#include "scrubplan/virtual_camera.hpp"
+#include "scrubplan/plan/plan.hpp"
+#include "scrubplan/scene/depth_noise.hpp"
+#include "scrubplan/scene/virtual_camera.hpp"
 
 namespace {
 

@@ -69,18 +69,18 @@
 #include <readerwriterqueue/readerwriterqueue.h>
 #endif
 
-#include "scrubplan/arm.hpp"
-#include "scrubplan/depth_noise.hpp"
+#include "scrubplan/arm/arm.hpp"
+#include "scrubplan/arm/timing.hpp"
 #include "scrubplan/io/obj.hpp"
-#include "scrubplan/plan.hpp"
-#include "scrubplan/region.hpp"
-#include "scrubplan/scan_lines.hpp"
-#include "scrubplan/segmented_plan.hpp"
-#include "scrubplan/spsc_queue.hpp"
-#include "scrubplan/streaming.hpp"
-#include "scrubplan/subdivision.hpp"
-#include "scrubplan/timing.hpp"
-#include "scrubplan/virtual_camera.hpp"
+#include "scrubplan/plan/plan.hpp"
+#include "scrubplan/plan/segmented_plan.hpp"
+#include "scrubplan/realtime/spsc_queue.hpp"
+#include "scrubplan/realtime/streaming.hpp"
+#include "scrubplan/scene/depth_noise.hpp"
+#include "scrubplan/scene/subdivision.hpp"
+#include "scrubplan/scene/virtual_camera.hpp"
+#include "scrubplan/surface/region.hpp"
+#include "scrubplan/surface/scan_lines.hpp"
 
 namespace {
 

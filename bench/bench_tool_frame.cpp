@@ -1,4 +1,5 @@
-// bench/bench_tool_frame.cpp — tool frames and RPY (scrubplan/tool_frame.hpp, pose.hpp).
+// bench/bench_tool_frame.cpp — tool frames and RPY (scrubplan/frames/tool_frame.hpp,
+// frames/pose.hpp).
 //
 //  * BM_ToolFrame                  tool_frame(n, t) on 1024 precomputed random pairs (items:
 //                                  frames);
@@ -15,7 +16,7 @@
 #include <random>
 #include <vector>
 
-#include "scrubplan/tool_frame.hpp"
+#include "scrubplan/frames/tool_frame.hpp"
 
 namespace {
 

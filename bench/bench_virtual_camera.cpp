@@ -19,8 +19,8 @@
 #include <string>
 #include <vector>
 
-#include "scrubplan/depth_noise.hpp"
-#include "scrubplan/virtual_camera.hpp"
+#include "scrubplan/scene/depth_noise.hpp"
+#include "scrubplan/scene/virtual_camera.hpp"
 
 namespace {
 

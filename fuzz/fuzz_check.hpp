@@ -14,7 +14,7 @@
 #include <string_view>
 #include <vector>
 
-#include "scrubplan/pose.hpp"
+#include "scrubplan/frames/pose.hpp"
 
 namespace scrubplan::fuzz {
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The coefficients of include/scrubplan/detail/atan2.hpp's kernel.
+"""The coefficients of include/scrubplan/frames/detail/atan2.hpp's kernel.
 
 atan w = w + w·z·Q(z), z = w², for |w| ≤ 1/2: Q is the Chebyshev fit (mpmath.chebyfit, 50
 digits) of g(z) = (atan √z − √z) / z^{3/2} on [0, 1/4], degree 12. Prints the coefficients

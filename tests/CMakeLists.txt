@@ -515,7 +515,7 @@ scrubplan_add_test(test_fault_sweep scrubplan::robot)
 # stress); by hand: ctest --test-dir build/default -L stress.
 add_test(NAME stress.streaming_timing COMMAND test_streaming "[timing]" --warn NoTests)
 set_tests_properties(stress.streaming_timing PROPERTIES LABELS stress TIMEOUT 300)
-# tracking.hpp's time-aligned figure (its path distance is tested in test_streaming), with the
+# plan/tracking.hpp's time-aligned figure (its path distance is tested in test_streaming), with the
 # simulator's model in virtual time.
 scrubplan_add_test(test_tracking scrubplan::robot)
 

@@ -7,12 +7,12 @@
 #include <catch2/catch.hpp>
 #include <string>
 
-#include "scrubplan/depth_noise.hpp"
 #include "scrubplan/io/obj.hpp"
-#include "scrubplan/normals.hpp"
-#include "scrubplan/plan.hpp"
-#include "scrubplan/subdivision.hpp"
-#include "scrubplan/virtual_camera.hpp"
+#include "scrubplan/plan/plan.hpp"
+#include "scrubplan/scene/depth_noise.hpp"
+#include "scrubplan/scene/subdivision.hpp"
+#include "scrubplan/scene/virtual_camera.hpp"
+#include "scrubplan/surface/normals.hpp"
 #include "support/back_scene.hpp"
 
 namespace {

@@ -1,7 +1,7 @@
-// Tests of scrubplan/arc_length.hpp: lengths against closed forms, the paper's first-order step
-// re-derived here from eq. 5–6, the corrected stepper's chord measured independently, and the
+// Tests of scrubplan/curve/arc_length.hpp: lengths against closed forms, the paper's first-order
+// step re-derived here from eq. 5–6, the corrected stepper's chord measured independently, and the
 // Fig. 4 report against the sagitta bound.
-#include "scrubplan/arc_length.hpp"
+#include "scrubplan/curve/arc_length.hpp"
 
 #include <catch2/catch.hpp>
 #include <cmath>

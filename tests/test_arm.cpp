@@ -1,7 +1,7 @@
-// Tests of scrubplan/arm.hpp: the planner's arm — RM-65 closed form and a generic chain (the
+// Tests of scrubplan/arm/arm.hpp: the planner's arm — RM-65 closed form and a generic chain (the
 // RM-65-B's own MDH table or its URDF as a SerialChain, solved by DLS) — against forward
 // kinematics and against the closed form.
-#include "scrubplan/arm.hpp"
+#include "scrubplan/arm/arm.hpp"
 
 #include <catch2/catch.hpp>
 #include <cmath>

@@ -1,7 +1,7 @@
 // detail::atan2 against long double atan2l (the x87 extended precision: 11 more bits than
 // double, so it measures double ulps): random directions over many magnitudes, the points where
 // the kernel switches (t = tan(π/8), t = 1), the axes, and the standard's special cases.
-#include "scrubplan/detail/atan2.hpp"
+#include "scrubplan/frames/detail/atan2.hpp"
 
 #include <catch2/catch.hpp>
 #include <cmath>

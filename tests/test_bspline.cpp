@@ -1,6 +1,6 @@
-// Tests of scrubplan/bspline.hpp against independent truth: the Cox–de Boor recursion written
+// Tests of scrubplan/curve/bspline.hpp against independent truth: the Cox–de Boor recursion written
 // from its definition (eq. 3), central differences, and curve identities.
-#include "scrubplan/bspline.hpp"
+#include "scrubplan/curve/bspline.hpp"
 
 #include <catch2/catch.hpp>
 #include <random>

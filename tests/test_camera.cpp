@@ -1,5 +1,5 @@
-// Tests of scrubplan/camera.hpp: projection round trips and deprojection of depth images.
-#include "scrubplan/camera.hpp"
+// Tests of scrubplan/surface/camera.hpp: projection round trips and deprojection of depth images.
+#include "scrubplan/surface/camera.hpp"
 
 #include <catch2/catch.hpp>
 #include <random>

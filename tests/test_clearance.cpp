@@ -1,7 +1,7 @@
-// Tests of scrubplan/clearance.hpp: the observed scene as a grid of representatives, capsule
+// Tests of scrubplan/arm/clearance.hpp: the observed scene as a grid of representatives, capsule
 // distances against brute force over every observed point, the target-surface exclusion, and
 // the straight joint-space move check.
-#include "scrubplan/clearance.hpp"
+#include "scrubplan/arm/clearance.hpp"
 
 #include <catch2/catch.hpp>
 #include <cmath>
@@ -11,13 +11,13 @@
 #include <tuple>
 #include <vector>
 
-#include "scrubplan/arm.hpp"
-#include "scrubplan/camera.hpp"
-#include "scrubplan/cloud.hpp"
+#include "scrubplan/arm/arm.hpp"
 #include "scrubplan/io/obj.hpp"
-#include "scrubplan/plan.hpp"
-#include "scrubplan/subdivision.hpp"
-#include "scrubplan/virtual_camera.hpp"
+#include "scrubplan/plan/plan.hpp"
+#include "scrubplan/scene/subdivision.hpp"
+#include "scrubplan/scene/virtual_camera.hpp"
+#include "scrubplan/surface/camera.hpp"
+#include "scrubplan/surface/cloud.hpp"
 
 namespace {
 

@@ -1,5 +1,5 @@
-// Tests of scrubplan/cloud.hpp: layout, validity, checks and casts.
-#include "scrubplan/cloud.hpp"
+// Tests of scrubplan/surface/cloud.hpp: layout, validity, checks and casts.
+#include "scrubplan/surface/cloud.hpp"
 
 #include <catch2/catch.hpp>
 #include <cmath>

@@ -1,8 +1,8 @@
-// Tests of scrubplan/depth_noise.hpp: sample statistics of the axial error against σ(z) at
+// Tests of scrubplan/scene/depth_noise.hpp: sample statistics of the axial error against σ(z) at
 // several depths (and its z² growth), points kept on their rays, determinism and the standard's
 // fixed mt19937_64 sequence, quantization steps (depth unit and disparity), and dropout rates
 // against the stated probabilities (binomial tolerances), at grazing incidence and at edges.
-#include "scrubplan/depth_noise.hpp"
+#include "scrubplan/scene/depth_noise.hpp"
 
 #include <Eigen/Geometry>
 #include <algorithm>
@@ -13,7 +13,7 @@
 #include <random>
 #include <vector>
 
-#include "scrubplan/virtual_camera.hpp"
+#include "scrubplan/scene/virtual_camera.hpp"
 
 using scrubplan::DepthNoiseModel;
 using scrubplan::PinholeIntrinsics;

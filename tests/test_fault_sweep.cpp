@@ -44,11 +44,11 @@
 #include <utility>
 #include <vector>
 
+#include "scrubplan/realtime/streaming.hpp"
 #include "scrubplan/robot/client.hpp"
 #include "scrubplan/robot/realtime_push.hpp"
 #include "scrubplan/robot/simulator.hpp"
 #include "scrubplan/robot/stream_sink.hpp"
-#include "scrubplan/streaming.hpp"
 
 using namespace scrubplan;
 using namespace std::chrono_literals;

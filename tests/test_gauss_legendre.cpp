@@ -1,6 +1,6 @@
-// Tests of scrubplan/detail/gauss_legendre.hpp: the N-point rules integrate polynomials of
+// Tests of scrubplan/curve/detail/gauss_legendre.hpp: the N-point rules integrate polynomials of
 // degree < 2N exactly (to round-off) and not degree 2N — so the tabulated nodes are right.
-#include "scrubplan/detail/gauss_legendre.hpp"
+#include "scrubplan/curve/detail/gauss_legendre.hpp"
 
 #include <catch2/catch.hpp>
 #include <cmath>

@@ -1,10 +1,10 @@
-// Tests of scrubplan/hand_eye.hpp on the protocol of OpenCV's own hand-eye test (10 poses; noise
-// σ 2 mrad / 5 mm on camera_T_target and 1 mrad / 1 mm on the robot; see
+// Tests of scrubplan/frames/hand_eye.hpp on the protocol of OpenCV's own hand-eye test (10 poses;
+// noise σ 2 mrad / 5 mm on camera_T_target and 1 mrad / 1 mm on the robot; see
 // support/hand_eye_data.hpp), both setups, every solver: exact recovery without noise, bounded
 // errors with noise, refinement better than the closed forms on average, degenerate and
 // inconsistent sets as a status, misuse as scrubplan::Error, the Jacobian against central
 // differences and the residuals against known perturbations.
-#include "scrubplan/hand_eye.hpp"
+#include "scrubplan/frames/hand_eye.hpp"
 
 #include <array>
 #include <catch2/catch.hpp>

@@ -1,6 +1,6 @@
-// Tests of scrubplan/interpolation.hpp: the fit passes through its data, reproduces cubic
+// Tests of scrubplan/curve/interpolation.hpp: the fit passes through its data, reproduces cubic
 // polynomials, matches a dense solve and SciPy's make_interp_spline, and reports bad input.
-#include "scrubplan/interpolation.hpp"
+#include "scrubplan/curve/interpolation.hpp"
 
 #include <Eigen/Dense>
 #include <array>

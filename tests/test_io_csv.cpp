@@ -20,7 +20,7 @@
 #include <thread>
 #include <vector>
 
-#include "scrubplan/interpolation.hpp"
+#include "scrubplan/curve/interpolation.hpp"
 #include "support/random_curves.hpp"
 #include "support/tolerance.hpp"
 

@@ -6,7 +6,7 @@
 #include <nlohmann/json.hpp>
 #include <random>
 
-#include "scrubplan/interpolation.hpp"
+#include "scrubplan/curve/interpolation.hpp"
 #include "support/random_curves.hpp"
 #include "support/tolerance.hpp"
 

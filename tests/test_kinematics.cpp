@@ -1,9 +1,9 @@
-// Tests of scrubplan/kinematics.hpp: FK against hand-multiplied transforms (URDF form and
+// Tests of scrubplan/arm/kinematics.hpp: FK against hand-multiplied transforms (URDF form and
 // modified DH), the geometric Jacobian against central differences of FK, link poses, misuse,
 // the atan2 rotation angle, and the damped-least-squares inverse (convergence from a warm seed
 // on a generic 7R chain and on the RM-65 URDF chain, non-convergence on unreachable poses,
 // limits never left).
-#include "scrubplan/kinematics.hpp"
+#include "scrubplan/arm/kinematics.hpp"
 
 #include <catch2/catch.hpp>
 #include <cmath>

@@ -1,5 +1,5 @@
-// Tests of scrubplan/mesh.hpp: outward normals, areas and vertex normals on a closed cube.
-#include "scrubplan/mesh.hpp"
+// Tests of scrubplan/scene/mesh.hpp: outward normals, areas and vertex normals on a closed cube.
+#include "scrubplan/scene/mesh.hpp"
 
 #include <catch2/catch.hpp>
 

@@ -1,6 +1,6 @@
-// Tests of scrubplan/normals.hpp: dual triangulation (paper eq. 7–9) on scan-line grids and
+// Tests of scrubplan/surface/normals.hpp: dual triangulation (paper eq. 7–9) on scan-line grids and
 // organized clouds, the PCA baseline, and the error statistics — against analytic surfaces.
-#include "scrubplan/normals.hpp"
+#include "scrubplan/surface/normals.hpp"
 
 #include <array>
 #include <catch2/catch.hpp>

@@ -1,6 +1,6 @@
-// Tests of scrubplan/plan.hpp: the whole frame → tool path pipeline on analytic scenes
+// Tests of scrubplan/plan/plan.hpp: the whole frame → tool path pipeline on analytic scenes
 // (a ray-cast cylinder "back"), against the analytic normals and hand-made transforms.
-#include "scrubplan/plan.hpp"
+#include "scrubplan/plan/plan.hpp"
 
 #include <catch2/catch.hpp>
 #include <cmath>

@@ -1,7 +1,7 @@
-// Tests of scrubplan/pose.hpp: the ZYX roll-pitch-yaw convention against hand-built matrices,
-// round trips over seeded random rotations including near and exactly at the gimbal lock, the
-// documented lock branch (roll = 0), angle continuity, and the pose helpers.
-#include "scrubplan/pose.hpp"
+// Tests of scrubplan/frames/pose.hpp: the ZYX roll-pitch-yaw convention against hand-built
+// matrices, round trips over seeded random rotations including near and exactly at the gimbal lock,
+// the documented lock branch (roll = 0), angle continuity, and the pose helpers.
+#include "scrubplan/frames/pose.hpp"
 
 #include <catch2/catch.hpp>
 #include <cmath>

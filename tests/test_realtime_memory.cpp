@@ -1,10 +1,10 @@
-// Tests of scrubplan/realtime_memory.hpp against the kernel's own count of the page faults a
-// thread takes (getrusage RUSAGE_THREAD, minor faults): a fresh thread's first 8 MiB buffer faults
-// on every page before keep_heap(), and on almost none after it (the buffer comes from heap pages
-// keep_heap touched; the "before" is measured in a forked child). glibc and Linux only; a
+// Tests of scrubplan/realtime/realtime_memory.hpp against the kernel's own count of the page faults
+// a thread takes (getrusage RUSAGE_THREAD, minor faults): a fresh thread's first 8 MiB buffer
+// faults on every page before keep_heap(), and on almost none after it (the buffer comes from heap
+// pages keep_heap touched; the "before" is measured in a forked child). glibc and Linux only; a
 // sanitizer's allocator ignores mallopt, so under ASan/TSan only the report's consistency is
 // checked.
-#include "scrubplan/realtime_memory.hpp"
+#include "scrubplan/realtime/realtime_memory.hpp"
 
 #include <catch2/catch.hpp>
 #include <cstddef>

@@ -19,7 +19,7 @@
 #include <string>
 #include <vector>
 
-#include "scrubplan/rm65.hpp"
+#include "scrubplan/arm/rm65.hpp"
 #include "scrubplan/robot/client.hpp"
 #include "scrubplan/robot/protocol.hpp"
 #include "scrubplan/robot/simulator.hpp"

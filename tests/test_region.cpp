@@ -1,6 +1,6 @@
-// Tests of scrubplan/region.hpp: rectangle and box regions, erosion, and the automatic region on
-// analytic scenes (a body in front of a wall above a grazing floor).
-#include "scrubplan/region.hpp"
+// Tests of scrubplan/surface/region.hpp: rectangle and box regions, erosion, and the automatic
+// region on analytic scenes (a body in front of a wall above a grazing floor).
+#include "scrubplan/surface/region.hpp"
 
 #include <algorithm>
 #include <catch2/catch.hpp>

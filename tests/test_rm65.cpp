@@ -1,10 +1,10 @@
-// Tests of scrubplan/rm65.hpp: the built-in models against FACTS.md's FK test poses (q = 0:
+// Tests of scrubplan/arm/rm65.hpp: the built-in models against FACTS.md's FK test poses (q = 0:
 // flange at z = 0.8505 m), the closed-form FK against the MDH chain and against RealMan's URDF
 // (the 1.5708 literal bound derived below), the Jacobian against differences, the closed-form
 // inverse (every branch FK(IK(T)) = T at thousands of random q, both variants, float and
 // double), singular configurations and their defined splits, unreachable poses and limits,
 // minimax branch selection with 2π unwrapping, and a scrub path solved with no branch flip.
-#include "scrubplan/rm65.hpp"
+#include "scrubplan/arm/rm65.hpp"
 
 #include <catch2/catch.hpp>
 #include <cmath>

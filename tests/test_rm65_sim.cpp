@@ -22,7 +22,7 @@
 #include <vector>
 
 #include "../src/robot/socket_util.hpp"
-#include "scrubplan/rm65.hpp"
+#include "scrubplan/arm/rm65.hpp"
 #include "scrubplan/robot/client.hpp"
 #include "scrubplan/robot/protocol.hpp"
 #include "scrubplan/robot/simulator.hpp"

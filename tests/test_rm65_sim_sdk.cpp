@@ -17,7 +17,7 @@
 #include <thread>
 #include <vector>
 
-#include "scrubplan/rm65.hpp"
+#include "scrubplan/arm/rm65.hpp"
 #include "scrubplan/robot/protocol.hpp"
 #include "scrubplan/robot/simulator.hpp"
 

@@ -1,6 +1,7 @@
-// Tests of scrubplan/scan_lines.hpp on analytic scenes: the lines lie on the surface, horizontal
-// lines keep their height exactly, the median filter removes spikes, short lines are reported.
-#include "scrubplan/scan_lines.hpp"
+// Tests of scrubplan/surface/scan_lines.hpp on analytic scenes: the lines lie on the surface,
+// horizontal lines keep their height exactly, the median filter removes spikes, short lines are
+// reported.
+#include "scrubplan/surface/scan_lines.hpp"
 
 #include <algorithm>
 #include <catch2/catch.hpp>

@@ -1,4 +1,4 @@
-// Tests of scrubplan/spsc_queue.hpp, streaming.hpp, segmented_plan.hpp and
+// Tests of scrubplan/realtime/spsc_queue.hpp, realtime/streaming.hpp, plan/segmented_plan.hpp and
 // robot/stream_sink.hpp: the FIFO, the two-thread streamer against a scripted sink, segment
 // joins against analytic curves and the whole-line fit, the segmented planner against the
 // plan-everything-first pipeline, and the end-to-end stream into the loopback RM-65 simulator —
@@ -26,14 +26,14 @@
 #include <cstdint>
 #endif
 
-#include "scrubplan/depth_noise.hpp"
+#include "scrubplan/plan/segmented_plan.hpp"
+#include "scrubplan/plan/tracking.hpp"
+#include "scrubplan/realtime/spsc_queue.hpp"
+#include "scrubplan/realtime/streaming.hpp"
 #include "scrubplan/robot/client.hpp"
 #include "scrubplan/robot/simulator.hpp"
 #include "scrubplan/robot/stream_sink.hpp"
-#include "scrubplan/segmented_plan.hpp"
-#include "scrubplan/spsc_queue.hpp"
-#include "scrubplan/streaming.hpp"
-#include "scrubplan/tracking.hpp"
+#include "scrubplan/scene/depth_noise.hpp"
 #include "support/back_scene.hpp"
 
 using namespace scrubplan;

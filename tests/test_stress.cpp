@@ -7,8 +7,8 @@
 #include <random>
 #include <string>
 
-#include "scrubplan/arc_length.hpp"
-#include "scrubplan/interpolation.hpp"
+#include "scrubplan/curve/arc_length.hpp"
+#include "scrubplan/curve/interpolation.hpp"
 #include "support/random_curves.hpp"
 #include "support/tolerance.hpp"
 

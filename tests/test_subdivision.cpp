@@ -1,10 +1,10 @@
-// Tests of scrubplan/subdivision.hpp against truth that does not come from the implementation:
-// Euler counts (V + E vertices, 4F triangles), hand-computed Loop masks on an octahedron, the
-// closed-form limit of a vertex (octahedron corner → (1/2, 0, 0)), convergence of volume, area
-// and dihedral angles on an icosahedron, exact reproduction of a regular planar grid (affine
-// invariance) with straight boundaries kept straight, the crease rule on a non-manifold edge,
-// misuse, and the MakeHuman body (counts, outward, volume, smoothing of the back).
-#include "scrubplan/subdivision.hpp"
+// Tests of scrubplan/scene/subdivision.hpp against truth that does not come from the
+// implementation: Euler counts (V + E vertices, 4F triangles), hand-computed Loop masks on an
+// octahedron, the closed-form limit of a vertex (octahedron corner → (1/2, 0, 0)), convergence of
+// volume, area and dihedral angles on an icosahedron, exact reproduction of a regular planar grid
+// (affine invariance) with straight boundaries kept straight, the crease rule on a non-manifold
+// edge, misuse, and the MakeHuman body (counts, outward, volume, smoothing of the back).
+#include "scrubplan/scene/subdivision.hpp"
 
 #include <algorithm>
 #include <array>

@@ -1,8 +1,8 @@
-// Tests of scrubplan/timing.hpp: joint setpoints at the controller period, on an analytic back
+// Tests of scrubplan/arm/timing.hpp: joint setpoints at the controller period, on an analytic back
 // (a vertical cylinder facing the camera) and an arm with an exact inverse: a Cartesian gantry
 // with a roll-pitch-yaw wrist (q = x, y, z, roll, pitch, yaw of the flange), so that every
 // number can be checked against the geometry itself.
-#include "scrubplan/timing.hpp"
+#include "scrubplan/arm/timing.hpp"
 
 #include <algorithm>
 #include <catch2/catch.hpp>
@@ -10,8 +10,8 @@
 #include <optional>
 #include <vector>
 
-#include "scrubplan/pose.hpp"
-#include "scrubplan/tool_frame.hpp"
+#include "scrubplan/frames/pose.hpp"
+#include "scrubplan/frames/tool_frame.hpp"
 
 namespace {
 

@@ -1,9 +1,9 @@
-// Tests of scrubplan/tool_frame.hpp: the frame of eq. 10 (orthonormal, det 1, K = −n exactly,
-// I along the tangent's projection computed by an independent formula), degenerate statuses, the
-// flange offset of eq. 15, base_T_camera composition done by hand, and the contour-angle
-// threshold of eq. 18 on analytic paths (a circle arc: constant turning angle; a polyline with
-// known corners; a straight line whose normal twists at a known rate) in both modes.
-#include "scrubplan/tool_frame.hpp"
+// Tests of scrubplan/frames/tool_frame.hpp: the frame of eq. 10 (orthonormal, det 1, K = −n
+// exactly, I along the tangent's projection computed by an independent formula), degenerate
+// statuses, the flange offset of eq. 15, base_T_camera composition done by hand, and the
+// contour-angle threshold of eq. 18 on analytic paths (a circle arc: constant turning angle; a
+// polyline with known corners; a straight line whose normal twists at a known rate) in both modes.
+#include "scrubplan/frames/tool_frame.hpp"
 
 #include <catch2/catch.hpp>
 #include <cmath>

@@ -1,4 +1,4 @@
-// Tests of scrubplan/tracking.hpp's time-aligned figure (time_aligned_deviation,
+// Tests of scrubplan/plan/tracking.hpp's time-aligned figure (time_aligned_deviation,
 // tcp_time_aligned_deviation) against constructed truth: a known motion delayed by a known lag
 // (the lag found, the error the analytic error of that delay, the path distance ~0 beside it), the
 // clock alignment on the first executed sample, the simulator's high follow (one period behind,
@@ -8,11 +8,11 @@
 #include <cmath>
 #include <vector>
 
-#include "scrubplan/arm.hpp"
-#include "scrubplan/rm65.hpp"
+#include "scrubplan/arm/arm.hpp"
+#include "scrubplan/arm/rm65.hpp"
+#include "scrubplan/plan/tracking.hpp"
 #include "scrubplan/robot/protocol.hpp"
 #include "scrubplan/robot/simulator.hpp"
-#include "scrubplan/tracking.hpp"
 
 using namespace scrubplan;
 using Vec3 = Eigen::Vector3d;

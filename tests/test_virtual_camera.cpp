@@ -1,8 +1,8 @@
-// Tests of scrubplan/virtual_camera.hpp against independent truth: analytic ray–plane,
+// Tests of scrubplan/scene/virtual_camera.hpp against independent truth: analytic ray–plane,
 // ray–sphere and ray–box intersections, a brute-force per-pixel ray cast over all triangles,
 // exact fill-rule cases (pixel centres exactly on shared edges and vertices), and the real
 // MakeHuman mesh seen from the default back camera.
-#include "scrubplan/virtual_camera.hpp"
+#include "scrubplan/scene/virtual_camera.hpp"
 
 #include <Eigen/Dense>
 #include <Eigen/Geometry>

@@ -15,8 +15,8 @@
 #include <tuple>
 #include <utility>
 
+#include "scrubplan/frames/pose.hpp"
 #include "scrubplan/io/csv.hpp"
-#include "scrubplan/pose.hpp"
 
 namespace scrubplan::io {
 namespace {

@@ -1,7 +1,7 @@
-// The RM-65 behind the simulator's ArmModel interface (scrubplan/rm65.hpp).
+// The RM-65 behind the simulator's ArmModel interface (scrubplan/arm/rm65.hpp).
 #include "scrubplan/robot/arm_model.hpp"
 
-#include "scrubplan/rm65.hpp"
+#include "scrubplan/arm/rm65.hpp"
 
 namespace scrubplan::robot {
 namespace {

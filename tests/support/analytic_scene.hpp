@@ -11,8 +11,8 @@
 #include <random>
 #include <vector>
 
-#include "scrubplan/camera.hpp"
-#include "scrubplan/cloud.hpp"
+#include "scrubplan/surface/camera.hpp"
+#include "scrubplan/surface/cloud.hpp"
 
 namespace scrubplan::test {
 

@@ -6,8 +6,8 @@
 #include <string>
 
 #include "scrubplan/io/obj.hpp"
-#include "scrubplan/subdivision.hpp"
-#include "scrubplan/virtual_camera.hpp"
+#include "scrubplan/scene/subdivision.hpp"
+#include "scrubplan/scene/virtual_camera.hpp"
 
 namespace scrubplan::test {
 

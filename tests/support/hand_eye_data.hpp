@@ -18,7 +18,7 @@
 #include <random>
 #include <vector>
 
-#include "scrubplan/hand_eye.hpp"
+#include "scrubplan/frames/hand_eye.hpp"
 
 namespace scrubplan::test {
 

@@ -11,7 +11,7 @@
 #include <string>
 #include <string_view>
 
-#include "scrubplan/arc_length.hpp"
+#include "scrubplan/curve/arc_length.hpp"
 #include "scrubplan/io/result.hpp"
 
 namespace scrubplan::io {

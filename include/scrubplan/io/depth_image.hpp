@@ -19,10 +19,10 @@
 #include <string>
 #include <string_view>
 
-#include "scrubplan/camera.hpp"
-#include "scrubplan/cloud.hpp"
 #include "scrubplan/io/intrinsics.hpp"
 #include "scrubplan/io/result.hpp"
+#include "scrubplan/surface/camera.hpp"
+#include "scrubplan/surface/cloud.hpp"
 
 namespace scrubplan::io {
 

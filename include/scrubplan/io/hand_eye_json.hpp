@@ -23,7 +23,7 @@
 #include <string_view>
 #include <vector>
 
-#include "scrubplan/hand_eye.hpp"
+#include "scrubplan/frames/hand_eye.hpp"
 #include "scrubplan/io/result.hpp"
 
 namespace scrubplan::io {

@@ -3,8 +3,8 @@
 //
 // JSON (read and written):
 //   {"width":640,"height":480,"fx":525,"fy":525,"cx":320,"cy":240,"depth_scale":0.001}
-//   fx, fy, cx, cy in pixels (the PCL/OpenNI convention of scrubplan/camera.hpp: pixel centres at
-//   integer coordinates); depth_scale in metres per raw depth unit. width and height are
+//   fx, fy, cx, cy in pixels (the PCL/OpenNI convention of scrubplan/surface/camera.hpp: pixel
+//   centres at integer coordinates); depth_scale in metres per raw depth unit. width and height are
 //   optional (both or neither): without them the size comes from the depth image. Other keys
 //   are ignored.
 // Kinect XML (read only; PCL's ImageGrabber files): the top-level <depth> element's
@@ -15,8 +15,8 @@
 #include <string>
 #include <string_view>
 
-#include "scrubplan/camera.hpp"
 #include "scrubplan/io/result.hpp"
+#include "scrubplan/surface/camera.hpp"
 
 namespace scrubplan::io {
 

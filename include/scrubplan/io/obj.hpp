@@ -20,7 +20,7 @@
 #include <vector>
 
 #include "scrubplan/io/result.hpp"
-#include "scrubplan/mesh.hpp"
+#include "scrubplan/scene/mesh.hpp"
 
 namespace scrubplan::io {
 

@@ -34,8 +34,8 @@
 #include <string_view>
 #include <vector>
 
-#include "scrubplan/cloud.hpp"
 #include "scrubplan/io/result.hpp"
+#include "scrubplan/surface/cloud.hpp"
 
 namespace scrubplan::io {
 

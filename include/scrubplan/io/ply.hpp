@@ -22,9 +22,9 @@
 #include <string_view>
 #include <vector>
 
-#include "scrubplan/cloud.hpp"
 #include "scrubplan/io/pcd.hpp"  // kMaxPcdPoints
 #include "scrubplan/io/result.hpp"
+#include "scrubplan/surface/cloud.hpp"
 
 namespace scrubplan::io {
 

@@ -9,7 +9,7 @@
 #include <string_view>
 #include <vector>
 
-#include "scrubplan/bspline.hpp"
+#include "scrubplan/curve/bspline.hpp"
 #include "scrubplan/io/result.hpp"
 
 namespace scrubplan::io {

@@ -26,9 +26,9 @@
 #include <string_view>
 #include <vector>
 
+#include "scrubplan/arm/timing.hpp"
 #include "scrubplan/io/result.hpp"
-#include "scrubplan/plan.hpp"
-#include "scrubplan/timing.hpp"
+#include "scrubplan/plan/plan.hpp"
 
 namespace scrubplan::io {
 

@@ -24,8 +24,8 @@
 #include <string_view>
 #include <vector>
 
+#include "scrubplan/arm/kinematics.hpp"
 #include "scrubplan/io/result.hpp"
-#include "scrubplan/kinematics.hpp"
 
 namespace scrubplan::io {
 

@@ -2,8 +2,8 @@
 //
 // The simulator needs forward kinematics (to report and log the flange pose), an inverse near
 // a reference (movel, movep_canfd), and the joint limits and speeds. rm65_arm() provides them
-// from scrubplan/rm65.hpp (the RM-65-B or -6F closed form, datasheet limits and speeds); tests or
-// other arms can supply their own implementation.
+// from scrubplan/arm/rm65.hpp (the RM-65-B or -6F closed form, datasheet limits and speeds); tests
+// or other arms can supply their own implementation.
 #pragma once
 
 #include <array>
@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "scrubplan/pose.hpp"
+#include "scrubplan/frames/pose.hpp"
 #include "scrubplan/robot/wire.hpp"
 
 namespace scrubplan::robot {
@@ -43,7 +43,7 @@ class ArmModel {
 
 enum class Rm65Variant { b, six_f };
 
-/// The RM-65 (scrubplan/rm65.hpp): MDH closed-form FK and 8-branch IK, datasheet limits
+/// The RM-65 (scrubplan/arm/rm65.hpp): MDH closed-form FK and 8-branch IK, datasheet limits
 /// (±178, ±130, ±135, ±178, ±128, ±360°) and speeds (180, 180, 225, 225, 225, 225 °/s).
 std::shared_ptr<const ArmModel> rm65_arm(Rm65Variant variant = Rm65Variant::b);
 

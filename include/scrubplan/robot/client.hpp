@@ -39,7 +39,7 @@
 #include <string>
 #include <vector>
 
-#include "scrubplan/pose.hpp"
+#include "scrubplan/frames/pose.hpp"
 #include "scrubplan/robot/endpoint.hpp"
 #include "scrubplan/robot/protocol.hpp"
 #include "scrubplan/robot/status.hpp"

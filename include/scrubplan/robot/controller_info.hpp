@@ -23,7 +23,7 @@
 #include <string_view>
 #include <vector>
 
-#include "scrubplan/pose.hpp"
+#include "scrubplan/frames/pose.hpp"
 #include "scrubplan/robot/protocol.hpp"
 #include "scrubplan/robot/status.hpp"
 #include "scrubplan/robot/wire.hpp"

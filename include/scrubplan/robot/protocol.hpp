@@ -18,7 +18,7 @@
 #include <variant>
 #include <vector>
 
-#include "scrubplan/pose.hpp"
+#include "scrubplan/frames/pose.hpp"
 #include "scrubplan/robot/status.hpp"
 #include "scrubplan/robot/wire.hpp"
 

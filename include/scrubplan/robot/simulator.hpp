@@ -38,7 +38,7 @@
 #include <thread>
 #include <vector>
 
-#include "scrubplan/pose.hpp"
+#include "scrubplan/frames/pose.hpp"
 #include "scrubplan/robot/arm_model.hpp"
 #include "scrubplan/robot/controller_info.hpp"
 #include "scrubplan/robot/endpoint.hpp"
@@ -151,7 +151,7 @@ Result<std::vector<ExecRecord>> parse_exec_log(std::string_view text, std::strin
 Result<std::vector<ExecRecord>> read_exec_log(const std::string& path);
 
 /// The joints of the log's ticks that followed pass-through setpoints (mode "canfd"), in order:
-/// the executed side of a streaming run's tracking error (tcp_path_deviation in tracking.hpp).
+/// the executed side of a streaming run's tracking error (tcp_path_deviation in plan/tracking.hpp).
 inline std::vector<Joints> streamed_joints(const std::vector<ExecRecord>& log) {
   std::vector<Joints> q;
   for (const auto& e : log) {

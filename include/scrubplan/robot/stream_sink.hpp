@@ -1,6 +1,6 @@
 // scrubplan/robot/stream_sink.hpp — the RM-65 client as the Sink of scrubplan::Stream
-// (streaming.hpp): one movej_canfd per setpoint, the controller generation's way of confirming
-// them, watchdogs for a stalled controller, and the slow stop that ends a failed stream.
+// (realtime/streaming.hpp): one movej_canfd per setpoint, the controller generation's way of
+// confirming them, watchdogs for a stalled controller, and the slow stop that ends a failed stream.
 //
 // Acknowledgement. A 2nd-generation controller answers every pass-through frame with a
 // joint_state reply, in order: acknowledged() counts those replies up to the first that carries
@@ -50,9 +50,9 @@
 #include <optional>
 #include <string>
 
+#include "scrubplan/realtime/streaming.hpp"
 #include "scrubplan/robot/client.hpp"
 #include "scrubplan/robot/realtime_push.hpp"
-#include "scrubplan/streaming.hpp"
 
 namespace scrubplan::robot {
 

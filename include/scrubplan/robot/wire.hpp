@@ -17,7 +17,7 @@
 #include <cstdint>
 
 #include "scrubplan/error.hpp"
-#include "scrubplan/pose.hpp"
+#include "scrubplan/frames/pose.hpp"
 
 namespace scrubplan::robot {
 
