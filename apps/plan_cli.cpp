@@ -403,18 +403,6 @@ TimingOptions<double> timing_options(const PlanCli& c) {
   return to;
 }
 
-std::vector<Eigen::VectorXd> start_candidates(const Arm<double>& arm,
-                                              const std::vector<PathFrames<double>>& frames,
-                                              const TimingOptions<double>& to) {
-  for (const auto& f : frames) {
-    for (const auto& smp : f.samples) {
-      if (smp.has_pose)
-        return arm.inverse_all(detail::at_press(smp, -to.standoff, to.tool.tool_length));
-    }
-  }
-  return {};
-}
-
 void print_skipped(const std::vector<SkippedRange>& skipped, std::size_t pieces, int width) {
   if (skipped.empty()) return;
   const SkipSummary s = summarize(skipped);

@@ -187,11 +187,6 @@ void configure(PlanCli& c, const Frame& frame, bool robot);
 /// rm65-b, rm65-6f or a URDF file. @throws BadInput.
 Arm<double> make_arm(const std::string& spec);
 TimingOptions<double> timing_options(const PlanCli& c);
-/// Every IK solution of the standoff pose above the first sample with a pose (the start
-/// candidates of time_parameterize()).
-std::vector<Eigen::VectorXd> start_candidates(const Arm<double>& arm,
-                                              const std::vector<PathFrames<double>>& frames,
-                                              const TimingOptions<double>& to);
 /// Prints what the motion left out inside the lines (time_parameterize's pieces): a summary
 /// line labelled "skipped" in a label column `width` wide, then one line per range (at most
 /// 12, then how many more). Nothing when nothing was skipped.

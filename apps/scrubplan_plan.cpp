@@ -93,7 +93,7 @@ int run(int argc, char** argv) {
     }
     // Every IK branch of the first pose is a start candidate: the one that follows the whole
     // back with the smallest largest joint step is kept.
-    const auto starts = start_candidates(*arm, plan.frames, to);
+    const auto starts = arm->start_candidates(plan.frames, to.standoff, to.tool.tool_length);
     // Where the arm cannot follow a line (an unreachable stretch, a branch flip) it is cut into
     // pieces, joined in the air (reported below); the forward kinematics time the joint-space
     // travels where the branch changes.

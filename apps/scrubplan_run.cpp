@@ -91,7 +91,7 @@ Baseline plan_everything_first(const PlanCli& c, const Frame& frame,
   }
   const auto t1 = std::chrono::steady_clock::now();
   scrubplan::trim_to_reach(plan.frames, arm.ik(), to);
-  const auto starts = start_candidates(arm, plan.frames, to);
+  const auto starts = arm.start_candidates(plan.frames, to.standoff, to.tool.tool_length);
   const auto forward = [&arm](const Eigen::VectorXd& q) { return arm.forward(q); };
   // The same clearance from the whole observed cloud as the segmented planner's.
   const auto scene =

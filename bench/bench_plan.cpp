@@ -207,14 +207,7 @@ void run_timing(benchmark::State& state, bool scene) {
       return;
     }
     scrubplan::trim_to_reach(plan.frames, arm.ik(), to);
-    std::vector<Eigen::VectorXd> starts;
-    for (const auto& f : plan.frames) {
-      for (const auto& smp : f.samples) {
-        if (smp.has_pose && starts.empty()) {
-          starts = arm.inverse_all(scrubplan::detail::at_press(smp, -to.standoff, 0.10));
-        }
-      }
-    }
+    const auto starts = arm.start_candidates(plan.frames, to.standoff, 0.10);
     scrubplan::ClearanceMap<double> map;
     scrubplan::SceneClearance<double> sc;
     if (scene) {

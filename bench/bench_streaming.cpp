@@ -397,20 +397,6 @@ void first_command_depth(benchmark::State& state) {
   state.counters["prepare_ms"] = benchmark::Counter(prepare * 1e3, avg);
 }
 
-std::vector<Eigen::VectorXd> start_candidates(
-    const std::vector<scrubplan::PathFrames<double>>& frames,
-    const scrubplan::TimingOptions<double>& to) {
-  for (const auto& f : frames) {
-    for (const auto& smp : f.samples) {
-      if (smp.has_pose) {
-        return rm65_b().inverse_all(
-            scrubplan::detail::at_press(smp, -to.standoff, to.tool.tool_length));
-      }
-    }
-  }
-  return {};
-}
-
 void first_command_whole(benchmark::State& state) {
   const auto& cloud = default_scene().cloud;
   const auto o = run_plan_options();
@@ -426,7 +412,7 @@ void first_command_whole(benchmark::State& state) {
       return;
     }
     const auto t1 = clock_type::now();
-    const auto starts = start_candidates(plan.frames, to);
+    const auto starts = arm.start_candidates(plan.frames, to.standoff, to.tool.tool_length);
     const auto j = scrubplan::time_parameterize(plan.frames, arm.ik(), arm.limits(), to, starts);
     if (!j.ok() || j.setpoints.empty()) {
       state.SkipWithError(j.message.c_str());

@@ -350,7 +350,7 @@ BodyRun run_body(bool with_scene) {
   for (const auto& f : plan.frames) {
     for (const auto& s : f.samples) {
       if (s.has_pose && starts.empty()) {
-        starts = arm.inverse_all(scrubplan::detail::at_press(s, -to.standoff, 0.10));
+        starts = arm.inverse_all(scrubplan::at_press(s, -to.standoff, 0.10));
       }
     }
   }

@@ -567,7 +567,7 @@ TEST_CASE("SegmentedPlanner: same frames as plan_frame, continuous chunks within
   const std::vector<PathFrames<double>> first(plan.frames.begin(), plan.frames.begin() + lines);
   const auto& s0 = first[0].samples.front();
   const auto starts =
-      arm.inverse_all(detail::at_press(s0, -sc.timing.standoff, sc.timing.tool.tool_length));
+      arm.inverse_all(at_press(s0, -sc.timing.standoff, sc.timing.tool.tool_length));
   const auto whole_tp = time_parameterize(first, arm.ik(), arm.limits(), sc.timing, starts);
   REQUIRE(whole_tp.ok());
   const double seg_duration = double(q.size() - 1) * sc.timing.period;
@@ -653,8 +653,8 @@ TEST_CASE("SegmentedPlanner: the start branch is what following every IK solutio
         }
       }
       REQUIRE(first);
-      const auto starts = arm.inverse_all(
-          detail::at_press(*first, -sc.timing.standoff, sc.timing.tool.tool_length));
+      const auto starts =
+          arm.inverse_all(at_press(*first, -sc.timing.standoff, sc.timing.tool.tool_length));
       REQUIRE(!starts.empty());
       std::size_t best = 0, best_reached = 0;
       double best_worst = std::numeric_limits<double>::infinity();
@@ -800,7 +800,7 @@ TEST_CASE("SegmentedPlanner: base placements with branch flips are planned in pi
     const auto& s0 = *std::find_if(plan.frames[0].samples.begin(), plan.frames[0].samples.end(),
                                    [](const auto& s) { return s.has_pose; });
     const auto starts =
-        arm.inverse_all(detail::at_press(s0, -sc.timing.standoff, sc.timing.tool.tool_length));
+        arm.inverse_all(at_press(s0, -sc.timing.standoff, sc.timing.tool.tool_length));
     const auto forward = [&arm](const Eigen::VectorXd& x) { return arm.forward(x); };
     const auto all =
         time_parameterize(plan.frames, arm.ik(), arm.limits(), sc.timing, starts, forward);
@@ -859,8 +859,8 @@ TEST_CASE("SegmentedPlanner: unreachable stretches in the middle of a line are p
     if (!smp.has_pose) continue;
     const auto q = full_arm.inverse(smp.base_T_flange, skin.empty() ? nullptr : &skin.back());
     REQUIRE(q);
-    const auto qa = full_arm.inverse(
-        detail::at_press(smp, -sc.timing.standoff, sc.timing.tool.tool_length), &*q);
+    const auto qa =
+        full_arm.inverse(at_press(smp, -sc.timing.standoff, sc.timing.tool.tool_length), &*q);
     REQUIRE(qa);
     skin.push_back(*q);
     air.push_back(*qa);

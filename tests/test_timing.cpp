@@ -305,7 +305,7 @@ std::pair<double, double> contact_and_standoff_x(const scrubplan::PathFrames<dou
                                                  const scrubplan::TimingOptions<double>& o) {
   const auto& s = line.samples[k];
   return {s.base_T_flange.translation().x(),
-          scrubplan::detail::at_press(s, -o.standoff, o.tool.tool_length).translation().x()};
+          scrubplan::at_press(s, -o.standoff, o.tool.tool_length).translation().x()};
 }
 
 // The samples the skipped ranges of line `line` cover.
@@ -370,7 +370,7 @@ TEST_CASE("an unreachable stretch in the middle of a line: two pieces, the stret
     const auto& smp = lines[0].samples[k];
     const Eigen::Vector3d c = smp.base_T_flange.translation();
     const Eigen::Vector3d a =
-        scrubplan::detail::at_press(smp, -o.standoff, o.tool.tool_length).translation();
+        scrubplan::at_press(smp, -o.standoff, o.tool.tool_length).translation();
     const double w = (r_cut - radial(c)) / (radial(a) - radial(c));
     REQUIRE((w > 0 && w < 1));
     const double x_cut = c.x() + w * (a.x() - c.x());
@@ -684,7 +684,7 @@ TEST_CASE("trim_to_reach takes the unreachable ends off a line and keeps its rea
     std::vector<bool> reach;
     for (const auto& smp : line.samples) {
       reach.push_back(in_slab(smp.base_T_flange) &&
-                      in_slab(scrubplan::detail::at_press(smp, -o.standoff, o.tool.tool_length)));
+                      in_slab(scrubplan::at_press(smp, -o.standoff, o.tool.tool_length)));
     }
     const auto first = std::find(reach.begin(), reach.end(), true) - reach.begin();
     const auto last = reach.rend() - std::find(reach.rbegin(), reach.rend(), true);  // one past

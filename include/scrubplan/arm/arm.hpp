@@ -208,6 +208,19 @@ class Arm {
     return std::move(all.front());
   }
 
+  /// The start candidates of time_parameterize() for a plan: every solution (inverse_all()) of
+  /// the flange pose `standoff` (m) above the first sample with a pose, for a tool of
+  /// `tool_length` (m, flange to brush tip); empty when no sample has a pose or none is reached.
+  std::vector<Vec> start_candidates(const std::vector<PathFrames<Scalar>>& frames, Scalar standoff,
+                                    Scalar tool_length) const {
+    for (const auto& f : frames) {
+      for (const auto& s : f.samples) {
+        if (s.has_pose) return inverse_all(at_press(s, -standoff, tool_length));
+      }
+    }
+    return {};
+  }
+
   /// Every solution of base_T_flange within the limits, each joint unwrapped nearest zero
   /// inside its limits (RM-65: each branch; chains: the DLS solutions from the seeds — the
   /// middle of the limits, every quarter-point corner, uniform points — duplicates removed,

@@ -467,15 +467,6 @@ auto hermite_u(const Fine& a, const Fine& b, decltype(a.u) w) {
          (Scalar(3) * w2 - Scalar(2) * w3) * b.u + (w3 - w2) * mb;
 }
 
-// The flange pose with the brush tip at `press` beyond the contact point along K.
-template <typename Scalar>
-Pose3<Scalar> at_press(const PathSample<Scalar>& s, Scalar press, Scalar tool_length) {
-  Pose3<Scalar> p = s.base_T_flange;
-  const Eigen::Vector3<Scalar> K = s.base_T_tool.linear().col(2);
-  p.translation() = s.point - (tool_length - press) * K;
-  return p;
-}
-
 // Press of a flange pose against a contact point: (flange + d·K − contact)·K.
 template <typename Scalar>
 Scalar press_of(const Pose3<Scalar>& base_T_flange, const Eigen::Vector3<Scalar>& contact,
@@ -518,7 +509,7 @@ template <typename Scalar, typename Ik>
 ReachTrim trim_to_reach(PathFrames<Scalar>& line, Ik&& ik, const TimingOptions<Scalar>& o) {
   const auto reachable = [&](const PathSample<Scalar>& s) {
     return ik(s.base_T_flange, nullptr) &&
-           ik(detail::at_press(s, -o.standoff, o.tool.tool_length), nullptr);
+           ik(at_press(s, -o.standoff, o.tool.tool_length), nullptr);
   };
   auto& smp = line.samples;
   ReachTrim trim;
@@ -740,12 +731,12 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
       const auto& smp = lines[pc.line].samples;
       const auto& first = smp[pc.idx.front()];
       const auto& last = smp[pc.idx.back()];
-      const Pose3<Scalar> air_in = detail::at_press(first, -o.standoff, d);
-      const Pose3<Scalar> air_out = detail::at_press(last, -o.standoff, d);
+      const Pose3<Scalar> air_in = at_press(first, -o.standoff, d);
+      const Pose3<Scalar> air_out = at_press(last, -o.standoff, d);
       if (pi > 0) {
         const Piece& from = pieces[pi - 1];
         const std::size_t fl = from.line, fi = from.idx.back();
-        const Pose3<Scalar> last_air_pose = detail::at_press(lines[fl].samples[fi], -o.standoff, d);
+        const Pose3<Scalar> last_air_pose = at_press(lines[fl].samples[fi], -o.standoff, d);
         Key travel{{}, o.travel_speed, pi, pc.joint_travel};
         if (pc.joint_travel) {
           travel.nodes.push_back({last_air_pose, Phase::travel, fl, fi, -o.standoff});
@@ -875,7 +866,7 @@ JointTrajectory<Scalar> time_parameterize(const std::vector<PathFrames<Scalar>>&
   };
   const auto reachable = [&](const PathSample<Scalar>& s) {
     out.ik_calls += 2;
-    return ik(s.base_T_flange, nullptr) && ik(detail::at_press(s, -o.standoff, d), nullptr);
+    return ik(s.base_T_flange, nullptr) && ik(at_press(s, -o.standoff, d), nullptr);
   };
   // Erases piece pi if it is empty, or cut and shorter than the minimum (reported).
   const auto keep_or_drop = [&](std::size_t pi) {

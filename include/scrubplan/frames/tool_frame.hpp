@@ -665,4 +665,15 @@ PathFrames<Scalar> plan_tool_frames(const std::vector<Eigen::Vector3<Scalar>>& p
                           options, base_T_input);
 }
 
+/// The flange pose of sample `s` (its orientation) with the brush tip `press` beyond the contact
+/// point along the tool axis K (m; negative: above the skin, e.g. −standoff), for a tool of
+/// `tool_length` (flange to brush tip, m): base_T_flange with its origin at point − (d − press)·K.
+template <typename Scalar>
+Pose3<Scalar> at_press(const PathSample<Scalar>& s, Scalar press, Scalar tool_length) {
+  Pose3<Scalar> p = s.base_T_flange;
+  const Eigen::Vector3<Scalar> K = s.base_T_tool.linear().col(2);
+  p.translation() = s.point - (tool_length - press) * K;
+  return p;
+}
+
 }  // namespace scrubplan

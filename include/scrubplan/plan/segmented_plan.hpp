@@ -338,7 +338,7 @@ class SegmentedPlanner {
       sp.t = 0;
       sp.phase = Phase::approach;
       sp.line = i;
-      sp.base_T_flange = detail::at_press(*first_pose, -timing_.standoff, timing_.tool.tool_length);
+      sp.base_T_flange = at_press(*first_pose, -timing_.standoff, timing_.tool.tool_length);
       sp.q = *start;
       sp.press = -timing_.standoff;
       chunk.setpoints.push_back(std::move(sp));
@@ -531,7 +531,7 @@ class SegmentedPlanner {
   std::optional<Vec> choose_start(const PathFrames<Scalar>& frames, const PathSample<Scalar>& first,
                                   std::size_t i) {
     const auto starts =
-        arm_.inverse_all(detail::at_press(first, -timing_.standoff, timing_.tool.tool_length));
+        arm_.inverse_all(at_press(first, -timing_.standoff, timing_.tool.tool_length));
     std::vector<std::size_t> follow;  // the posed samples
     for (std::size_t k = 0; k < frames.samples.size(); ++k) {
       if (frames.samples[k].has_pose) follow.push_back(k);
