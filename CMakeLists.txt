@@ -75,8 +75,13 @@ add_library(scrubplan_io
   src/io/intrinsics.cpp
   src/io/obj.cpp
   src/io/pose_json.cpp
-  src/io/trajectory.cpp)
+  src/io/trajectory.cpp
+  src/io/frame_source.cpp)
 add_library(scrubplan::io ALIAS scrubplan_io)
+# The default scene's mesh (io::find_data_file): $SCRUBPLAN_DATA_DIR, <prefix>/share/scrubplan/data
+# beside the program, or this source tree's data/.
+set_source_files_properties(src/io/frame_source.cpp PROPERTIES COMPILE_DEFINITIONS
+  SCRUBPLAN_SOURCE_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
 set_target_properties(scrubplan_io PROPERTIES EXPORT_NAME io POSITION_INDEPENDENT_CODE ON)
 target_include_directories(scrubplan_io PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
@@ -100,7 +105,9 @@ add_library(scrubplan_robot
   src/robot/sim_info.cpp
   src/robot/sim_server.cpp
   src/robot/stream_sink.cpp
-  src/robot/exec_log.cpp)
+  src/robot/exec_log.cpp
+  src/robot/controller_setup.cpp
+  src/robot/live_tracking.cpp)
 add_library(scrubplan::robot ALIAS scrubplan_robot)
 set_target_properties(scrubplan_robot PROPERTIES EXPORT_NAME robot POSITION_INDEPENDENT_CODE ON)
 target_include_directories(scrubplan_robot PUBLIC

@@ -7,9 +7,6 @@ target_link_libraries(scrubplan-curve PRIVATE scrubplan::io CLI11::CLI11 scrubpl
 add_library(scrubplan_plan_cli STATIC plan_cli.cpp)
 target_link_libraries(scrubplan_plan_cli PUBLIC scrubplan::io CLI11::CLI11
   PRIVATE scrubplan_warnings)
-# The default scene's mesh: $SCRUBPLAN_DATA_DIR, <prefix>/share/scrubplan/data, or this tree.
-target_compile_definitions(scrubplan_plan_cli PRIVATE
-  SCRUBPLAN_SOURCE_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 
 add_executable(scrubplan-plan scrubplan_plan.cpp)
 target_link_libraries(scrubplan-plan PRIVATE scrubplan_plan_cli scrubplan_warnings)
@@ -39,7 +36,7 @@ endif()
 # camera source is compiled when Debian's libopenni2-dev is present.
 find_path(SCRUBPLAN_OPENNI2_INCLUDE_DIR OpenNI.h PATH_SUFFIXES openni2)
 find_library(SCRUBPLAN_OPENNI2_LIBRARY OpenNI2)
-add_executable(scrubplan-run scrubplan_run.cpp camera_source.cpp)
+add_executable(scrubplan-run scrubplan_run.cpp run_report.cpp camera_source.cpp)
 target_link_libraries(scrubplan-run PRIVATE scrubplan_plan_cli scrubplan::robot scrubplan_warnings)
 if(SCRUBPLAN_OPENNI2_INCLUDE_DIR AND SCRUBPLAN_OPENNI2_LIBRARY)
   message(STATUS "scrubplan: scrubplan-run with the OpenNI2 camera (${SCRUBPLAN_OPENNI2_LIBRARY})")

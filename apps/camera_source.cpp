@@ -74,7 +74,7 @@ Frame grab_openni2(const std::string& uri) {
   const double fy = 0.5 * H / std::tan(0.5 * double(depth.getVerticalFieldOfView()));
   const double cx = 0.5 * (W - 1), cy = 0.5 * (H - 1);
   // The raw image as it came (planned from directly), and its cloud by scrubplan::deproject.
-  DepthFrame d;
+  io::DepthFrame d;
   d.image.width = std::size_t(W);
   d.image.height = std::size_t(H);
   d.image.data.resize(d.image.width * d.image.height);

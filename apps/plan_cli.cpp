@@ -4,20 +4,14 @@
 #include <cctype>
 #include <cstdio>
 #include <exception>
-#include <filesystem>
 #include <map>
 #include <new>
 
 #include "scrubplan/arm/rm65.hpp"
-#include "scrubplan/io/depth_image.hpp"
-#include "scrubplan/io/obj.hpp"
-#include "scrubplan/io/pcd.hpp"
-#include "scrubplan/io/ply.hpp"
+#include "scrubplan/io/frame_source.hpp"
 #include "scrubplan/io/pose_json.hpp"
 #include "scrubplan/io/urdf.hpp"
-#include "scrubplan/scene/depth_noise.hpp"
-#include "scrubplan/scene/subdivision.hpp"
-#include "scrubplan/scene/virtual_camera.hpp"
+#include "scrubplan/scene/default_scene.hpp"
 
 namespace scrubplan::app {
 
@@ -30,23 +24,6 @@ bool has_suffix(const std::string& s, const std::string& suffix) {
   std::string tail = s.substr(s.size() - suffix.size());
   for (auto& ch : tail) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
   return tail == suffix;
-}
-
-std::string find_data(const std::string& relative) {
-  std::vector<std::filesystem::path> roots;
-  if (const char* env = std::getenv("SCRUBPLAN_DATA_DIR")) roots.emplace_back(env);
-  std::error_code ec;
-  const auto exe = std::filesystem::canonical("/proc/self/exe", ec);
-  if (!ec) roots.push_back(exe.parent_path().parent_path() / "share" / "scrubplan" / "data");
-#ifdef SCRUBPLAN_SOURCE_DATA_DIR
-  roots.emplace_back(SCRUBPLAN_SOURCE_DATA_DIR);
-#endif
-  for (const auto& r : roots) {
-    const auto p = r / relative;
-    if (std::filesystem::is_regular_file(p, ec)) return p.string();
-  }
-  throw BadInput{"cannot find the default scene's data file " + relative +
-                 " (set SCRUBPLAN_DATA_DIR to the data/ directory)"};
 }
 
 void add_plan_options(CLI::App& app, PlanCli& c) {
@@ -133,13 +110,13 @@ void add_plan_options(CLI::App& app, PlanCli& c) {
                  "contour-angle threshold (deg, default 5; 0..180)")
       ->check(bounded(0.0, 180.0));
   app.add_option("--orientation", c.orientation,
-                 "deviation (update where the frame turned by the threshold since the last "
-                 "update; default), threshold (paper eq. 18 literally: consecutive chords), or "
-                 "smooth (centred moving average of the frames; default with --robot: the arm "
-                 "follows it without orientation steps)")
+                 "smooth (centred moving average of the frames; default: the axis nearest the "
+                 "true normal, and the arm follows it without orientation steps), deviation "
+                 "(update where the frame turned by the threshold since the last update), or "
+                 "threshold (paper eq. 18 literally: consecutive chords)")
       ->check(CLI::IsMember({"deviation", "threshold", "smooth"}));
   app.add_option("--smooth-window", c.smooth_window,
-                 "smooth orientation: half-window in samples (default 3; 10 with --robot)")
+                 "smooth orientation: half-window in samples (default 10)")
       ->check(CLI::Range(0, 1000));
   app.add_option("--base-T-camera", c.base_T_camera_path,
                  "JSON {\"base_T_camera\": 4x4 rows, m}; default: base frame = camera frame");
@@ -203,56 +180,27 @@ void check_placement(const Eigen::Isometry3d& T, const std::string& what) {
 }
 
 Frame load_frame(PlanCli& c) {
-  // ---- the frame ----
   const auto t_load = std::chrono::steady_clock::now();
   Frame frame;
   if (!c.intrinsics_path.empty())
     c.intrinsics = value_or_throw(io::read_intrinsics(c.intrinsics_path));
-  if (!c.cloud_path.empty()) {
-    check_source_options(c, FrameSource::cloud);
-    auto cloud = has_suffix(c.cloud_path, ".ply") ? value_or_throw(io::read_ply(c.cloud_path))
-                                                  : value_or_throw(io::read_pcd(c.cloud_path));
-    if (!cloud.organized()) {
-      if (!c.intrinsics || !c.intrinsics->has_size) {
-        throw BadInput{c.cloud_path +
-                       ": the cloud is unorganized; give --intrinsics with width and "
-                       "height to organize it by projection"};
-      }
-      cloud = organize(cloud, c.intrinsics->K);
-    } else if (c.intrinsics && c.intrinsics->has_size &&
-               (c.intrinsics->K.width != cloud.width || c.intrinsics->K.height != cloud.height)) {
-      throw BadInput{c.cloud_path + ": intrinsics for " + std::to_string(c.intrinsics->K.width) +
-                     " x " + std::to_string(c.intrinsics->K.height) + " but the cloud is " +
-                     std::to_string(cloud.width) + " x " + std::to_string(cloud.height)};
-    }
-    frame.cloud = std::move(cloud);
-    frame.description = c.cloud_path;
-  } else if (!c.depth_path.empty()) {
-    check_source_options(c, FrameSource::depth);
-    if (!c.intrinsics) throw BadInput{"--depth needs --intrinsics"};
-    auto image = value_or_throw(io::read_depth_image(c.depth_path));
-    frame.cloud = value_or_throw(io::depth_cloud(image, *c.intrinsics, c.depth_path));
-    DepthFrame d{std::move(image), c.intrinsics->K, c.intrinsics->depth_scale};
-    d.K.width = frame.cloud.width;  // depth_cloud checked a given size against the image's
-    d.K.height = frame.cloud.height;
-    frame.depth = std::move(d);
-    frame.description = c.depth_path + " + " + c.intrinsics_path;
+  if (!c.cloud_path.empty() || !c.depth_path.empty()) {
+    const bool cloud = !c.cloud_path.empty();
+    check_source_options(c, cloud ? FrameSource::cloud : FrameSource::depth);
+    if (!cloud && !c.intrinsics) throw BadInput{"--depth needs --intrinsics"};
+    static_cast<io::Frame&>(frame) =
+        value_or_throw(io::read_frame(cloud ? c.cloud_path : c.depth_path, c.intrinsics));
+    if (!cloud) frame.description += " + " + c.intrinsics_path;
   } else {
     // The virtual camera: a given mesh and pose, or the default scene.
     const bool default_scene = c.mesh_path.empty();
     check_source_options(c, default_scene ? FrameSource::default_scene : FrameSource::mesh);
-    io::ObjOptions oo;
-    Eigen::Isometry3d mesh_T_camera;
-    if (default_scene) {
-      c.mesh_path = find_data("makehuman/base.obj");
-      oo.scale = makehuman::kScale;
-      oo.groups = {"body"};
-      mesh_T_camera = default_back_camera(c.distance);
-      // The back (pelvis to clavicles) as a camera-frame box: the automatic region's crop.
-      frame.default_crop = makehuman::back_box_in_camera(mesh_T_camera);
-      frame.description = "default scene: MakeHuman back (" + c.mesh_path + "), camera " +
-                          std::to_string(c.distance) + " m behind";
-    } else {
+    io::VirtualCameraOptions vo;
+    vo.distance = c.distance;
+    vo.subdivide = c.subdivide;
+    vo.noise = *io::parse_noise_model(c.noise);  // CLI11 checked the name
+    vo.seed = c.seed;
+    if (!default_scene) {
       if (c.camera_pose_text.empty())
         throw BadInput{"--mesh needs --camera-pose x,y,z,roll,pitch,yaw"};
       const auto v = parse_list<6>(c.camera_pose_text, "--camera-pose");
@@ -260,33 +208,19 @@ Frame load_frame(PlanCli& c) {
         if (std::abs(v[std::size_t(k)]) > 4 * kPi)
           throw BadInput{"--camera-pose: absurd placement (angles beyond 4 pi rad)"};
       }
-      mesh_T_camera =
+      vo.mesh_T_camera =
           make_pose(rpy_to_rotation(v[3], v[4], v[5]), Eigen::Vector3d(v[0], v[1], v[2]));
-      check_placement(mesh_T_camera, "--camera-pose");
-      oo.scale = c.mesh_scale;
-      oo.groups = c.mesh_groups;
-      frame.description = c.mesh_path;
+      check_placement(*vo.mesh_T_camera, "--camera-pose");
+      vo.mesh_path = c.mesh_path;
+      vo.mesh_scale = c.mesh_scale;
+      vo.mesh_groups = c.mesh_groups;
     }
-    const auto mesh = value_or_throw(io::read_obj(c.mesh_path, oo));
-    auto K = PinholeIntrinsics<double>::d435_like();
     if (c.intrinsics) {
       if (!c.intrinsics->has_size)
         throw BadInput{c.intrinsics_path + ": the virtual camera needs width and height"};
-      K = c.intrinsics->K;
+      vo.K = c.intrinsics->K;
     }
-    const int levels = c.subdivide >= 0 ? c.subdivide : (default_scene ? 2 : 0);
-    const auto skin = levels > 0 ? loop_subdivide(mesh.mesh, levels) : mesh.mesh;
-    const auto render = render_depth(skin, K, mesh_T_camera);
-    const auto model = c.noise == "none"     ? DepthNoiseModel<double>::none()
-                       : c.noise == "kinect" ? DepthNoiseModel<double>::kinect_v1()
-                                             : DepthNoiseModel<double>::d435_like();
-    auto noisy = apply_depth_noise(render, model, c.seed);
-    frame.cloud = std::move(noisy.camera_p);
-    // The true normal of each pixel, outward = toward the camera for a visible surface.
-    frame.truth = render.smooth_normals;
-    frame.description += ", " + std::to_string(skin.triangle_count()) + " triangles (" +
-                         std::to_string(levels) + " Loop level(s)), " + c.noise + " noise, seed " +
-                         std::to_string(c.seed);
+    static_cast<io::Frame&>(frame) = value_or_throw(io::render_frame(vo));
   }
   frame.load_seconds = seconds_since(t_load);
   if (!frame.cloud.organized()) throw BadInput{frame.description + ": the cloud is not organized"};
@@ -365,7 +299,7 @@ void configure(PlanCli& c, const Frame& frame, bool robot) {
       {"deviation", OrientationMode::deviation_threshold},
       {"threshold", OrientationMode::contour_threshold},
       {"smooth", OrientationMode::smooth}};
-  if (c.orientation.empty()) c.orientation = robot ? "smooth" : "deviation";
+  if (c.orientation.empty()) c.orientation = "smooth";
   c.o.frames.mode = modes.at(c.orientation);
   const bool smooth = c.o.frames.mode == OrientationMode::smooth;
   const char* unused_orientation = smooth ? "--contour-threshold" : "--smooth-window";
@@ -373,7 +307,7 @@ void configure(PlanCli& c, const Frame& frame, bool robot) {
     throw BadInput{std::string(unused_orientation) + " does not apply to --orientation " +
                    c.orientation + (smooth ? " (only deviation, threshold)" : " (only smooth)")};
   }
-  c.o.frames.smooth_half_window = c.smooth_window >= 0 ? c.smooth_window : (robot ? 10 : 3);
+  c.o.frames.smooth_half_window = c.smooth_window >= 0 ? c.smooth_window : 10;
   if (!c.base_T_camera_path.empty()) {
     c.o.base_T_camera = value_or_throw(io::read_pose_json(c.base_T_camera_path, "base_T_camera"));
     check_placement(c.o.base_T_camera, c.base_T_camera_path);
@@ -422,12 +356,13 @@ void print_skipped(const std::vector<SkippedRange>& skipped, std::size_t pieces,
 int guarded_main(const char* name, int (*run)(int, char**), int argc, char** argv) {
   try {
     return run(argc, argv);
-  } catch (const BadInput& e) {
-    std::fprintf(stderr, "%s: error: %s\n", name, e.message.c_str());
-    return 2;
-  } catch (const Unreachable& e) {
-    std::fprintf(stderr, "%s: unreachable: %s\n", name, e.message.c_str());
-    return 3;
+  } catch (const AppError& e) {
+    if (e.label().empty()) {
+      std::fprintf(stderr, "%s: %s\n", name, e.what());
+    } else {
+      std::fprintf(stderr, "%s: %s: %s\n", name, e.label().c_str(), e.what());
+    }
+    return e.exit_code();
   } catch (const Error& e) {
     std::fprintf(stderr, "%s: error: %s\n", name, e.what());
     return 2;

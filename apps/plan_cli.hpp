@@ -19,6 +19,7 @@
 
 #include "scrubplan/arm/arm.hpp"
 #include "scrubplan/arm/timing.hpp"
+#include "scrubplan/io/frame_source.hpp"
 #include "scrubplan/io/intrinsics.hpp"
 #include "scrubplan/io/result.hpp"
 #include "scrubplan/plan/plan.hpp"
@@ -27,13 +28,30 @@ namespace scrubplan::app {
 
 constexpr double kPi = 3.14159265358979323846;
 
+/// An app's failure: a scrubplan::Error (the one exception type) with its exit code and the
+/// word guarded_main() prints before it ("error", "unreachable"; empty: none).
+class AppError : public Error {
+ public:
+  AppError(int exit_code, std::string label, const std::string& message)
+      : Error(message), exit_code_(exit_code), label_(std::move(label)) {}
+  int exit_code() const { return exit_code_; }
+  const std::string& label() const { return label_; }
+
+ private:
+  int exit_code_;
+  std::string label_;
+};
 /// Bad input or arguments: exit code 2.
-struct BadInput {
-  std::string message;
+struct BadInput : AppError {
+  explicit BadInput(const std::string& message) : AppError(2, "error", message) {}
 };
 /// A region the arm cannot follow: exit code 3, nothing written.
-struct Unreachable {
-  std::string message;
+struct Unreachable : AppError {
+  explicit Unreachable(const std::string& message) : AppError(3, "unreachable", message) {}
+};
+/// The link or the controller failed (scrubplan-run): exit code 4.
+struct LinkFailure : AppError {
+  explicit LinkFailure(const std::string& message) : AppError(4, "", message) {}
 };
 
 /// The apps' exit codes, for their --help footers (see the file comment).
@@ -85,8 +103,6 @@ T value_or_throw(io::Result<T> r) {
 
 double seconds_since(std::chrono::steady_clock::time_point t0);
 bool has_suffix(const std::string& s, const std::string& suffix);
-/// A data file: $SCRUBPLAN_DATA_DIR, <prefix>/share/scrubplan/data, or the source tree.
-std::string find_data(const std::string& relative);
 
 /// "a,b,c" → N finite numbers. @throws BadInput naming `what`.
 template <std::size_t N>
@@ -111,20 +127,8 @@ std::array<double, N> parse_list(const std::string& text, const char* what) {
   return v;
 }
 
-/// The 16-bit image of a frame that came as one (--depth, openni2), with its camera.
-struct DepthFrame {
-  DepthImage image;
-  PinholeIntrinsics<double> K;  // sized as the image
-  double scale = 0.001;         // m per unit
-};
-
-/// One depth frame.
-struct Frame {
-  PointCloud<double> cloud;                           // organized, camera frame
-  std::optional<DepthFrame> depth;                    // the raw image, when there is one
-  std::optional<std::vector<Eigen::Vector3d>> truth;  // per-pixel true normals (virtual)
-  std::optional<Eigen::AlignedBox3d> default_crop;    // default scene: the back, camera frame
-  std::string description;
+/// One depth frame (io/frame_source.hpp) and how long it took to get (s).
+struct Frame : io::Frame {
   double load_seconds = 0;
 };
 
@@ -181,7 +185,7 @@ void check_placement(const Eigen::Isometry3d& T, const std::string& what);
 /// Loads or renders the frame (sets c.intrinsics). @throws BadInput.
 Frame load_frame(PlanCli& c);
 /// Turns the option values into c.o; `robot`: a robot follows the plan (serpentine, symmetric
-/// tool, smooth orientation, 60° region bound, region stride 4, the default placement).
+/// tool, 60° region bound, region stride 4, the default placement).
 /// @throws BadInput.
 void configure(PlanCli& c, const Frame& frame, bool robot);
 /// rm65-b, rm65-6f or a URDF file. @throws BadInput.
@@ -191,9 +195,9 @@ TimingOptions<double> timing_options(const PlanCli& c);
 /// line labelled "skipped" in a label column `width` wide, then one line per range (at most
 /// 12, then how many more). Nothing when nothing was skipped.
 void print_skipped(const std::vector<SkippedRange>& skipped, std::size_t pieces, int width);
-/// The shared main(): runs `run`, maps BadInput / Unreachable / scrubplan::Error / other
-/// exceptions to exit codes 2 / 3 / 2 / 1 with one line on stderr prefixed by `name`; out of
-/// memory (std::bad_alloc) is exit 2 too.
+/// The shared main(): runs `run`, maps an AppError to its exit code, another scrubplan::Error to
+/// 2 and other exceptions to 1, with one line on stderr prefixed by `name`; out of memory
+/// (std::bad_alloc) is exit 2 too.
 int guarded_main(const char* name, int (*run)(int, char**), int argc, char** argv);
 
 }  // namespace scrubplan::app

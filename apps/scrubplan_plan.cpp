@@ -23,6 +23,7 @@
 #include "scrubplan/io/csv.hpp"
 #include "scrubplan/io/ply.hpp"
 #include "scrubplan/io/trajectory.hpp"
+#include "scrubplan/plan/joint_plan.hpp"
 #include "scrubplan/plan/plan.hpp"
 
 namespace {
@@ -81,29 +82,12 @@ int run(int argc, char** argv) {
   const scrubplan::TimingOptions<double> to = timing_options(c);
   if (arm) {
     const auto t_timing = std::chrono::steady_clock::now();
-    // Line ends the arm cannot reach are trimmed off (reported below).
-    trimmed = scrubplan::trim_to_reach(plan.frames, arm->ik(), to);
-    if (trimmed.posed == 0) {
-      throw Unreachable{arm->name() + ": no line within the arm's reach: every sample of " +
-                        std::to_string(trimmed.lines) + " lines trimmed (" +
-                        std::to_string(trimmed.samples) + " samples)" +
-                        (c.default_placement || !c.base_T_camera_path.empty()
-                             ? ""
-                             : " (no --base-T-camera: the base frame is the camera frame)")};
-    }
-    // Every IK branch of the first pose is a start candidate: the one that follows the whole
-    // back with the smallest largest joint step is kept.
-    const auto starts = arm->start_candidates(plan.frames, to.standoff, to.tool.tool_length);
-    // Where the arm cannot follow a line (an unreachable stretch, a branch flip) it is cut into
-    // pieces, joined in the air (reported below); the forward kinematics time the joint-space
-    // travels where the branch changes.
-    const auto forward = [&arm](const Eigen::VectorXd& q) { return arm->forward(q); };
-    // Every motion keeps its clearance from the whole observed cloud (not only the region):
-    // the brush, tool body, wrist and forearm (docs/TIMING.md, "Clearance").
+    // Every motion keeps its clearance from the whole observed cloud (not only the region).
     const auto scene =
         scrubplan::ClearanceMap<double>::build(frame.cloud, o.base_T_camera, to.clearance);
-    joints = scrubplan::time_parameterize(plan.frames, arm->ik(), arm->limits(), to, starts,
-                                          forward, {&scene, arm->forearm_fn()});
+    auto jp = scrubplan::plan_joints(plan.frames, *arm, to, &scene);
+    trimmed = jp.trims;
+    joints = std::move(jp.trajectory);
     timing_seconds = seconds_since(t_timing);
     if (!joints->ok()) {
       throw Unreachable{arm->name() + ": " + joints->message +

@@ -16,11 +16,10 @@
 #include <string>
 #include <vector>
 
-#include "scrubplan/io/obj.hpp"
+#include "scrubplan/io/frame_source.hpp"
 #include "scrubplan/plan/plan.hpp"
+#include "scrubplan/scene/default_scene.hpp"
 #include "scrubplan/scene/depth_noise.hpp"
-#include "scrubplan/scene/subdivision.hpp"
-#include "scrubplan/scene/virtual_camera.hpp"
 #include "scrubplan/surface/normals.hpp"
 
 #ifdef SCRUBPLAN_BENCH_HAVE_PCL
@@ -70,18 +69,17 @@ int main(int argc, char** argv) {
     if (!std::strcmp(argv[i], "--levels")) levels = std::atoi(argv[i + 1]);
     if (!std::strcmp(argv[i], "--seeds")) seeds = std::atoi(argv[i + 1]);
   }
-  scrubplan::io::ObjOptions oo;
-  oo.scale = scrubplan::makehuman::kScale;
-  oo.groups = {"body"};
-  auto obj = scrubplan::io::read_obj(std::string(SCRUBPLAN_DATA_DIR) + "/makehuman/base.obj", oo);
+  auto obj = scrubplan::io::read_default_mesh();
   if (!obj) {
     std::fprintf(stderr, "%s\n", obj.error().c_str());
     return 2;
   }
-  const auto mesh = scrubplan::loop_subdivide(obj.value().mesh, levels);
   const auto K = scrubplan::PinholeIntrinsics<double>::d435_like();
   const auto mesh_T_camera = scrubplan::default_back_camera(0.7);
-  const auto render = scrubplan::render_depth(mesh, K, mesh_T_camera);
+  const auto scene = scrubplan::render_scene(obj.value(), levels, K, mesh_T_camera,
+                                             scrubplan::DepthNoiseModel<double>::none(), 0);
+  const auto& mesh = scene.skin;
+  const auto& render = scene.render;
   const Eigen::AlignedBox3d crop = scrubplan::makehuman::back_box_in_camera(mesh_T_camera);
   std::printf(
       "scrubplan-accuracy: MakeHuman body, %d Loop level(s), %zu triangles; %zu valid "

@@ -35,8 +35,8 @@
 #include "scrubplan/io/obj.hpp"
 #include "scrubplan/io/pcd.hpp"
 #include "scrubplan/plan/plan.hpp"
+#include "scrubplan/scene/default_scene.hpp"
 #include "scrubplan/scene/depth_noise.hpp"
-#include "scrubplan/scene/virtual_camera.hpp"
 
 namespace {
 

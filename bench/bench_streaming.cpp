@@ -71,14 +71,13 @@
 
 #include "scrubplan/arm/arm.hpp"
 #include "scrubplan/arm/timing.hpp"
-#include "scrubplan/io/obj.hpp"
+#include "scrubplan/io/frame_source.hpp"
 #include "scrubplan/plan/plan.hpp"
 #include "scrubplan/plan/segmented_plan.hpp"
 #include "scrubplan/realtime/spsc_queue.hpp"
 #include "scrubplan/realtime/streaming.hpp"
+#include "scrubplan/scene/default_scene.hpp"
 #include "scrubplan/scene/depth_noise.hpp"
-#include "scrubplan/scene/subdivision.hpp"
-#include "scrubplan/scene/virtual_camera.hpp"
 #include "scrubplan/surface/region.hpp"
 #include "scrubplan/surface/scan_lines.hpp"
 
@@ -249,19 +248,14 @@ struct Scene {
 
 const Scene& default_scene() {
   static const Scene s = [] {
-    scrubplan::io::ObjOptions oo;
-    oo.scale = scrubplan::makehuman::kScale;
-    oo.groups = {"body"};
-    auto obj = scrubplan::io::read_obj(std::string(SCRUBPLAN_DATA_DIR) + "/makehuman/base.obj", oo);
-    if (!obj) throw std::runtime_error(obj.error());
-    const auto mesh = scrubplan::loop_subdivide(obj.value().mesh, 2);
+    auto mesh = scrubplan::io::read_default_mesh();
+    if (!mesh) throw std::runtime_error(mesh.error());
     const auto T = scrubplan::default_back_camera(0.7);
-    const auto render =
-        scrubplan::render_depth(mesh, scrubplan::PinholeIntrinsics<double>::d435_like(), T);
     Scene out;
     out.cloud =
-        scrubplan::apply_depth_noise(render, scrubplan::DepthNoiseModel<double>::d435_like(), 1)
-            .camera_p;
+        scrubplan::render_scene(mesh.value(), 2, scrubplan::PinholeIntrinsics<double>::d435_like(),
+                                T, scrubplan::DepthNoiseModel<double>::d435_like(), 1)
+            .noisy.camera_p;
     out.crop = scrubplan::makehuman::back_box_in_camera(T);
     return out;
   }();

@@ -19,8 +19,8 @@
 #include <string>
 #include <vector>
 
+#include "scrubplan/scene/default_scene.hpp"
 #include "scrubplan/scene/depth_noise.hpp"
-#include "scrubplan/scene/virtual_camera.hpp"
 
 namespace {
 

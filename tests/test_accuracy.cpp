@@ -4,14 +4,17 @@
 // and must stay within a looser bound, and at most 1 % of the samples may lack a normal. Truth:
 // the render's smooth normals (independent of every estimator). docs/ACCURACY.md has the full table
 // (bench/accuracy_normals.cpp).
+#include <algorithm>
 #include <catch2/catch.hpp>
+#include <cmath>
+#include <cstdio>
 #include <string>
+#include <utility>
 
-#include "scrubplan/io/obj.hpp"
+#include "scrubplan/io/frame_source.hpp"
 #include "scrubplan/plan/plan.hpp"
+#include "scrubplan/scene/default_scene.hpp"
 #include "scrubplan/scene/depth_noise.hpp"
-#include "scrubplan/scene/subdivision.hpp"
-#include "scrubplan/scene/virtual_camera.hpp"
 #include "scrubplan/surface/normals.hpp"
 #include "support/back_scene.hpp"
 
@@ -80,5 +83,78 @@ TEST_CASE("normal accuracy on the noisy MakeHuman back meets the target") {
     CHECK(dense.p95_deg <= 5.0);
     CHECK(grid.mean_deg <= 5.0);
     CHECK(grid.p95_deg <= 12.0);
+  }
+}
+
+// The apps' default tool orientation (issue 23 §8): on views of the MakeHuman back the default
+// scene does not use — the camera moved sideways and up, nearer and farther, turned — the tool
+// axis K of every sample is compared with the true inward normal −n at the sample's pixel (the
+// render's smooth normal). `smooth` (half-window 10, the default of scrubplan-plan and
+// scrubplan-run) keeps within 2° mean, 6° max; `deviation` (the former scrubplan-plan default) is
+// reported beside it. The noise is the D435-like model, seeded.
+TEST_CASE("the default tool orientation keeps the axis near the true normal on new views") {
+  auto mesh = scrubplan::io::read_default_mesh();
+  REQUIRE(mesh);
+  const auto K = scrubplan::PinholeIntrinsics<double>::d435_like();
+  const double h = scrubplan::makehuman::kShoulderBladeHeight;
+  const double zb = scrubplan::makehuman::kBackSurfaceZ;
+  struct View {
+    double dx, dy, distance, look_dx;
+  };
+  // Sideways, up and down, nearer and farther, looking past the spine.
+  const View views[] = {{0.05, 0.0, 0.70, 0.0},
+                        {-0.06, 0.04, 0.65, 0.02},
+                        {0.0, -0.05, 0.80, -0.03},
+                        {0.09, 0.02, 0.75, 0.04}};
+  std::uint64_t seed = 11;
+  for (const auto& v : views) {
+    const Eigen::Vector3d eye(v.dx, h + v.dy, zb - v.distance);
+    const Eigen::Vector3d at(v.look_dx, h, zb);
+    const auto mesh_T_camera = scrubplan::look_at<double>(eye, at, Eigen::Vector3d(0, -1, 0));
+    const auto sc = scrubplan::render_scene(
+        mesh.value(), 2, K, mesh_T_camera, scrubplan::DepthNoiseModel<double>::d435_like(), seed++);
+    scrubplan::PlanOptions<double> o;
+    o.region = scrubplan::RegionMode::automatic;
+    o.box = scrubplan::makehuman::back_box_in_camera(mesh_T_camera);
+    o.intrinsics = K;
+    o.normals = scrubplan::GridNormalMethod::dense;
+    const auto axis_error = [&](scrubplan::OrientationMode mode, int half_window) {
+      o.frames.mode = mode;
+      o.frames.smooth_half_window = half_window;
+      const auto plan = scrubplan::plan_frame(sc.noisy.camera_p, o);
+      REQUIRE(plan.ok());
+      double sum = 0, worst = 0;
+      std::size_t n = 0;
+      for (const auto& line : plan.frames) {
+        for (const auto& s : line.samples) {
+          if (!s.has_pose) continue;
+          const auto uv = K.project(s.point);  // base frame = camera frame here
+          REQUIRE(uv);
+          const auto u = std::size_t(std::lround((*uv)(0))), w = std::size_t(std::lround((*uv)(1)));
+          Eigen::Vector3d n_true = sc.render.smooth_normals[w * K.width + u];
+          if (!n_true.allFinite()) continue;
+          if (n_true.dot(-s.point) < 0) n_true = -n_true;  // outward: toward the camera
+          const Eigen::Vector3d axis = s.base_T_tool.linear().col(2);
+          const double deg =
+              std::acos(std::clamp(axis.dot(-n_true.normalized()), -1.0, 1.0)) * 180.0 / M_PI;
+          sum += deg;
+          worst = std::max(worst, deg);
+          ++n;
+        }
+      }
+      REQUIRE(n > 1000);
+      return std::make_pair(sum / double(n), worst);
+    };
+    const auto smooth = axis_error(scrubplan::OrientationMode::smooth, 10);
+    const auto deviation = axis_error(scrubplan::OrientationMode::deviation_threshold, 3);
+    INFO("view dx " << v.dx << " dy " << v.dy << " distance " << v.distance << ": smooth mean "
+                    << smooth.first << " max " << smooth.second << " deg; deviation mean "
+                    << deviation.first << " max " << deviation.second << " deg");
+    CHECK(smooth.first <= 2.0);
+    CHECK(smooth.second <= 6.0);
+    std::printf(
+        "orientation on a new view (dx %.2f, dy %.2f, %.2f m): smooth %.2f / %.2f deg, "
+        "deviation %.2f / %.2f deg (mean / max)\n",
+        v.dx, v.dy, v.distance, smooth.first, smooth.second, deviation.first, deviation.second);
   }
 }

@@ -12,10 +12,9 @@
 #include <vector>
 
 #include "scrubplan/arm/arm.hpp"
-#include "scrubplan/io/obj.hpp"
+#include "scrubplan/io/frame_source.hpp"
 #include "scrubplan/plan/plan.hpp"
-#include "scrubplan/scene/subdivision.hpp"
-#include "scrubplan/scene/virtual_camera.hpp"
+#include "scrubplan/scene/default_scene.hpp"
 #include "scrubplan/surface/camera.hpp"
 #include "scrubplan/surface/cloud.hpp"
 
@@ -311,18 +310,17 @@ struct BodyRun {
 
 BodyRun run_body(bool with_scene) {
   static const auto scene = [] {
-    scrubplan::io::ObjOptions oo;
-    oo.scale = scrubplan::makehuman::kScale;
-    oo.groups = {"body"};
-    auto obj = scrubplan::io::read_obj(std::string(SCRUBPLAN_DATA_DIR) + "/makehuman/base.obj", oo);
+    auto obj = scrubplan::io::read_default_mesh();
     REQUIRE(obj);
-    auto mesh = scrubplan::loop_subdivide(obj.value().mesh, 1);
     const double h = scrubplan::makehuman::kShoulderBladeHeight;
     const double zb = scrubplan::makehuman::kBackSurfaceZ;
     const auto mesh_T_camera =
         scrubplan::look_at<double>(V3(0.03, h, zb - 0.72), V3(0.03, h, zb), V3(0, -1, 0));
-    auto render = scrubplan::render_depth(mesh, scrubplan::PinholeIntrinsics<double>::d435_like(),
-                                          mesh_T_camera);
+    auto sc =
+        scrubplan::render_scene(obj.value(), 1, scrubplan::PinholeIntrinsics<double>::d435_like(),
+                                mesh_T_camera, scrubplan::DepthNoiseModel<double>::none(), 0);
+    auto mesh = std::move(sc.skin);
+    auto render = std::move(sc.render);
     return std::make_tuple(std::move(mesh), mesh_T_camera, std::move(render));
   }();
   const auto& [mesh_in_mesh, mesh_T_camera, render] = scene;

@@ -2,7 +2,7 @@
 // ray–sphere and ray–box intersections, a brute-force per-pixel ray cast over all triangles,
 // exact fill-rule cases (pixel centres exactly on shared edges and vertices), and the real
 // MakeHuman mesh seen from the default back camera.
-#include "scrubplan/scene/virtual_camera.hpp"
+#include "scrubplan/scene/default_scene.hpp"
 
 #include <Eigen/Dense>
 #include <Eigen/Geometry>

@@ -34,6 +34,7 @@
 #include "scrubplan/realtime/spsc_queue.hpp"
 #include "scrubplan/realtime/streaming.hpp"
 
+#include "scrubplan/scene/default_scene.hpp"
 #include "scrubplan/scene/depth_noise.hpp"
 #include "scrubplan/scene/mesh.hpp"
 #include "scrubplan/scene/subdivision.hpp"

@@ -3,11 +3,10 @@
 #pragma once
 
 #include <catch2/catch.hpp>
-#include <string>
+#include <utility>
 
-#include "scrubplan/io/obj.hpp"
-#include "scrubplan/scene/subdivision.hpp"
-#include "scrubplan/scene/virtual_camera.hpp"
+#include "scrubplan/io/frame_source.hpp"
+#include "scrubplan/scene/default_scene.hpp"
 
 namespace scrubplan::test {
 
@@ -19,15 +18,12 @@ struct BackScene {
 /// Rendered once per process (Loop-subdivided twice, as the apps' default scene).
 inline const BackScene& back_scene() {
   static const BackScene s = [] {
-    io::ObjOptions oo;
-    oo.scale = makehuman::kScale;
-    oo.groups = {"body"};
-    auto obj = io::read_obj(std::string(SCRUBPLAN_DATA_DIR) + "/makehuman/base.obj", oo);
-    REQUIRE(obj);
-    const auto mesh = loop_subdivide(obj.value().mesh, 2);
+    auto mesh = io::read_default_mesh();
+    REQUIRE(mesh);
     const auto T = default_back_camera(0.7);
-    return BackScene{render_depth(mesh, PinholeIntrinsics<double>::d435_like(), T),
-                     makehuman::back_box_in_camera(T)};
+    auto scene = render_scene(mesh.value(), 2, PinholeIntrinsics<double>::d435_like(), T,
+                              DepthNoiseModel<double>::none(), 0);
+    return BackScene{std::move(scene.render), makehuman::back_box_in_camera(T)};
   }();
   return s;
 }
