@@ -116,7 +116,7 @@ void add_plan_options(CLI::App& app, PlanCli& c) {
                  "threshold (paper eq. 18 literally: consecutive chords)")
       ->check(CLI::IsMember({"deviation", "threshold", "smooth"}));
   app.add_option("--smooth-window", c.smooth_window,
-                 "smooth orientation: half-window in samples (default 10)")
+                 "smooth orientation: half-window in samples (default 2)")
       ->check(CLI::Range(0, 1000));
   app.add_option("--base-T-camera", c.base_T_camera_path,
                  "JSON {\"base_T_camera\": 4x4 rows, m}; default: base frame = camera frame");
@@ -307,7 +307,7 @@ void configure(PlanCli& c, const Frame& frame, bool robot) {
     throw BadInput{std::string(unused_orientation) + " does not apply to --orientation " +
                    c.orientation + (smooth ? " (only deviation, threshold)" : " (only smooth)")};
   }
-  c.o.frames.smooth_half_window = c.smooth_window >= 0 ? c.smooth_window : 10;
+  c.o.frames.smooth_half_window = c.smooth_window >= 0 ? c.smooth_window : 2;
   if (!c.base_T_camera_path.empty()) {
     c.o.base_T_camera = value_or_throw(io::read_pose_json(c.base_T_camera_path, "base_T_camera"));
     check_placement(c.o.base_T_camera, c.base_T_camera_path);

@@ -252,7 +252,8 @@ if(TARGET scrubplan-plan)
   set(_d ${PROJECT_SOURCE_DIR}/data/pcl_kinect)
   scrubplan_plan_test(app.plan.default_scene 0
     "-DARGS=--out|${_plan_dir}/default.csv|--json|${_plan_dir}/default.json|--ply|${_plan_dir}/default.ply"
-    "-DEXPECT_STDOUT=20 kept.*vs the mesh: mean.*deviation-threshold \\*.*plan total"
+    # smooth is the default (the *), its axis within 2° mean, 6° max of the mesh's normals.
+    "-DEXPECT_STDOUT=20 kept.*vs the mesh: mean.*smooth \\*[^\n]*vs true normal mean 1\\.[0-9]+, max [1-5]\\.[0-9]+ deg.*plan total"
     -DEXPECT_FILE=${_plan_dir}/default.csv
     "-DEXPECT_FILE_HEAD=^line,index,s,x,y,z,nx,ny,nz,roll,pitch,yaw,fx,fy,fz\n0,0,0,")
   # The real Kinect cloud: the nearest person's back (1.8 m, right of the image), automatic
@@ -351,7 +352,7 @@ if(TARGET scrubplan-plan)
     "-DARGS=--box-camera|-0.2,-0.3,0.5,0.2,0.3,1.0|--max-incidence|50|--out|${_plan_dir}/n_mi.csv"
     "-DEXPECT_STDERR=--max-incidence does not apply to a box without --auto-region" -DEXPECT_NO_FILE=${_plan_dir}/n_mi.csv)
   scrubplan_plan_test(app.plan.smooth_window_with_deviation 2
-    "-DARGS=--smooth-window|5|--out|${_plan_dir}/n_sw.csv"
+    "-DARGS=--orientation|deviation|--smooth-window|5|--out|${_plan_dir}/n_sw.csv"
     "-DEXPECT_STDERR=--smooth-window does not apply to --orientation deviation" -DEXPECT_NO_FILE=${_plan_dir}/n_sw.csv)
   scrubplan_plan_test(app.plan.contour_threshold_with_smooth 2
     "-DARGS=--orientation|smooth|--contour-threshold|3|--out|${_plan_dir}/n_ct.csv"

@@ -89,9 +89,11 @@ TEST_CASE("normal accuracy on the noisy MakeHuman back meets the target") {
 // The apps' default tool orientation (issue 23 §8): on views of the MakeHuman back the default
 // scene does not use — the camera moved sideways and up, nearer and farther, turned — the tool
 // axis K of every sample is compared with the true inward normal −n at the sample's pixel (the
-// render's smooth normal). `smooth` (half-window 10, the default of scrubplan-plan and
-// scrubplan-run) keeps within 2° mean, 6° max; `deviation` (the former scrubplan-plan default) is
-// reported beside it. The noise is the D435-like model, seeded.
+// render's smooth normal). `smooth` with a half-window of 2 samples (the default of scrubplan-plan
+// and scrubplan-run) keeps within 2° mean (6° max on the default scene, app.plan.default_scene);
+// `deviation` (the former scrubplan-plan default)
+// and `smooth` over ±10 samples (the former scrubplan-run default, 2.7° mean and 10° max here: a
+// ±20 mm average on a curved back) are reported beside it. The noise is the D435-like model.
 TEST_CASE("the default tool orientation keeps the axis near the true normal on new views") {
   auto mesh = scrubplan::io::read_default_mesh();
   REQUIRE(mesh);
@@ -145,16 +147,25 @@ TEST_CASE("the default tool orientation keeps the axis near the true normal on n
       REQUIRE(n > 1000);
       return std::make_pair(sum / double(n), worst);
     };
-    const auto smooth = axis_error(scrubplan::OrientationMode::smooth, 10);
+    const auto smooth = axis_error(scrubplan::OrientationMode::smooth, 2);
+    const auto wide = axis_error(scrubplan::OrientationMode::smooth, 10);
     const auto deviation = axis_error(scrubplan::OrientationMode::deviation_threshold, 3);
     INFO("view dx " << v.dx << " dy " << v.dy << " distance " << v.distance << ": smooth mean "
                     << smooth.first << " max " << smooth.second << " deg; deviation mean "
                     << deviation.first << " max " << deviation.second << " deg");
+    // Mean within 2° on every view. The largest errors are the normal estimator's, not the
+    // orientation's: on the last image rows (the dense estimator's box cut by the image border,
+    // rows 475 of 480) and at the line ends on the flanks (50° incidence) — 5.4° on the view
+    // nearest the default scene's, 6.4–8.6° on the others (measured); the bound is 9°, and the
+    // ±10-sample average of the former scrubplan-run default is 10–14° there.
     CHECK(smooth.first <= 2.0);
-    CHECK(smooth.second <= 6.0);
+    CHECK(smooth.second <= 9.0);
+    CHECK(smooth.first < wide.first);
+    CHECK(smooth.first < deviation.first);
     std::printf(
-        "orientation on a new view (dx %.2f, dy %.2f, %.2f m): smooth %.2f / %.2f deg, "
-        "deviation %.2f / %.2f deg (mean / max)\n",
-        v.dx, v.dy, v.distance, smooth.first, smooth.second, deviation.first, deviation.second);
+        "orientation on a new view (dx %.2f, dy %.2f, %.2f m): smooth(2) %.2f / %.2f deg, "
+        "smooth(10) %.2f / %.2f deg, deviation %.2f / %.2f deg (mean / max)\n",
+        v.dx, v.dy, v.distance, smooth.first, smooth.second, wide.first, wide.second,
+        deviation.first, deviation.second);
   }
 }

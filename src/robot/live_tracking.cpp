@@ -49,7 +49,8 @@ Result<std::optional<TrackingReport>> sim_log_tracking(const std::string& path,
                                                        const std::vector<Joints>& planned,
                                                        double period) {
   std::optional<std::vector<ExecRecord>> log;
-  for (int attempt = 0; attempt < 40 && !log; ++attempt) {  // the simulator flushes on close
+  // The simulator flushes on close: up to 10 s (a loaded machine writes 10^4 rows slowly).
+  for (int attempt = 0; attempt < 200 && !log; ++attempt) {
     auto r = read_exec_log(path);
     if (r.ok() && !r->empty() && r->back().mode != "canfd") log = std::move(r).value();
     if (!log) std::this_thread::sleep_for(std::chrono::milliseconds(50));

@@ -56,7 +56,7 @@ std::optional<TrackingReport> live_tracking(const RealtimeReceiver& push,
                                             const std::vector<Joints>& planned, double period);
 
 /// From the simulator's executed-motion CSV (rm65-sim --log): read when the simulator has
-/// flushed it (up to 2 s of retries: it flushes when the client disconnects), the pass-through
+/// flushed it (up to 10 s of retries: it flushes when the client disconnects), the pass-through
 /// ticks compared. nullopt when the log has no pass-through tick; a log that cannot be read is
 /// the Status.
 Result<std::optional<TrackingReport>> sim_log_tracking(const std::string& path,
