@@ -414,6 +414,246 @@ Eigen::Quaternion<Scalar> quaternion_of(const Eigen::Matrix3<Scalar>& R) {
   return Eigen::Quaternion<Scalar>(R).normalized();
 }
 
+// plan_tool_frames()'s preconditions (see there): 3 × N inputs of one N, a rigid base_T_input
+// and flange_T_tool, θ̄ ∈ [0, π], half-window ≥ 0, min_tangent_sine ∈ [0, 1).
+// @throws Error otherwise.
+template <typename DP, typename DT, typename DN>
+void require_path_inputs(const Eigen::MatrixBase<DP>& points, const Eigen::MatrixBase<DT>& tangents,
+                         const Eigen::MatrixBase<DN>& normals,
+                         const PathFrameOptions<typename DP::Scalar>& options,
+                         const Pose3<typename DP::Scalar>& base_T_input) {
+  using Scalar = typename DP::Scalar;
+  require(points.rows() == 3 && tangents.rows() == 3 && normals.rows() == 3,
+          "plan_tool_frames: points, tangents and normals must have 3 rows, got ", points.rows(),
+          ", ", tangents.rows(), ", ", normals.rows());
+  require(points.cols() == tangents.cols() && points.cols() == normals.cols(),
+          "plan_tool_frames: points, tangents and normals must have the same number of "
+          "columns, got ",
+          points.cols(), ", ", tangents.cols(), ", ", normals.cols());
+  require_rigid(base_T_input, "plan_tool_frames", "base_T_input");
+  require_rigid(options.flange_T_tool, "plan_tool_frames", "options.flange_T_tool");
+  require(options.contour_threshold >= Scalar(0) && options.contour_threshold <= Scalar(EIGEN_PI),
+          "plan_tool_frames: contour threshold must be in [0, pi] rad, got ",
+          options.contour_threshold);
+  require(options.smooth_half_window >= 0,
+          "plan_tool_frames: smooth half-window must be >= 0, got ", options.smooth_half_window);
+  require(options.min_tangent_sine >= Scalar(0) && options.min_tangent_sine < Scalar(1),
+          "plan_tool_frames: min tangent sine must be in [0, 1), got ", options.min_tangent_sine);
+}
+
+// The per-sample scratch of plan_tool_frames(): each sample's own frame (identity where it has
+// none), whether its point is finite, the first sample with a frame (−1: none); then the
+// commanded orientation, whether it was set at the sample, and whether it is the sample's own
+// frame exactly (so that its axis error is 0).
+template <typename Scalar>
+struct PathScratch {
+  std::vector<Eigen::Matrix3<Scalar>> own;
+  std::vector<bool> point_ok;
+  std::ptrdiff_t first_valid = -1;
+  std::vector<Eigen::Matrix3<Scalar>> commanded;
+  std::vector<bool> updated, own_frame;
+};
+
+// The samples' own frames in the base frame: out.samples' point, status and unit normal (a
+// valid normal with a bad tangent still measures the axis error), out.report.degenerate, and
+// w.own, w.point_ok, w.first_valid. Samples with a non-finite point get only their status.
+template <typename DP, typename DT, typename DN, typename Scalar = typename DP::Scalar>
+void own_frames(const Eigen::MatrixBase<DP>& points, const Eigen::MatrixBase<DT>& tangents,
+                const Eigen::MatrixBase<DN>& normals, const PathFrameOptions<Scalar>& options,
+                const Pose3<Scalar>& base_T_input, PathFrames<Scalar>& out,
+                PathScratch<Scalar>& w) {
+  using Vec = Eigen::Vector3<Scalar>;
+  using Mat = Eigen::Matrix3<Scalar>;
+  const std::size_t n = out.samples.size();
+  w.own.assign(n, Mat::Identity());
+  w.point_ok.assign(n, false);
+  const Mat base_R_input = base_T_input.linear();
+  for (std::size_t i = 0; i < n; ++i) {
+    const auto c = static_cast<Eigen::Index>(i);
+    PathSample<Scalar>& s = out.samples[i];
+    const Vec p(points.col(c));
+    if (!p.allFinite()) {
+      s.status = FrameStatus::non_finite_point;
+      ++out.report.degenerate;
+      continue;
+    }
+    w.point_ok[i] = true;
+    s.point = base_T_input * p;
+    const Vec nb = base_R_input * Vec(normals.col(c));
+    const Vec tb = base_R_input * Vec(tangents.col(c));
+    const ToolFrame<Scalar> f = tool_frame<Scalar>(nb, tb, options.min_tangent_sine);
+    s.status = f.status;
+    if (f.ok()) {
+      w.own[i] = f.R;
+      s.normal = -f.K();
+      if (w.first_valid < 0) {
+        w.first_valid = static_cast<std::ptrdiff_t>(i);
+      }
+    } else {
+      ++out.report.degenerate;
+      Vec nh;
+      if (unit_normal<Scalar>(nb, nh) == FrameStatus::ok) {
+        s.normal = nh;  // a valid normal with a bad tangent still measures the axis error
+      }
+    }
+  }
+}
+
+// The turning angles θ_i (eq. 18) between P(i−1)P(i) and P(i)P(i+1) into out.samples and
+// out.report.max_turning_angle; 0 where a neighbour is missing or coincident, and at the ends.
+template <typename Scalar>
+void turning_angles(PathFrames<Scalar>& out, const std::vector<bool>& point_ok) {
+  using Vec = Eigen::Vector3<Scalar>;
+  const std::size_t n = out.samples.size();
+  for (std::size_t i = 1; i + 1 < n; ++i) {
+    if (!point_ok[i - 1] || !point_ok[i] || !point_ok[i + 1]) {
+      continue;
+    }
+    const Vec a = out.samples[i].point - out.samples[i - 1].point;
+    const Vec b = out.samples[i + 1].point - out.samples[i].point;
+    if (a.cwiseAbs().maxCoeff() == Scalar(0) || b.cwiseAbs().maxCoeff() == Scalar(0)) {
+      continue;
+    }
+    const Scalar theta = angle_between<Scalar>(a, b);
+    out.samples[i].turning_angle = theta;
+    out.report.max_turning_angle = std::max(out.report.max_turning_angle, theta);
+  }
+}
+
+// The commanded orientations of contour_threshold and deviation_threshold (see
+// OrientationMode) into w.commanded, w.updated, w.own_frame. @pre w.first_valid ≥ 0.
+template <typename Scalar>
+void threshold_orientations(const PathFrameOptions<Scalar>& options, const PathFrames<Scalar>& out,
+                            PathScratch<Scalar>& w) {
+  using Mat = Eigen::Matrix3<Scalar>;
+  const std::size_t n = out.samples.size();
+  const bool deviation = options.mode == OrientationMode::deviation_threshold;
+  const Scalar cos_bar = std::cos(options.contour_threshold),
+               sin_bar = std::sin(options.contour_threshold);
+  Mat held = w.own[static_cast<std::size_t>(w.first_valid)];
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!w.point_ok[i]) {
+      continue;
+    }
+    const bool valid = out.samples[i].status == FrameStatus::ok;
+    const bool first = static_cast<std::ptrdiff_t>(i) == w.first_valid;
+    // Interior samples only (the last has no θ); θ̄ = 0 updates every one (θ_i ≥ 0).
+    // deviation_threshold: the rotation angle θ from the held orientation to the own frame,
+    // θ ≥ θ̄ tested without trigonometry (rotation_angle_at_least).
+    const bool turn =
+        deviation ? valid && rotation_angle_at_least<Scalar>(held, w.own[i], cos_bar, sin_bar)
+                  : i > 0 && i + 1 < n && out.samples[i].turning_angle >= options.contour_threshold;
+    if (valid && (first || turn)) {
+      held = w.own[i];
+      w.updated[i] = w.own_frame[i] = true;
+    }
+    w.commanded[i] = held;
+  }
+}
+
+// The commanded orientations of OrientationMode::smooth (see there) into w.commanded,
+// w.updated, w.own_frame. @pre w.first_valid ≥ 0.
+template <typename Scalar>
+void smoothed_orientations(const PathFrameOptions<Scalar>& options, const PathFrames<Scalar>& out,
+                           PathScratch<Scalar>& w) {
+  using Mat = Eigen::Matrix3<Scalar>;
+  using V4 = Eigen::Matrix<Scalar, 4, 1>;
+  const std::size_t n = out.samples.size();
+  const auto hw = static_cast<std::size_t>(options.smooth_half_window);
+  std::vector<Eigen::Quaternion<Scalar>> q(hw > 0 ? n : 0);
+  for (std::size_t i = 0; i < q.size(); ++i) {
+    if (out.samples[i].status == FrameStatus::ok) {
+      q[i] = quaternion_of<Scalar>(w.own[i]);
+    }
+  }
+  Mat held = w.own[static_cast<std::size_t>(w.first_valid)];
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!w.point_ok[i]) {
+      continue;
+    }
+    const std::size_t k = std::min({hw, i, n - 1 - i});
+    if (k == 0) {  // a window of one sample: its exact frame (K = −n bit for bit) or held
+      if (out.samples[i].status == FrameStatus::ok) {
+        held = w.own[i];
+        w.updated[i] = w.own_frame[i] = true;
+      }
+      w.commanded[i] = held;
+      continue;
+    }
+    V4 sum = V4::Zero();
+    V4 ref = V4::Zero();
+    std::size_t count = 0;
+    for (std::size_t j = i - k; j <= i + k; ++j) {
+      if (out.samples[j].status != FrameStatus::ok) {
+        continue;
+      }
+      V4 v = q[j].coeffs();
+      if (count == 0) {
+        ref = out.samples[i].status == FrameStatus::ok ? q[i].coeffs() : v;
+      }
+      if (v.dot(ref) < Scalar(0)) {
+        v = -v;
+      }
+      sum += v;
+      ++count;
+    }
+    const Scalar sn = sum.norm();
+    if (count > 0 && sn > Scalar(0)) {
+      Eigen::Quaternion<Scalar> avg;
+      avg.coeffs() = sum / sn;
+      held = avg.toRotationMatrix();
+      w.updated[i] = true;
+    }
+    w.commanded[i] = held;
+  }
+}
+
+// The samples' commanded poses from w.commanded: base_T_tool, base_T_flange, the RPY (the
+// commanded rotations are orthonormal by construction: unchecked), the axis errors, and the
+// report's counts and worst axis error. Samples with a non-finite point get none.
+template <typename Scalar>
+void commanded_poses(const PathFrameOptions<Scalar>& options, const PathScratch<Scalar>& w,
+                     PathFrames<Scalar>& out) {
+  using Vec = Eigen::Vector3<Scalar>;
+  const std::size_t n = out.samples.size();
+  const Pose3<Scalar> tool_T_flange = options.flange_T_tool.inverse(Eigen::Isometry);
+  bool have_prev_rpy = false;
+  Vec prev_rpy = Vec::Zero();
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!w.point_ok[i]) {
+      continue;
+    }
+    PathSample<Scalar>& s = out.samples[i];
+    s.has_pose = true;
+    ++out.report.with_pose;
+    s.orientation_updated = w.updated[i];
+    if (w.updated[i]) {
+      ++out.report.updates;
+    } else {
+      ++out.report.held;
+    }
+    s.base_T_tool = Pose3<Scalar>::Identity();
+    s.base_T_tool.linear() = w.commanded[i];
+    s.base_T_tool.translation() = s.point;
+    s.base_T_flange = s.base_T_tool * tool_T_flange;  // flange_pose(), the inverse once
+    s.tool_rpy = options.continuous_rpy && have_prev_rpy
+                     ? rotation_to_rpy_near<Scalar>(w.commanded[i], prev_rpy)
+                     : rotation_to_rpy_unchecked<Scalar>(w.commanded[i]);
+    prev_rpy = s.tool_rpy;
+    have_prev_rpy = true;
+    if (s.normal.cwiseAbs().maxCoeff() > Scalar(0)) {
+      // Its own frame: K = −n bit for bit, an error of exactly 0.
+      s.axis_error = w.own_frame[i]
+                         ? Scalar(0)
+                         : angle_between<Scalar>(Vec(w.commanded[i].col(2)), Vec(-s.normal));
+      if (s.axis_error > out.report.max_axis_error) {
+        out.report.max_axis_error = s.axis_error;
+        out.report.max_axis_error_index = i;
+      }
+    }
+  }
+}
+
 }  // namespace detail
 
 /// Tool frames, flange poses and RPY along one scan line (paper eq. 10–18).
@@ -441,209 +681,34 @@ PathFrames<typename DP::Scalar> plan_tool_frames(
     const Eigen::MatrixBase<DN>& normals, const PathFrameOptions<typename DP::Scalar>& options = {},
     const Pose3<typename DP::Scalar>& base_T_input = Pose3<typename DP::Scalar>::Identity()) {
   using Scalar = typename DP::Scalar;
-  using Vec = Eigen::Vector3<Scalar>;
   using Mat = Eigen::Matrix3<Scalar>;
   static_assert(DP::RowsAtCompileTime == 3 || DP::RowsAtCompileTime == Eigen::Dynamic,
                 "points must be 3×N");
   static_assert(std::is_same<Scalar, typename DT::Scalar>::value &&
                     std::is_same<Scalar, typename DN::Scalar>::value,
                 "points, tangents and normals must have the same scalar type");
-  detail::require(points.rows() == 3 && tangents.rows() == 3 && normals.rows() == 3,
-                  "plan_tool_frames: points, tangents and normals must have 3 rows, got ",
-                  points.rows(), ", ", tangents.rows(), ", ", normals.rows());
-  detail::require(points.cols() == tangents.cols() && points.cols() == normals.cols(),
-                  "plan_tool_frames: points, tangents and normals must have the same number of "
-                  "columns, got ",
-                  points.cols(), ", ", tangents.cols(), ", ", normals.cols());
-  detail::require_rigid(base_T_input, "plan_tool_frames", "base_T_input");
-  detail::require_rigid(options.flange_T_tool, "plan_tool_frames", "options.flange_T_tool");
-  detail::require(
-      options.contour_threshold >= Scalar(0) && options.contour_threshold <= Scalar(EIGEN_PI),
-      "plan_tool_frames: contour threshold must be in [0, pi] rad, got ",
-      options.contour_threshold);
-  detail::require(options.smooth_half_window >= 0,
-                  "plan_tool_frames: smooth half-window must be >= 0, got ",
-                  options.smooth_half_window);
-  detail::require(options.min_tangent_sine >= Scalar(0) && options.min_tangent_sine < Scalar(1),
-                  "plan_tool_frames: min tangent sine must be in [0, 1), got ",
-                  options.min_tangent_sine);
+  detail::require_path_inputs(points, tangents, normals, options, base_T_input);
 
   const std::size_t n = static_cast<std::size_t>(points.cols());
   PathFrames<Scalar> out;
   out.report.samples = n;
   out.samples.resize(n);
-  std::vector<Mat> own(n, Mat::Identity());
-  std::vector<bool> point_ok(n, false);
-  const Mat base_R_input = base_T_input.linear();
-
-  // Own frames (in the base frame), statuses, unit normals.
-  std::ptrdiff_t first_valid = -1;
-  for (std::size_t i = 0; i < n; ++i) {
-    const auto c = static_cast<Eigen::Index>(i);
-    PathSample<Scalar>& s = out.samples[i];
-    const Vec p(points.col(c));
-    if (!p.allFinite()) {
-      s.status = FrameStatus::non_finite_point;
-      ++out.report.degenerate;
-      continue;
-    }
-    point_ok[i] = true;
-    s.point = base_T_input * p;
-    const Vec nb = base_R_input * Vec(normals.col(c));
-    const Vec tb = base_R_input * Vec(tangents.col(c));
-    const ToolFrame<Scalar> f = tool_frame<Scalar>(nb, tb, options.min_tangent_sine);
-    s.status = f.status;
-    if (f.ok()) {
-      own[i] = f.R;
-      s.normal = -f.K();
-      if (first_valid < 0) {
-        first_valid = static_cast<std::ptrdiff_t>(i);
-      }
-    } else {
-      ++out.report.degenerate;
-      Vec nh;
-      if (detail::unit_normal<Scalar>(nb, nh) == FrameStatus::ok) {
-        s.normal = nh;  // a valid normal with a bad tangent still measures the axis error
-      }
-    }
-  }
-
-  // Turning angles θ_i (eq. 18) between P(i−1)P(i) and P(i)P(i+1).
-  for (std::size_t i = 1; i + 1 < n; ++i) {
-    if (!point_ok[i - 1] || !point_ok[i] || !point_ok[i + 1]) {
-      continue;
-    }
-    const Vec a = out.samples[i].point - out.samples[i - 1].point;
-    const Vec b = out.samples[i + 1].point - out.samples[i].point;
-    if (a.cwiseAbs().maxCoeff() == Scalar(0) || b.cwiseAbs().maxCoeff() == Scalar(0)) {
-      continue;
-    }
-    const Scalar theta = angle_between<Scalar>(a, b);
-    out.samples[i].turning_angle = theta;
-    out.report.max_turning_angle = std::max(out.report.max_turning_angle, theta);
-  }
-
-  if (first_valid < 0) {
+  detail::PathScratch<Scalar> w;
+  detail::own_frames(points, tangents, normals, options, base_T_input, out, w);
+  detail::turning_angles(out, w.point_ok);
+  if (w.first_valid < 0) {
     return out;  // no sample has a frame: no poses at all
   }
-
-  // Commanded orientations.
-  std::vector<Mat> commanded(n, Mat::Identity());
-  std::vector<bool> updated(n, false);
-  // updated[i] and commanded[i] is sample i's own frame, exactly (so its axis error is 0).
-  std::vector<bool> own_frame(n, false);
+  w.commanded.assign(n, Mat::Identity());
+  w.updated.assign(n, false);
+  w.own_frame.assign(n, false);
   if (options.mode == OrientationMode::contour_threshold ||
       options.mode == OrientationMode::deviation_threshold) {
-    const bool deviation = options.mode == OrientationMode::deviation_threshold;
-    const Scalar cos_bar = std::cos(options.contour_threshold),
-                 sin_bar = std::sin(options.contour_threshold);
-    Mat held = own[static_cast<std::size_t>(first_valid)];
-    for (std::size_t i = 0; i < n; ++i) {
-      if (!point_ok[i]) {
-        continue;
-      }
-      const bool valid = out.samples[i].status == FrameStatus::ok;
-      const bool first = static_cast<std::ptrdiff_t>(i) == first_valid;
-      // Interior samples only (the last has no θ); θ̄ = 0 updates every one (θ_i ≥ 0).
-      // deviation_threshold: the rotation angle θ from the held orientation to the own frame,
-      // θ ≥ θ̄ tested without trigonometry (rotation_angle_at_least).
-      const bool turn =
-          deviation
-              ? valid && detail::rotation_angle_at_least<Scalar>(held, own[i], cos_bar, sin_bar)
-              : i > 0 && i + 1 < n && out.samples[i].turning_angle >= options.contour_threshold;
-      if (valid && (first || turn)) {
-        held = own[i];
-        updated[i] = own_frame[i] = true;
-      }
-      commanded[i] = held;
-    }
+    detail::threshold_orientations(options, out, w);
   } else {
-    const auto w = static_cast<std::size_t>(options.smooth_half_window);
-    std::vector<Eigen::Quaternion<Scalar>> q(w > 0 ? n : 0);
-    for (std::size_t i = 0; i < q.size(); ++i) {
-      if (out.samples[i].status == FrameStatus::ok) {
-        q[i] = detail::quaternion_of<Scalar>(own[i]);
-      }
-    }
-    Mat held = own[static_cast<std::size_t>(first_valid)];
-    for (std::size_t i = 0; i < n; ++i) {
-      if (!point_ok[i]) {
-        continue;
-      }
-      const std::size_t k = std::min({w, i, n - 1 - i});
-      if (k == 0) {  // a window of one sample: its exact frame (K = −n bit for bit) or held
-        if (out.samples[i].status == FrameStatus::ok) {
-          held = own[i];
-          updated[i] = own_frame[i] = true;
-        }
-        commanded[i] = held;
-        continue;
-      }
-      Eigen::Matrix<Scalar, 4, 1> sum = Eigen::Matrix<Scalar, 4, 1>::Zero();
-      Eigen::Matrix<Scalar, 4, 1> ref = Eigen::Matrix<Scalar, 4, 1>::Zero();
-      std::size_t count = 0;
-      for (std::size_t j = i - k; j <= i + k; ++j) {
-        if (out.samples[j].status != FrameStatus::ok) {
-          continue;
-        }
-        Eigen::Matrix<Scalar, 4, 1> v = q[j].coeffs();
-        if (count == 0) {
-          ref = out.samples[i].status == FrameStatus::ok ? q[i].coeffs() : v;
-        }
-        if (v.dot(ref) < Scalar(0)) {
-          v = -v;
-        }
-        sum += v;
-        ++count;
-      }
-      const Scalar sn = sum.norm();
-      if (count > 0 && sn > Scalar(0)) {
-        Eigen::Quaternion<Scalar> avg;
-        avg.coeffs() = sum / sn;
-        held = avg.toRotationMatrix();
-        updated[i] = true;
-      }
-      commanded[i] = held;
-    }
+    detail::smoothed_orientations(options, out, w);
   }
-
-  // Poses, RPY (the commanded rotations are orthonormal by construction: unchecked), errors,
-  // counts.
-  const Pose3<Scalar> tool_T_flange = options.flange_T_tool.inverse(Eigen::Isometry);
-  bool have_prev_rpy = false;
-  Vec prev_rpy = Vec::Zero();
-  for (std::size_t i = 0; i < n; ++i) {
-    if (!point_ok[i]) {
-      continue;
-    }
-    PathSample<Scalar>& s = out.samples[i];
-    s.has_pose = true;
-    ++out.report.with_pose;
-    s.orientation_updated = updated[i];
-    if (updated[i]) {
-      ++out.report.updates;
-    } else {
-      ++out.report.held;
-    }
-    s.base_T_tool = Pose3<Scalar>::Identity();
-    s.base_T_tool.linear() = commanded[i];
-    s.base_T_tool.translation() = s.point;
-    s.base_T_flange = s.base_T_tool * tool_T_flange;  // flange_pose(), the inverse once
-    s.tool_rpy = options.continuous_rpy && have_prev_rpy
-                     ? rotation_to_rpy_near<Scalar>(commanded[i], prev_rpy)
-                     : detail::rotation_to_rpy_unchecked<Scalar>(commanded[i]);
-    prev_rpy = s.tool_rpy;
-    have_prev_rpy = true;
-    if (s.normal.cwiseAbs().maxCoeff() > Scalar(0)) {
-      // Its own frame: K = −n bit for bit, an error of exactly 0.
-      s.axis_error = own_frame[i] ? Scalar(0)
-                                  : angle_between<Scalar>(Vec(commanded[i].col(2)), Vec(-s.normal));
-      if (s.axis_error > out.report.max_axis_error) {
-        out.report.max_axis_error = s.axis_error;
-        out.report.max_axis_error_index = i;
-      }
-    }
-  }
+  detail::commanded_poses(options, w, out);
   return out;
 }
 

@@ -306,294 +306,43 @@ class AutoRegionRows {
  public:
   /// @throws scrubplan::Error as auto_region().
   AutoRegionRows(const Source& cloud, const AutoRegionOptions<Scalar>& o = {}) : cloud_(cloud) {
-    using Point = Eigen::Matrix<Scalar, 3, 1>;
-    cloud.check();
-    detail::require(cloud.organized(), "auto_region: the cloud is not organized");
-    detail::require(o.inset >= 0 && o.normal_radius >= 1 && o.stride >= 1,
-                    "auto_region: inset must be >= 0, normal_radius and stride >= 1, got ", o.inset,
-                    ", ", o.normal_radius, ", ", o.stride);
-    const std::size_t W = cloud.width, H = cloud.height;
-    const auto s = static_cast<std::size_t>(o.stride);
-    s_ = s;
-    h_ = (s - 1) / 2;
-    DenseNormalOptions<Scalar> no;
-    no.radius = o.normal_radius;
-    no.max_depth_jump_abs = o.max_depth_jump_abs;
-    no.max_depth_jump_rel = o.max_depth_jump_rel;
-    const Scalar cos_max = std::cos(o.max_incidence), cos2_max = cos_max * cos_max;
-    const auto nr = static_cast<std::size_t>(o.normal_radius);
-    // Valid and within the depth range (z first: a z in range is finite, NaN fails it).
-    const Scalar near = o.near, far = o.far;
-    const auto in_range = [near, far](const Point& p) {
-      return p.z() >= near && p.z() <= far && std::isfinite(p.x()) && std::isfinite(p.y());
-    };
-    // The box test axis by axis in the camera frame (each row of box_frame_T_camera once, and
-    // out at the first axis that fails); a box in the camera frame itself compares p directly.
-    const Eigen::Matrix<Scalar, 3, 4> box_T = o.box_frame_T_camera.matrix().template topRows<3>();
-    const Point box_lo = o.box ? o.box->min() : Point::Zero(),
-                box_hi = o.box ? o.box->max() : Point::Zero();
-    const bool has_box = o.box.has_value();
-    const bool box_in_camera = o.box_frame_T_camera.matrix().isIdentity(Scalar(0));
-    // The box, depth range and jump as members first: pass 1 and the fill share passes().
-    near_ = near;
-    far_ = far;
-    jump_abs_ = o.max_depth_jump_abs;
-    jump_rel_ = o.max_depth_jump_rel;
-    has_box_ = has_box;
-    box_in_camera_ = box_in_camera;
-    box_T_ = box_T;
-    box_lo_ = box_lo;
-    box_hi_ = box_hi;
-    // The cheap tests at pixel (u, v) = index i. A depth view's points are finite where the
-    // depth is, so without a box the depth range alone decides (as passes() on its point).
-    const auto cheap = [this, &cloud](std::size_t u, std::size_t v, std::size_t i) {
-      if constexpr (kDepth) {
-        if (!has_box_) {
-          const Scalar z = cloud.z(i);
-          return z >= near_ && z <= far_;
-        }
-        return passes(cloud.point(u, v));
-      } else {
-        (void)u;
-        (void)v;
-        return passes(cloud.points[i]);
-      }
-    };
-    const auto jump = [&](Scalar z) { return o.max_depth_jump_abs + o.max_depth_jump_rel * z; };
-    // Pass 1 over the nodes (u = s·a, v = s·b): the cheap tests and their bounding box of nodes;
-    // the rest works on that window only.
-    const std::size_t A = (W + s - 1) / s, B = (H + s - 1) / s;
-    std::size_t ba0 = A, bb0 = B, ba1 = 0, bb1 = 0;
-    std::vector<std::uint8_t> candidate(A * B, 0);
-    // A depth view knows its camera: only the nodes whose pixels the crop box can project to
-    // are read (the others cannot pass the box test).
-    PixelRect scan{0, 0, A, B};
-    if constexpr (kDepth) {
-      if (has_box) scan = detail::box_nodes(cloud.intrinsics(), *o.box, o.box_frame_T_camera, s);
-    }
-    for (std::size_t b = scan.v0; b < scan.v1; ++b) {
-      for (std::size_t a = scan.u0; a < scan.u1; ++a) {
-        if (!cheap(a * s, b * s, b * s * W + a * s)) continue;
-        candidate[b * A + a] = 1;
-        ba0 = std::min(ba0, a);
-        bb0 = std::min(bb0, b);
-        ba1 = std::max(ba1, a + 1);
-        bb1 = std::max(bb1, b + 1);
-      }
-    }
-    if (ba1 <= ba0) {
+    configure(o);
+    std::vector<std::uint8_t> candidate;
+    const NodeWindow win = candidate_nodes(o, candidate);
+    if (win.a1 <= win.a0) {
       message_ = "auto_region: no valid point within the depth range" +
                  std::string(o.box ? " and the box" : "");
       return;
     }
-    const std::size_t bw = ba1 - ba0, bh = bb1 - bb0;
-    // Incidence at the nodes: angle between the normal and the direction back to the camera (−p);
-    // cos(incidence) = |p·n| / (|p| |n|) ≥ cos_max, squared: no square roots, and the orientation
-    // of n does not matter. `depth` keeps the window's z contiguous.
-    std::vector<std::uint8_t> usable(bw * bh, 0);
-    std::vector<Scalar> depth(bw * bh, Scalar(0));
-    for (std::size_t b = 0, k = 0; b < bh; ++b) {
-      for (std::size_t a = 0; a < bw; ++a, ++k) {
-        if (!candidate[(bb0 + b) * A + ba0 + a]) continue;
-        const std::size_t u = (ba0 + a) * s, v = (bb0 + b) * s;
-        Point n;
-        if constexpr (kDepth) {
-          if (detail::dual_sum_at(cloud, u, v, nr, no, n) == 0) continue;
-        } else {
-          if (detail::dual_sum_at_pixel(cloud.points, W, H, u, v, nr, no, n) == 0) continue;
-        }
-        const Point p = cloud.point(u, v);
-        const Scalar pn = p.dot(n), nn = n.squaredNorm();
-        if (!(nn > Scalar(0)) || !std::isfinite(nn)) continue;
-        usable[k] = (cos_max <= Scalar(0) || pn * pn >= cos2_max * p.squaredNorm() * nn) ? 1 : 0;
-        depth[k] = p.z();
-      }
-    }
-    // Edges to the right and downward neighbour: both nodes usable and every pixel step between
-    // them valid, in range and within the jump.
-    const auto chain = [&](std::size_t i, std::size_t step) {
-      for (std::size_t t = 0; t < s; ++t, i += step) {
-        if constexpr (kDepth) {  // finite x and y where z is
-          const Scalar zp = cloud.z(i), zq = cloud.z(i + step);
-          if ((s > 1 && !(zq >= near && zq <= far)) || std::abs(zq - zp) > jump(zp)) return false;
-        } else {
-          const Point &p = cloud.points[i], &q = cloud.points[i + step];
-          if ((s > 1 && !in_range(q)) || std::abs(q.z() - p.z()) > jump(p.z())) return false;
-        }
-      }
-      return true;
-    };
-    // (The last column's right and the last row's down stay 0.)
-    std::vector<std::uint8_t> right(usable.size(), 0), down(usable.size(), 0);
-    for (std::size_t b = 0, k = 0; b < bh; ++b) {
-      for (std::size_t a = 0; a < bw; ++a, ++k) {
-        if (!usable[k]) continue;
-        const std::size_t i = (bb0 + b) * s * W + (ba0 + a) * s;
-        if (a + 1 < bw && usable[k + 1]) right[k] = chain(i, 1) ? 1 : 0;
-        if (b + 1 < bh && usable[k + bw]) down[k] = chain(i, W) ? 1 : 0;
-      }
-    }
-    // The pixels of each node's cell (s² but at the image's last row and column, and the first's
-    // for s > 2), for the components' areas.
-    std::vector<std::uint32_t> cell_area;
-    if (s > 1) {
-      cell_area.resize(usable.size());
-      std::vector<std::uint32_t> cell_w(bw);
-      for (std::size_t a = 0; a < bw; ++a) {
-        const auto cu = cell_of(ba0 + a, A, W);
-        cell_w[a] = std::uint32_t(cu.second - cu.first);
-      }
-      for (std::size_t b = 0, k = 0; b < bh; ++b) {
-        const auto cv = cell_of(bb0 + b, B, H);
-        const auto cell_h = std::uint32_t(cv.second - cv.first);
-        for (std::size_t a = 0; a < bw; ++a, ++k) cell_area[k] = cell_w[a] * cell_h;
-      }
-    }
-    std::vector<std::int32_t> label(usable.size(), -1);
-    std::vector<std::size_t> queue;
-    std::int32_t best_label = -1;
-    double best_depth = 0;
-    std::int32_t next = 0;
-    std::vector<Scalar> depths;
-    for (std::size_t start = 0; start < usable.size(); ++start) {
-      if (!usable[start] || label[start] >= 0) continue;
-      const std::int32_t id = next++;
-      queue.clear();
-      queue.push_back(start);
-      label[start] = id;
-      const auto visit = [&](std::size_t j) {
-        if (label[j] < 0) {
-          label[j] = id;
-          queue.push_back(j);
-        }
-      };
-      for (std::size_t q = 0; q < queue.size(); ++q) {
-        const std::size_t k = queue[q];
-        if (right[k]) visit(k + 1);
-        if (down[k]) visit(k + bw);
-        if (k > 0 && right[k - 1]) visit(k - 1);  // right is 0 at the last column
-        if (k >= bw && down[k - bw]) visit(k - bw);
-      }
-      std::size_t area = queue.size();  // pixels of the component's cells
-      if (s > 1) {
-        area = 0;
-        for (std::size_t k : queue) area += cell_area[k];
-      }
-      if (area < o.min_pixels) continue;
-      if (o.seed) {
-        // The seed's node: the nearest one.
-        const std::size_t sa = std::min((o.seed->first + s / 2) / s, A - 1);
-        const std::size_t sb = std::min((o.seed->second + s / 2) / s, B - 1);
-        if (sa < ba0 || sa >= ba1 || sb < bb0 || sb >= bb1) continue;
-        if (label[(sb - bb0) * bw + (sa - ba0)] != id) continue;
-      }
-      ++components_;
-      depths.clear();
-      depths.reserve(queue.size());
-      for (std::size_t k : queue) depths.push_back(depth[k]);
-      std::nth_element(depths.begin(), depths.begin() + depths.size() / 2, depths.end());
-      const double med = double(depths[depths.size() / 2]);
-      if (best_label < 0 || med < best_depth) {
-        best_label = id;
-        best_depth = med;
-      }
-    }
-    if (best_label < 0) {
+    std::vector<std::uint8_t> usable;
+    std::vector<Scalar> depth;
+    incidence_test(o, win, candidate, usable, depth);
+    std::vector<std::uint8_t> right, down;
+    link_nodes(o, win, usable, right, down);
+    std::vector<std::int32_t> label;
+    const std::int32_t best = nearest_component(o, win, usable, right, down, depth, label);
+    if (best < 0) {
       message_ = "auto_region: no connected camera-facing surface of at least " +
                  std::to_string(o.min_pixels) + " pixels";
       return;
     }
-    // Erode the nodes in the window (outside it the mask is 0, as at the image border).
-    median_depth_ = best_depth;
-    keep_.assign(usable.size(), 0);
-    for (std::size_t k = 0; k < keep_.size(); ++k) keep_[k] = label[k] == best_label ? 1 : 0;
-    detail::erode(keep_, bw, bh, (static_cast<std::size_t>(o.inset) + s - 1) / s);
-    depth_ = std::move(depth);
-    A_ = A;
-    B_ = B;
-    ba0_ = ba0;
-    bb0_ = bb0;
-    bw_ = bw;
-    bh_ = bh;
-#if defined(__SSE2__)
-    if constexpr (kPairs || kDepthPairs) {
-      pair_.near = _mm_set1_pd(near);
-      pair_.far = _mm_set1_pd(far);
-      pair_.has_box = has_box;
-      pair_.box_in_camera = box_in_camera;
-      for (int k = 0; k < 3; ++k) {
-        pair_.lo[k] = _mm_set1_pd(box_lo[k]);
-        pair_.hi[k] = _mm_set1_pd(box_hi[k]);
-        for (int c = 0; c < 4; ++c) pair_.T[k][c] = _mm_set1_pd(box_T(k, c));
-      }
-    }
-#endif
-    mask_ = RegionMask{W, H, std::vector<std::uint8_t>(cloud.size(), 0), 0, {W, H, 0, 0}};
-    row_done_.assign(H, 0);
-    row_has_.assign(H, 0);
-    chebyshev_.assign(s + 2, Scalar(0));
-    filled_ = {W, H, 0, 0};
-    // The pixel rows of the window's node rows; the kept nodes' columns (a superset of every
-    // row's pixels).
-    rows_ = {cell_of(bb0, B, H).first, cell_of(bb0 + bh - 1, B, H).second};
-    std::size_t a0 = bw, a1 = 0;
-    for (std::size_t k = 0; k < keep_.size(); ++k) {
-      if (!keep_[k]) continue;
-      a0 = std::min(a0, k % bw);
-      a1 = std::max(a1, k % bw + 1);
-    }
-    ok_lattice_ = true;
-    // The exact first and last rows: filled from the top and from the bottom until a row adds a
-    // pixel.
-    std::size_t v_top = rows_.second;
-    for (std::size_t v = rows_.first; v < rows_.second; ++v) {
-      if (fill_row(v)) {
-        v_top = v;
-        break;
-      }
-    }
-    if (v_top == rows_.second || a1 == 0) {
-      message_ = "auto_region: the nearest surface vanishes under an inset of " +
-                 std::to_string(o.inset) + " pixels";
-      mask_.count = 0;
-      mask_.bounds = {};
-      return;
-    }
-    std::size_t v_bottom = v_top;
-    for (std::size_t v = rows_.second; v-- > v_top;) {
-      if (fill_row(v)) {
-        v_bottom = v;
-        break;
-      }
-    }
-    mask_.bounds = {cell_of(ba0 + a0, A, W).first, v_top, cell_of(ba0 + a1 - 1, A, W).second,
-                    v_bottom + 1};
+    keep_eroded(o, win, label, best, std::move(depth));
+    prepare_fill();
+    fill_first_and_last_rows(o);
   }
 
   /// False when there is no region: message() says why (auto_region()'s messages).
-  bool ok() const {
-    return message_.empty();
-  }
-  const std::string& message() const {
-    return message_;
-  }
+  bool ok() const { return message_.empty(); }
+  const std::string& message() const { return message_; }
   /// Candidate components (≥ min_pixels) and the chosen one's median depth (m).
-  std::size_t components() const {
-    return components_;
-  }
-  double median_depth() const {
-    return median_depth_;
-  }
+  std::size_t components() const { return components_; }
+  double median_depth() const { return median_depth_; }
   /// The mask so far: the rows filled (the first and the last when constructed); the others
   /// are 0. Until complete(), count is the filled rows' pixels and bounds has the region's exact
   /// rows and a column range that holds every row's pixels (the kept nodes' cells); complete:
   /// the exact count and bounds.
-  const RegionMask& mask() const {
-    return mask_;
-  }
-  bool complete() const {
-    return complete_;
-  }
+  const RegionMask& mask() const { return mask_; }
+  bool complete() const { return complete_; }
 
   /// Fills pixel row v (a row already filled, or outside the region's node rows, is left as it
   /// is). Returns whether the row holds a pixel of the region.
@@ -702,6 +451,337 @@ class AutoRegionRows {
   }
 
  private:
+  // The lattice of pass 1: A × B nodes over the image, and the window [a0, a1) × [b0, b1) of
+  // the nodes that pass the cheap tests (empty: a1 ≤ a0).
+  struct NodeWindow {
+    std::size_t A = 0, B = 0, a0 = 0, b0 = 0, a1 = 0, b1 = 0;
+    std::size_t w() const { return a1 - a0; }
+    std::size_t h() const { return b1 - b0; }
+  };
+
+  // Checks the cloud and the options (auto_region()'s errors, in its order) and keeps what the
+  // tests need: the stride, the depth range and jump, the box.
+  void configure(const AutoRegionOptions<Scalar>& o) {
+    using Point = Eigen::Matrix<Scalar, 3, 1>;
+    cloud_.check();
+    detail::require(cloud_.organized(), "auto_region: the cloud is not organized");
+    detail::require(o.inset >= 0 && o.normal_radius >= 1 && o.stride >= 1,
+                    "auto_region: inset must be >= 0, normal_radius and stride >= 1, got ", o.inset,
+                    ", ", o.normal_radius, ", ", o.stride);
+    const auto s = static_cast<std::size_t>(o.stride);
+    s_ = s;
+    h_ = (s - 1) / 2;
+    // The box test axis by axis in the camera frame (each row of box_frame_T_camera once, and
+    // out at the first axis that fails); a box in the camera frame itself compares p directly.
+    // The box, depth range and jump as members: pass 1 and the fill share passes().
+    near_ = o.near;
+    far_ = o.far;
+    jump_abs_ = o.max_depth_jump_abs;
+    jump_rel_ = o.max_depth_jump_rel;
+    has_box_ = o.box.has_value();
+    box_in_camera_ = o.box_frame_T_camera.matrix().isIdentity(Scalar(0));
+    box_T_ = o.box_frame_T_camera.matrix().template topRows<3>();
+    box_lo_ = o.box ? o.box->min() : Point::Zero();
+    box_hi_ = o.box ? o.box->max() : Point::Zero();
+  }
+
+  // The cheap tests at pixel (u, v) = index i. A depth view's points are finite where the
+  // depth is, so without a box the depth range alone decides (as passes() on its point).
+  bool cheap(std::size_t u, std::size_t v, std::size_t i) const {
+    if constexpr (kDepth) {
+      if (!has_box_) {
+        const Scalar z = cloud_.z(i);
+        return z >= near_ && z <= far_;
+      }
+      return passes(cloud_.point(u, v));
+    } else {
+      (void)u;
+      (void)v;
+      return passes(cloud_.points[i]);
+    }
+  }
+
+  // Pass 1 over the nodes (u = s·a, v = s·b): `candidate` (A × B, 1 = the node passes the cheap
+  // tests) and the window of the candidates; the rest works on that window only. A depth view
+  // knows its camera: only the nodes whose pixels the crop box can project to are read (the
+  // others cannot pass the box test).
+  NodeWindow candidate_nodes(const AutoRegionOptions<Scalar>& o,
+                             std::vector<std::uint8_t>& candidate) const {
+    const std::size_t W = cloud_.width, H = cloud_.height, s = s_;
+    NodeWindow win;
+    win.A = (W + s - 1) / s;
+    win.B = (H + s - 1) / s;
+    const std::size_t A = win.A, B = win.B;
+    std::size_t ba0 = A, bb0 = B, ba1 = 0, bb1 = 0;
+    candidate.assign(A * B, 0);
+    PixelRect scan{0, 0, A, B};
+    if constexpr (kDepth) {
+      if (has_box_) scan = detail::box_nodes(cloud_.intrinsics(), *o.box, o.box_frame_T_camera, s);
+    } else {
+      (void)o;
+    }
+    for (std::size_t b = scan.v0; b < scan.v1; ++b) {
+      for (std::size_t a = scan.u0; a < scan.u1; ++a) {
+        if (!cheap(a * s, b * s, b * s * W + a * s)) continue;
+        candidate[b * A + a] = 1;
+        ba0 = std::min(ba0, a);
+        bb0 = std::min(bb0, b);
+        ba1 = std::max(ba1, a + 1);
+        bb1 = std::max(bb1, b + 1);
+      }
+    }
+    win.a0 = ba0;
+    win.b0 = bb0;
+    win.a1 = ba1;
+    win.b1 = bb1;
+    return win;
+  }
+
+  // Incidence at the window's candidate nodes: `usable` (bw × bh) where the angle between the
+  // normal and the direction back to the camera (−p) is at most max_incidence; cos(incidence) =
+  // |p·n| / (|p| |n|) ≥ cos_max, squared: no square roots, and the orientation of n does not
+  // matter. `depth` keeps the window's z contiguous (0 where the node has no normal).
+  void incidence_test(const AutoRegionOptions<Scalar>& o, const NodeWindow& win,
+                      const std::vector<std::uint8_t>& candidate, std::vector<std::uint8_t>& usable,
+                      std::vector<Scalar>& depth) const {
+    using Point = Eigen::Matrix<Scalar, 3, 1>;
+    const Source& cloud = cloud_;
+    const std::size_t W = cloud.width, H = cloud.height, s = s_;
+    const std::size_t A = win.A, ba0 = win.a0, bb0 = win.b0, bw = win.w(), bh = win.h();
+    DenseNormalOptions<Scalar> no;
+    no.radius = o.normal_radius;
+    no.max_depth_jump_abs = o.max_depth_jump_abs;
+    no.max_depth_jump_rel = o.max_depth_jump_rel;
+    const Scalar cos_max = std::cos(o.max_incidence), cos2_max = cos_max * cos_max;
+    const auto nr = static_cast<std::size_t>(o.normal_radius);
+    usable.assign(bw * bh, 0);
+    depth.assign(bw * bh, Scalar(0));
+    for (std::size_t b = 0, k = 0; b < bh; ++b) {
+      for (std::size_t a = 0; a < bw; ++a, ++k) {
+        if (!candidate[(bb0 + b) * A + ba0 + a]) continue;
+        const std::size_t u = (ba0 + a) * s, v = (bb0 + b) * s;
+        Point n;
+        if constexpr (kDepth) {
+          (void)W;
+          (void)H;
+          if (detail::dual_sum_at(cloud, u, v, nr, no, n) == 0) continue;
+        } else {
+          if (detail::dual_sum_at_pixel(cloud.points, W, H, u, v, nr, no, n) == 0) continue;
+        }
+        const Point p = cloud.point(u, v);
+        const Scalar pn = p.dot(n), nn = n.squaredNorm();
+        if (!(nn > Scalar(0)) || !std::isfinite(nn)) continue;
+        usable[k] = (cos_max <= Scalar(0) || pn * pn >= cos2_max * p.squaredNorm() * nn) ? 1 : 0;
+        depth[k] = p.z();
+      }
+    }
+  }
+
+  // The lattice edges: right[k] / down[k] = 1 when node k and its right / downward neighbour
+  // are both usable and every pixel step between them is valid, in range and within the jump.
+  // (The last column's right and the last row's down stay 0.)
+  void link_nodes(const AutoRegionOptions<Scalar>& o, const NodeWindow& win,
+                  const std::vector<std::uint8_t>& usable, std::vector<std::uint8_t>& right,
+                  std::vector<std::uint8_t>& down) const {
+    using Point = Eigen::Matrix<Scalar, 3, 1>;
+    const Source& cloud = cloud_;
+    const std::size_t W = cloud.width, s = s_;
+    const std::size_t ba0 = win.a0, bb0 = win.b0, bw = win.w(), bh = win.h();
+    // Valid and within the depth range (z first: a z in range is finite, NaN fails it).
+    const Scalar near = o.near, far = o.far;
+    const auto in_range = [near, far](const Point& p) {
+      return p.z() >= near && p.z() <= far && std::isfinite(p.x()) && std::isfinite(p.y());
+    };
+    const auto jump = [&](Scalar z) { return o.max_depth_jump_abs + o.max_depth_jump_rel * z; };
+    const auto chain = [&](std::size_t i, std::size_t step) {
+      for (std::size_t t = 0; t < s; ++t, i += step) {
+        if constexpr (kDepth) {  // finite x and y where z is
+          (void)in_range;
+          const Scalar zp = cloud.z(i), zq = cloud.z(i + step);
+          if ((s > 1 && !(zq >= near && zq <= far)) || std::abs(zq - zp) > jump(zp)) return false;
+        } else {
+          const Point &p = cloud.points[i], &q = cloud.points[i + step];
+          if ((s > 1 && !in_range(q)) || std::abs(q.z() - p.z()) > jump(p.z())) return false;
+        }
+      }
+      return true;
+    };
+    right.assign(usable.size(), 0);
+    down.assign(usable.size(), 0);
+    for (std::size_t b = 0, k = 0; b < bh; ++b) {
+      for (std::size_t a = 0; a < bw; ++a, ++k) {
+        if (!usable[k]) continue;
+        const std::size_t i = (bb0 + b) * s * W + (ba0 + a) * s;
+        if (a + 1 < bw && usable[k + 1]) right[k] = chain(i, 1) ? 1 : 0;
+        if (b + 1 < bh && usable[k + bw]) down[k] = chain(i, W) ? 1 : 0;
+      }
+    }
+  }
+
+  // The pixels of each window node's cell (s² but at the image's last row and column, and the
+  // first's for s > 2), for the components' areas; empty for s = 1 (one pixel per node).
+  std::vector<std::uint32_t> cell_areas(const NodeWindow& win) const {
+    std::vector<std::uint32_t> cell_area;
+    if (s_ == 1) return cell_area;
+    const std::size_t W = cloud_.width, H = cloud_.height, bw = win.w(), bh = win.h();
+    cell_area.resize(bw * bh);
+    std::vector<std::uint32_t> cell_w(bw);
+    for (std::size_t a = 0; a < bw; ++a) {
+      const auto cu = cell_of(win.a0 + a, win.A, W);
+      cell_w[a] = std::uint32_t(cu.second - cu.first);
+    }
+    for (std::size_t b = 0, k = 0; b < bh; ++b) {
+      const auto cv = cell_of(win.b0 + b, win.B, H);
+      const auto cell_h = std::uint32_t(cv.second - cv.first);
+      for (std::size_t a = 0; a < bw; ++a, ++k) cell_area[k] = cell_w[a] * cell_h;
+    }
+    return cell_area;
+  }
+
+  // Labels the connected components of the usable nodes (`label`, −1 = none) and returns the
+  // nearest candidate's label: the smallest median node depth among the components of at least
+  // min_pixels (that contain the seed, if any); −1 when there is none. Counts the candidates
+  // (components_) and keeps the chosen median (median_depth_).
+  std::int32_t nearest_component(const AutoRegionOptions<Scalar>& o, const NodeWindow& win,
+                                 const std::vector<std::uint8_t>& usable,
+                                 const std::vector<std::uint8_t>& right,
+                                 const std::vector<std::uint8_t>& down,
+                                 const std::vector<Scalar>& depth,
+                                 std::vector<std::int32_t>& label) {
+    const std::size_t s = s_, A = win.A, B = win.B, bw = win.w();
+    const std::size_t ba0 = win.a0, bb0 = win.b0, ba1 = win.a1, bb1 = win.b1;
+    const std::vector<std::uint32_t> cell_area = cell_areas(win);
+    label.assign(usable.size(), -1);
+    std::vector<std::size_t> queue;
+    std::int32_t best_label = -1;
+    double best_depth = 0;
+    std::int32_t next = 0;
+    std::vector<Scalar> depths;
+    for (std::size_t start = 0; start < usable.size(); ++start) {
+      if (!usable[start] || label[start] >= 0) continue;
+      const std::int32_t id = next++;
+      queue.clear();
+      queue.push_back(start);
+      label[start] = id;
+      const auto visit = [&](std::size_t j) {
+        if (label[j] < 0) {
+          label[j] = id;
+          queue.push_back(j);
+        }
+      };
+      for (std::size_t q = 0; q < queue.size(); ++q) {
+        const std::size_t k = queue[q];
+        if (right[k]) visit(k + 1);
+        if (down[k]) visit(k + bw);
+        if (k > 0 && right[k - 1]) visit(k - 1);  // right is 0 at the last column
+        if (k >= bw && down[k - bw]) visit(k - bw);
+      }
+      std::size_t area = queue.size();  // pixels of the component's cells
+      if (s > 1) {
+        area = 0;
+        for (std::size_t k : queue) area += cell_area[k];
+      }
+      if (area < o.min_pixels) continue;
+      if (o.seed) {
+        // The seed's node: the nearest one.
+        const std::size_t sa = std::min((o.seed->first + s / 2) / s, A - 1);
+        const std::size_t sb = std::min((o.seed->second + s / 2) / s, B - 1);
+        if (sa < ba0 || sa >= ba1 || sb < bb0 || sb >= bb1) continue;
+        if (label[(sb - bb0) * bw + (sa - ba0)] != id) continue;
+      }
+      ++components_;
+      depths.clear();
+      depths.reserve(queue.size());
+      for (std::size_t k : queue) depths.push_back(depth[k]);
+      std::nth_element(depths.begin(), depths.begin() + depths.size() / 2, depths.end());
+      const double med = double(depths[depths.size() / 2]);
+      if (best_label < 0 || med < best_depth) {
+        best_label = id;
+        best_depth = med;
+      }
+    }
+    if (best_label >= 0) median_depth_ = best_depth;
+    return best_label;
+  }
+
+  // The chosen component's nodes, eroded in the window (outside it the mask is 0, as at the
+  // image border), into keep_; the window and its node depths into the members fill_row() reads.
+  void keep_eroded(const AutoRegionOptions<Scalar>& o, const NodeWindow& win,
+                   const std::vector<std::int32_t>& label, std::int32_t best_label,
+                   std::vector<Scalar>&& depth) {
+    keep_.assign(label.size(), 0);
+    for (std::size_t k = 0; k < keep_.size(); ++k) keep_[k] = label[k] == best_label ? 1 : 0;
+    detail::erode(keep_, win.w(), win.h(), (static_cast<std::size_t>(o.inset) + s_ - 1) / s_);
+    depth_ = std::move(depth);
+    A_ = win.A;
+    B_ = win.B;
+    ba0_ = win.a0;
+    bb0_ = win.b0;
+    bw_ = win.w();
+    bh_ = win.h();
+  }
+
+  // The fill's state: the vector tests (a double source), an empty mask, no row filled, the
+  // pixel rows of the window's node rows (rows_).
+  void prepare_fill() {
+    const std::size_t W = cloud_.width, H = cloud_.height, s = s_;
+#if defined(__SSE2__)
+    if constexpr (kPairs || kDepthPairs) {
+      pair_.near = _mm_set1_pd(near_);
+      pair_.far = _mm_set1_pd(far_);
+      pair_.has_box = has_box_;
+      pair_.box_in_camera = box_in_camera_;
+      for (int k = 0; k < 3; ++k) {
+        pair_.lo[k] = _mm_set1_pd(box_lo_[k]);
+        pair_.hi[k] = _mm_set1_pd(box_hi_[k]);
+        for (int c = 0; c < 4; ++c) pair_.T[k][c] = _mm_set1_pd(box_T_(k, c));
+      }
+    }
+#endif
+    mask_ = RegionMask{W, H, std::vector<std::uint8_t>(cloud_.size(), 0), 0, {W, H, 0, 0}};
+    row_done_.assign(H, 0);
+    row_has_.assign(H, 0);
+    chebyshev_.assign(s + 2, Scalar(0));
+    filled_ = {W, H, 0, 0};
+    rows_ = {cell_of(bb0_, B_, H).first, cell_of(bb0_ + bh_ - 1, B_, H).second};
+    ok_lattice_ = true;
+  }
+
+  // The exact first and last rows of the region: filled from the top and from the bottom until
+  // a row adds a pixel; the bounds' columns from the kept nodes' columns (a superset of every
+  // row's pixels). No row: the region vanished under the inset (message_).
+  void fill_first_and_last_rows(const AutoRegionOptions<Scalar>& o) {
+    const std::size_t W = cloud_.width, A = A_, ba0 = ba0_, bw = bw_;
+    std::size_t a0 = bw, a1 = 0;
+    for (std::size_t k = 0; k < keep_.size(); ++k) {
+      if (!keep_[k]) continue;
+      a0 = std::min(a0, k % bw);
+      a1 = std::max(a1, k % bw + 1);
+    }
+    std::size_t v_top = rows_.second;
+    for (std::size_t v = rows_.first; v < rows_.second; ++v) {
+      if (fill_row(v)) {
+        v_top = v;
+        break;
+      }
+    }
+    if (v_top == rows_.second || a1 == 0) {
+      message_ = "auto_region: the nearest surface vanishes under an inset of " +
+                 std::to_string(o.inset) + " pixels";
+      mask_.count = 0;
+      mask_.bounds = {};
+      return;
+    }
+    std::size_t v_bottom = v_top;
+    for (std::size_t v = rows_.second; v-- > v_top;) {
+      if (fill_row(v)) {
+        v_bottom = v;
+        break;
+      }
+    }
+    mask_.bounds = {cell_of(ba0 + a0, A, W).first, v_top, cell_of(ba0 + a1 - 1, A, W).second,
+                    v_bottom + 1};
+  }
   // Node a's cell: the pixels [s·a − h, s·a − h + s), h = ⌊(s − 1)/2⌋, the first from 0 and the
   // last to the image border, so that the cells tile the image.
   std::pair<std::size_t, std::size_t> cell_of(std::size_t a, std::size_t nodes,
