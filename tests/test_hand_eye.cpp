@@ -37,7 +37,7 @@ std::uint64_t base_seed() {
 
 Pose3d pose(const Eigen::Vector3d& rotation_vector, const Eigen::Vector3d& t) {
   Pose3d T = Pose3d::Identity();
-  T.linear() = scrubplan::detail::hand_eye::so3_exp<double>(rotation_vector);
+  T.linear() = scrubplan::so3_exp<double>(rotation_vector);
   T.translation() = t;
   return T;
 }
@@ -111,10 +111,8 @@ TEMPLATE_TEST_CASE("hand-eye: float instantiation recovers noise-free X", "", fl
         q.base_T_flange = p.base_T_flange.cast<T>();
         q.camera_T_target = p.camera_T_target.cast<T>();
         // Re-orthonormalize in T so that the rigidity precondition holds at T's precision.
-        q.base_T_flange.linear() =
-            scrubplan::detail::hand_eye::nearest_rotation<T>(q.base_T_flange.linear());
-        q.camera_T_target.linear() =
-            scrubplan::detail::hand_eye::nearest_rotation<T>(q.camera_T_target.linear());
+        q.base_T_flange.linear() = scrubplan::nearest_rotation<T>(q.base_T_flange.linear());
+        q.camera_T_target.linear() = scrubplan::nearest_rotation<T>(q.camera_T_target.linear());
         pairs.push_back(q);
       }
       for (const auto method : kMethods) {
@@ -417,7 +415,7 @@ TEST_CASE("hand-eye: residuals of known perturbations of Y") {
     // Y·Exp(δ): every predicted camera_T_target turns by |δ| about its own origin.
     const Eigen::Vector3d delta(0.003, -0.004, 0.012);  // |δ| = 0.013
     Pose3d Yr = scene.Y;
-    Yr.linear() = Yr.linear() * scrubplan::detail::hand_eye::so3_exp<double>(delta);
+    Yr.linear() = Yr.linear() * scrubplan::so3_exp<double>(delta);
     const auto rr = scrubplan::hand_eye_residuals<double>(scene.pairs, setup, scene.X, Yr);
     REQUIRE(rr.per_pair.size() == 10);
     for (const auto& p : rr.per_pair) {
@@ -470,25 +468,24 @@ TEST_CASE("hand-eye: the refinement's Jacobian matches central differences") {
 }
 
 TEST_CASE("hand-eye: the atan2 angle and the inverse right Jacobian of SO(3)") {
-  namespace he = scrubplan::detail::hand_eye;
   // The angle at 1e-9 rad (acos would give 0 or 2.1e-8) and near π.
   for (const double a : {1e-9, 1e-5, 0.3, 3.0, 3.14159}) {
     const Eigen::Matrix3d R = Eigen::AngleAxisd(a, Eigen::Vector3d(1, 2, 2) / 3).toRotationMatrix();
-    CHECK(he::rotation_angle<double>(R) == Approx(a).epsilon(1e-7));
+    CHECK(scrubplan::rotation_angle<double>(R) == Approx(a).epsilon(1e-7));
   }
   // Jr⁻¹ on both sides of the series switch (θ = 1e-2) against central differences of
   // Log(Exp(r)·Exp(δ)).
   for (const double theta : {1e-4, 0.0099, 0.0101, 0.5, 2.0}) {
     const Eigen::Vector3d r = theta * Eigen::Vector3d(0.6, -0.0, 0.8);
-    const Eigen::Matrix3d Jinv = he::so3_right_jacobian_inverse<double>(r);
+    const Eigen::Matrix3d Jinv = scrubplan::so3_right_jacobian_inverse<double>(r);
     Eigen::Matrix3d N;
     const double h = 1e-6;
     for (int k = 0; k < 3; ++k) {
       Eigen::Vector3d d = Eigen::Vector3d::Zero();
       d[k] = h;
-      const Eigen::Matrix3d E = he::so3_exp<double>(r);
-      N.col(k) = (he::so3_log<double>(Eigen::Matrix3d(E * he::so3_exp<double>(d))) -
-                  he::so3_log<double>(Eigen::Matrix3d(E * he::so3_exp<double>(-d)))) /
+      const Eigen::Matrix3d E = scrubplan::so3_exp<double>(r);
+      N.col(k) = (scrubplan::so3_log<double>(Eigen::Matrix3d(E * scrubplan::so3_exp<double>(d))) -
+                  scrubplan::so3_log<double>(Eigen::Matrix3d(E * scrubplan::so3_exp<double>(-d)))) /
                  (2 * h);
     }
     INFO("theta " << theta);

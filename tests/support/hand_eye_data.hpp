@@ -47,7 +47,7 @@ inline Pose3d random_protocol_pose(std::mt19937_64& rng, double min_theta, doubl
   for (int k = 0; k < 3; ++k) t[k] *= sign();
   const Eigen::Vector3d w = theta * axis;
   Pose3d T = Pose3d::Identity();
-  T.linear() = detail::hand_eye::so3_exp<double>(w);
+  T.linear() = scrubplan::so3_exp<double>(w);
   T.translation() = t;
   return T;
 }
@@ -56,10 +56,10 @@ inline Pose3d random_protocol_pose(std::mt19937_64& rng, double min_theta, doubl
 // translation component.
 inline Pose3d perturb(std::mt19937_64& rng, const Pose3d& T, double sigma_r, double sigma_t) {
   std::normal_distribution<double> nr(0.0, sigma_r), nt(0.0, sigma_t);
-  Eigen::Vector3d w = detail::hand_eye::so3_log<double>(T.linear());
+  Eigen::Vector3d w = scrubplan::so3_log<double>(T.linear());
   for (int k = 0; k < 3; ++k) w[k] += nr(rng);
   Pose3d out = T;
-  out.linear() = detail::hand_eye::so3_exp<double>(w);
+  out.linear() = scrubplan::so3_exp<double>(w);
   for (int k = 0; k < 3; ++k) out.translation()[k] += nt(rng);
   return out;
 }

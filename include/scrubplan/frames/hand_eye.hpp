@@ -216,84 +216,24 @@ struct HandEyeResult {
   }
 };
 
-namespace detail::hand_eye {
+// (Nested namespaces spelled out: pmccabe, the function-size check, does not parse
+// `namespace a::b {` and would take everything up to the next function for one.)
+namespace detail {
+namespace hand_eye {
+
+// The SO(3) kit (skew, so3_exp, so3_log, rotation_angle, so3_right_jacobian_inverse,
+// nearest_rotation) and inverse_pose, detail::pose_unchecked are those of frames/pose.hpp.
 
 template <typename Scalar>
 using M3 = Eigen::Matrix<Scalar, 3, 3>;
 template <typename Scalar>
 using V3 = Eigen::Matrix<Scalar, 3, 1>;
 
-template <typename Scalar>
-M3<Scalar> skew(const V3<Scalar>& v) {
-  M3<Scalar> S;
-  S << Scalar(0), -v.z(), v.y(), v.z(), Scalar(0), -v.x(), -v.y(), v.x(), Scalar(0);
-  return S;
-}
-
-// The rotation angle of R in [0, π], atan2 form: accurate at small angles, unlike acos.
-template <typename Scalar>
-Scalar rotation_angle(const M3<Scalar>& R) {
-  const V3<Scalar> v(R(2, 1) - R(1, 2), R(0, 2) - R(2, 0), R(1, 0) - R(0, 1));
-  return std::atan2(v.norm() / Scalar(2), (R.trace() - Scalar(1)) / Scalar(2));
-}
-
-// Log map of SO(3): the rotation vector θ·axis, θ ∈ [0, π] (via Eigen's quaternion route,
-// 2·atan2(|v|, |w|), accurate at small angles).
-template <typename Scalar>
-V3<Scalar> so3_log(const M3<Scalar>& R) {
-  const Eigen::AngleAxis<Scalar> aa(R);
-  return aa.angle() * aa.axis();
-}
-
-template <typename Scalar>
-M3<Scalar> so3_exp(const V3<Scalar>& w) {
-  const Scalar theta = w.norm();
-  if (theta == Scalar(0)) return M3<Scalar>::Identity();
-  return Eigen::AngleAxis<Scalar>(theta, w / theta).toRotationMatrix();
-}
-
-// The inverse right Jacobian of SO(3): Log(Exp(r)·Exp(δ)) = r + Jr⁻¹(r)·δ + O(δ²).
-template <typename Scalar>
-M3<Scalar> so3_right_jacobian_inverse(const V3<Scalar>& r) {
-  const Scalar theta = r.norm();
-  const M3<Scalar> S = skew<Scalar>(r);
-  Scalar c;  // coefficient of S²: 1/θ² − (1 + cos θ)/(2 θ sin θ) → 1/12 + θ²/720
-  if (theta < Scalar(1e-2)) {
-    c = Scalar(1) / Scalar(12) + theta * theta / Scalar(720);
-  } else {
-    c = Scalar(1) / (theta * theta) -
-        (Scalar(1) + std::cos(theta)) / (Scalar(2) * theta * std::sin(theta));
-  }
-  return M3<Scalar>::Identity() + S / Scalar(2) + c * S * S;
-}
-
-// The nearest rotation to M (Frobenius): U diag(1, 1, det(UVᵀ)) Vᵀ.
-template <typename Scalar>
-M3<Scalar> nearest_rotation(const M3<Scalar>& M) {
-  const Eigen::JacobiSVD<M3<Scalar>> svd(M, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  M3<Scalar> U = svd.matrixU();
-  const M3<Scalar> V = svd.matrixV();
-  if ((U * V.transpose()).determinant() < Scalar(0)) U.col(2) = -U.col(2);
-  return U * V.transpose();
-}
-
-template <typename Scalar>
-Pose3<Scalar> make(const M3<Scalar>& R, const V3<Scalar>& t) {
-  Pose3<Scalar> T = Pose3<Scalar>::Identity();
-  T.linear() = R;
-  T.translation() = t;
-  return T;
-}
-
-template <typename Scalar>
-Pose3<Scalar> inverse(const Pose3<Scalar>& T) {
-  return make<Scalar>(T.linear().transpose(), -(T.linear().transpose() * T.translation()));
-}
-
 // D_i of equation (1): base_T_flange (eye-to-hand) or flange_T_base (eye-in-hand).
 template <typename Scalar>
 Pose3<Scalar> robot_pose(const HandEyePair<Scalar>& p, HandEyeSetup setup) {
-  return setup == HandEyeSetup::eye_to_hand ? p.base_T_flange : inverse<Scalar>(p.base_T_flange);
+  return setup == HandEyeSetup::eye_to_hand ? p.base_T_flange
+                                            : inverse_pose<Scalar>(p.base_T_flange);
 }
 
 template <typename Scalar>
@@ -347,8 +287,8 @@ std::vector<Motion<Scalar>> motions(const std::vector<Pose3<Scalar>>& D,
   const std::size_t n = D.size();
   m.reserve(n * (n - 1) / 2);
   for (std::size_t i = 0; i < n; ++i) {
-    const Pose3<Scalar> Di_inv = inverse<Scalar>(D[i]);
-    const Pose3<Scalar> Bi_inv = inverse<Scalar>(B[i]);
+    const Pose3<Scalar> Di_inv = inverse_pose<Scalar>(D[i]);
+    const Pose3<Scalar> Bi_inv = inverse_pose<Scalar>(B[i]);
     for (std::size_t j = i + 1; j < n; ++j) {
       Motion<Scalar> k;
       const Pose3<Scalar> A = D[j] * Di_inv;
@@ -612,11 +552,11 @@ Pose3<Scalar> target_pose(const std::vector<Pose3<Scalar>>& D, const std::vector
   M3<Scalar> Rsum = M3<Scalar>::Zero();
   V3<Scalar> tsum = V3<Scalar>::Zero();
   for (std::size_t i = 0; i < D.size(); ++i) {
-    const Pose3<Scalar> Yi = inverse<Scalar>(D[i]) * X * B[i];
+    const Pose3<Scalar> Yi = inverse_pose<Scalar>(D[i]) * X * B[i];
     Rsum += Yi.linear();
     tsum += Yi.translation();
   }
-  return make<Scalar>(nearest_rotation<Scalar>(Rsum), tsum / Scalar(D.size()));
+  return pose_unchecked<Scalar>(nearest_rotation<Scalar>(Rsum), tsum / Scalar(D.size()));
 }
 
 // Residual of one pair and its Jacobian with respect to (φx, ρx, φy, ρy) of the retraction
@@ -663,7 +603,7 @@ HandEyeResiduals<Scalar> residuals(const std::vector<Pose3<Scalar>>& D,
   HandEyeResiduals<Scalar> out;
   out.per_pair.reserve(D.size());
   Scalar sr = Scalar(0), st = Scalar(0);
-  const Pose3<Scalar> X_inv = inverse<Scalar>(X);
+  const Pose3<Scalar> X_inv = inverse_pose<Scalar>(X);
   for (std::size_t i = 0; i < D.size(); ++i) {
     const Pose3<Scalar> P = X_inv * D[i] * Y;
     HandEyePairResidual<Scalar> p;
@@ -764,7 +704,8 @@ bool levenberg_marquardt(const std::vector<Pose3<Scalar>>& D, const std::vector<
   return false;
 }
 
-}  // namespace detail::hand_eye
+}  // namespace hand_eye
+}  // namespace detail
 
 /// The degeneracy and rigidity tests of the calibration (see the header comment) without
 /// solving: status ok, or the reason the set cannot determine X, with a message naming the
@@ -898,7 +839,7 @@ HandEyeResult<Scalar> calibrate_hand_eye(const std::vector<HandEyePair<Scalar>>&
                                             : he::park_rotation<Scalar>(m);
     tX = he::solve_translation<Scalar>(m, RX);
   }
-  const Pose3<Scalar> X = he::make<Scalar>(RX, tX);
+  const Pose3<Scalar> X = detail::pose_unchecked<Scalar>(RX, tX);
   const Pose3<Scalar> Y = he::target_pose<Scalar>(D, B, X);
   if (method != HandEyeMethod::refined) {
     out.camera_link_T_camera = X;

@@ -1,5 +1,5 @@
 // scrubplan/frames/pose.hpp — rotations, roll-pitch-yaw angles and rigid poses (paper §4.2, eq.
-// 16–17).
+// 16–17), and the SO(3) kit: hat map, exponential, logarithm, angle, nearest rotation.
 //
 // The RM-65 controller, like the paper, writes an orientation as roll-pitch-yaw angles with
 //
@@ -29,12 +29,14 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <limits>
 
 #include "scrubplan/error.hpp"
 #include "scrubplan/frames/detail/atan2.hpp"
+#include "scrubplan/math.hpp"
 
 namespace scrubplan {
 
@@ -248,6 +250,89 @@ Eigen::Vector3<Scalar> rotation_to_rpy_near(const Eigen::Matrix3<Scalar>& R,
   return best;
 }
 
+// ---- SO(3): the hat map, exponential and logarithm, angle, nearest rotation -------------------
+//
+// The rotation vector ω = θ·axis (θ = |ω| rad) of a rotation R = Exp(ω) = exp([ω]×); Log is its
+// inverse with θ ∈ [0, π]. The kit of the hand-eye calibration (frames/hand_eye.hpp): the
+// refinement's retraction R ← R·Exp(φ) and its Jacobians, the residual angles, the chordal means.
+
+/// The hat map [v]×: skew(v)·w = v × w, [[0, −v_z, v_y], [v_z, 0, −v_x], [−v_y, v_x, 0]].
+template <typename Scalar>
+Eigen::Matrix3<Scalar> skew(const Eigen::Vector3<Scalar>& v) {
+  Eigen::Matrix3<Scalar> S;
+  S << Scalar(0), -v.z(), v.y(), v.z(), Scalar(0), -v.x(), -v.y(), v.x(), Scalar(0);
+  return S;
+}
+
+/// The rotation angle of R in [0, π], atan2 form: accurate at small angles, unlike acos.
+/// @pre R is a rotation.
+template <typename Scalar>
+Scalar rotation_angle(const Eigen::Matrix3<Scalar>& R) {
+  const Eigen::Vector3<Scalar> v(R(2, 1) - R(1, 2), R(0, 2) - R(2, 0), R(1, 0) - R(0, 1));
+  return std::atan2(v.norm() / Scalar(2), (R.trace() - Scalar(1)) / Scalar(2));
+}
+
+/// Log map of SO(3): the rotation vector θ·axis of R, θ ∈ [0, π] (via Eigen's quaternion route,
+/// 2·atan2(|v|, |w|), accurate at small angles). @pre R is a rotation.
+template <typename Scalar>
+Eigen::Vector3<Scalar> so3_log(const Eigen::Matrix3<Scalar>& R) {
+  const Eigen::AngleAxis<Scalar> aa(R);
+  return aa.angle() * aa.axis();
+}
+
+/// Exp map of SO(3): the rotation by |w| rad about w / |w| (the identity for w = 0).
+template <typename Scalar>
+Eigen::Matrix3<Scalar> so3_exp(const Eigen::Vector3<Scalar>& w) {
+  const Scalar theta = w.norm();
+  if (theta == Scalar(0)) return Eigen::Matrix3<Scalar>::Identity();
+  return Eigen::AngleAxis<Scalar>(theta, w / theta).toRotationMatrix();
+}
+
+/// The inverse right Jacobian of SO(3): Log(Exp(r)·Exp(δ)) = r + Jr⁻¹(r)·δ + O(δ²),
+/// Jr⁻¹(r) = I + [r]×/2 + c·[r]×², c = 1/θ² − (1 + cos θ)/(2 θ sin θ) (its series below 0.01 rad).
+/// @pre |r| < π.
+template <typename Scalar>
+Eigen::Matrix3<Scalar> so3_right_jacobian_inverse(const Eigen::Vector3<Scalar>& r) {
+  const Scalar theta = r.norm();
+  const Eigen::Matrix3<Scalar> S = skew<Scalar>(r);
+  Scalar c;  // coefficient of S²: 1/θ² − (1 + cos θ)/(2 θ sin θ) → 1/12 + θ²/720
+  if (theta < Scalar(1e-2)) {
+    c = Scalar(1) / Scalar(12) + theta * theta / Scalar(720);
+  } else {
+    c = Scalar(1) / (theta * theta) -
+        (Scalar(1) + std::cos(theta)) / (Scalar(2) * theta * std::sin(theta));
+  }
+  return Eigen::Matrix3<Scalar>::Identity() + S / Scalar(2) + c * S * S;
+}
+
+/// The rotation nearest to M in the Frobenius norm, U·diag(1, 1, det(UVᵀ))·Vᵀ from the SVD
+/// M = U Σ Vᵀ (the polar factor with a det = +1 guard); M need not be invertible.
+template <typename Scalar>
+Eigen::Matrix3<Scalar> nearest_rotation(const Eigen::Matrix3<Scalar>& M) {
+  const Eigen::JacobiSVD<Eigen::Matrix3<Scalar>> svd(M, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3<Scalar> U = svd.matrixU();
+  const Eigen::Matrix3<Scalar> V = svd.matrixV();
+  if ((U * V.transpose()).determinant() < Scalar(0)) U.col(2) = -U.col(2);
+  return U * V.transpose();
+}
+
+// ---- rigid poses ------------------------------------------------------------------------------
+
+namespace detail {
+
+// make_pose() without the checks, for rotations built orthonormal (nearest_rotation's, a
+// pose's transpose).
+template <typename Scalar>
+Pose3<Scalar> pose_unchecked(const Eigen::Matrix3<Scalar>& a_R_b,
+                             const Eigen::Vector3<Scalar>& a_p_b) {
+  Pose3<Scalar> T = Pose3<Scalar>::Identity();
+  T.linear() = a_R_b;
+  T.translation() = a_p_b;
+  return T;
+}
+
+}  // namespace detail
+
 /// The pose a_T_b with rotation `a_R_b` and translation `a_p_b` (metres).
 /// @pre a_R_b is a rotation (is_rotation); a_p_b finite.
 /// @throws Error otherwise.
@@ -256,10 +341,15 @@ Pose3<Scalar> make_pose(const Eigen::Matrix3<Scalar>& a_R_b, const Eigen::Vector
   detail::require_rotation<Scalar>(a_R_b, "make_pose");
   detail::require(a_p_b.allFinite(), "make_pose: translation must be finite, got ",
                   a_p_b.transpose());
-  Pose3<Scalar> T = Pose3<Scalar>::Identity();
-  T.linear() = a_R_b;
-  T.translation() = a_p_b;
-  return T;
+  return detail::pose_unchecked<Scalar>(a_R_b, a_p_b);
+}
+
+/// The inverse b_T_a of a rigid pose a_T_b: rotation Rᵀ, translation −Rᵀ·t. (No check; the
+/// same as a_T_b.inverse(Eigen::Isometry) up to rounding.)
+template <typename Scalar>
+Pose3<Scalar> inverse_pose(const Pose3<Scalar>& a_T_b) {
+  return detail::pose_unchecked<Scalar>(a_T_b.linear().transpose(),
+                                        -(a_T_b.linear().transpose() * a_T_b.translation()));
 }
 
 /// The pose with translation (x, y, z) (metres) and rotation Rz(yaw)·Ry(pitch)·Rx(roll)

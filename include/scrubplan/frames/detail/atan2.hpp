@@ -28,7 +28,10 @@
 #include <emmintrin.h>
 #endif
 
-namespace scrubplan::detail {
+// (Nested namespaces spelled out: pmccabe, the function-size check, does not parse
+// `namespace a::b {` and would skip every function in the file.)
+namespace scrubplan {
+namespace detail {
 
 inline double atan_kernel(double w) {
   // Q's coefficients, constant term first (scripts/fit_atan2.py).
@@ -198,4 +201,5 @@ inline void atan2_pair<double>(double y0, double x0, double y1, double x1, doubl
   atan2_pair(y0, x0, y1, x1, r0, r1);
 }
 
-}  // namespace scrubplan::detail
+}  // namespace detail
+}  // namespace scrubplan
