@@ -25,7 +25,7 @@
 
 namespace scrubplan::app {
 
-constexpr double kPi = 3.14159265358979323846;
+using scrubplan::kPi;
 
 /// Bad input or arguments: exit code 2.
 struct BadInput {

@@ -72,6 +72,7 @@
 #include "scrubplan/arm/arm.hpp"
 #include "scrubplan/arm/timing.hpp"
 #include "scrubplan/io/obj.hpp"
+#include "scrubplan/math.hpp"
 #include "scrubplan/plan/plan.hpp"
 #include "scrubplan/plan/segmented_plan.hpp"
 #include "scrubplan/realtime/spsc_queue.hpp"
@@ -238,7 +239,7 @@ BENCHMARK(missing_peer)->Name("BM_Queue/moodycamel")->Iterations(1);
 
 // ---- time to first command -------------------------------------------------------------------
 
-constexpr double kPi = 3.14159265358979323846;
+using scrubplan::kPi;
 
 // The default scene as scrubplan-run --camera virtual renders it: the MakeHuman back
 // Loop-subdivided twice, D435-like camera 0.7 m behind, D435-like noise, seed 1.

@@ -13,6 +13,7 @@
 
 #include "scrubplan/arm/arm.hpp"
 #include "scrubplan/io/obj.hpp"
+#include "scrubplan/math.hpp"
 #include "scrubplan/plan/plan.hpp"
 #include "scrubplan/scene/subdivision.hpp"
 #include "scrubplan/scene/virtual_camera.hpp"
@@ -25,7 +26,7 @@ using scrubplan::Capsule;
 using scrubplan::ClearanceMap;
 using scrubplan::ClearanceOptions;
 using V3 = Eigen::Vector3d;
-constexpr double kPi = 3.14159265358979323846;
+using scrubplan::kPi;
 
 // An organized cloud: a plane z = 1 m (camera frame), 2 mm pixels, and in front of it (nearer
 // the camera) a bar at z = 0.8 m over columns 40..59 (a depth edge), some pixels invalid.

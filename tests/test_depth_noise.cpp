@@ -13,6 +13,7 @@
 #include <random>
 #include <vector>
 
+#include "scrubplan/math.hpp"
 #include "scrubplan/scene/virtual_camera.hpp"
 
 using scrubplan::DepthNoiseModel;
@@ -23,7 +24,7 @@ namespace {
 
 using Vec3 = Eigen::Vector3d;
 using Normals = std::vector<Vec3>;
-constexpr double kPi = 3.14159265358979323846;
+using scrubplan::kPi;
 double deg(double d) {
   return d * kPi / 180;
 }

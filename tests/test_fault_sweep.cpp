@@ -44,6 +44,7 @@
 #include <utility>
 #include <vector>
 
+#include "scrubplan/math.hpp"
 #include "scrubplan/realtime/streaming.hpp"
 #include "scrubplan/robot/client.hpp"
 #include "scrubplan/robot/realtime_push.hpp"
@@ -58,7 +59,7 @@ using robot::SimFaults;
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using scrubplan::kPi;
 constexpr double kPeriod = 0.005;   // s
 constexpr double kStopBound = 1.0;  // s from the fault to the arm at rest (file comment)
 constexpr double kWireTol = 1e-4;   // rad: the wire's 0.001° and rounding, with room

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "scrubplan/io/urdf.hpp"
+#include "scrubplan/math.hpp"
 #include "support/random_curves.hpp"
 #include "support/tolerance.hpp"
 
@@ -23,7 +24,7 @@ using scrubplan::SerialChain;
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using scrubplan::kPi;
 
 Eigen::Vector3d random_unit(std::mt19937_64& rng) {
   std::normal_distribution<double> g(0.0, 1.0);

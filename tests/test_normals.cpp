@@ -10,6 +10,7 @@
 #include <random>
 #include <vector>
 
+#include "scrubplan/math.hpp"
 #include "support/analytic_scene.hpp"
 
 using scrubplan::GridNormalOptions;
@@ -17,7 +18,7 @@ using Lines = std::vector<Eigen::Matrix3Xd>;
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using scrubplan::kPi;
 
 double angle(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   return std::atan2(a.cross(b).norm(), a.dot(b));

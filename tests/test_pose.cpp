@@ -7,6 +7,7 @@
 #include <cmath>
 #include <random>
 
+#include "scrubplan/math.hpp"
 #include "support/random_curves.hpp"
 #include "support/tolerance.hpp"
 
@@ -16,7 +17,7 @@ using scrubplan::rpy_to_rotation;
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using scrubplan::kPi;
 
 template <typename T>
 Eigen::Matrix3<T> random_rotation(std::mt19937_64& rng) {

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "scrubplan/arm/rm65.hpp"
+#include "scrubplan/math.hpp"
 #include "scrubplan/robot/client.hpp"
 #include "scrubplan/robot/protocol.hpp"
 #include "scrubplan/robot/simulator.hpp"
@@ -30,7 +31,7 @@ using namespace std::chrono_literals;
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using scrubplan::kPi;
 constexpr double kDeg = kPi / 180.0;
 const Joints kHome = (Joints() << 0, 20, 70, 0, 90, 0).finished() * kDeg;
 

@@ -14,6 +14,7 @@
 
 #include "scrubplan/io/csv.hpp"
 #include "scrubplan/io/urdf.hpp"
+#include "scrubplan/math.hpp"
 #include "support/random_curves.hpp"
 #include "support/tolerance.hpp"
 
@@ -24,7 +25,7 @@ using scrubplan::Pose3d;
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using scrubplan::kPi;
 constexpr double kDeg = kPi / 180;
 
 template <typename T>

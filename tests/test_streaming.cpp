@@ -26,6 +26,7 @@
 #include <cstdint>
 #endif
 
+#include "scrubplan/math.hpp"
 #include "scrubplan/plan/segmented_plan.hpp"
 #include "scrubplan/plan/tracking.hpp"
 #include "scrubplan/realtime/spsc_queue.hpp"
@@ -42,7 +43,7 @@ using Joints6 = Eigen::Matrix<double, 6, 1>;
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using scrubplan::kPi;
 
 // A sink that records what it gets and fails on request.
 struct ScriptedSink {

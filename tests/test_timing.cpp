@@ -12,6 +12,7 @@
 
 #include "scrubplan/frames/pose.hpp"
 #include "scrubplan/frames/tool_frame.hpp"
+#include "scrubplan/math.hpp"
 
 namespace {
 
@@ -19,7 +20,7 @@ using Vec = Eigen::VectorXd;
 constexpr double kR = 0.2;                      // cylinder radius (m)
 const Eigen::Vector3d kAxis(0.0, 0.0, 0.9);     // axis along y through (0, ·, 0.9)
 constexpr double kPress = 0.005, kTool = 0.10;  // δ, d
-constexpr double kPi = 3.14159265358979323846;
+using scrubplan::kPi;
 
 // Lines y = const over the front of the cylinder, x in [−w, w] (arc step h). `reverse` flips
 // every other line (serpentine); false keeps them all left to right.

@@ -12,6 +12,7 @@
 #include <type_traits>
 #include <vector>
 
+#include "scrubplan/math.hpp"
 #include "support/random_curves.hpp"
 #include "support/tolerance.hpp"
 
@@ -23,7 +24,7 @@ using scrubplan::Pose3;
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using scrubplan::kPi;
 constexpr double kDeg = kPi / 180;
 
 template <typename T>

@@ -18,6 +18,7 @@
 
 #include "scrubplan/error.hpp"
 #include "scrubplan/frames/pose.hpp"
+#include "scrubplan/math.hpp"
 
 namespace scrubplan::robot {
 
@@ -26,7 +27,7 @@ using Joints = Eigen::Matrix<double, 6, 1>;
 
 namespace wire {
 
-inline constexpr double kPi = 3.14159265358979323846;
+using scrubplan::kPi;  // wire::kPi: the library's one π (scrubplan/math.hpp)
 /// One wire unit of a joint angle (0.001°) in radians.
 inline constexpr double kJointUnit = kPi / 180.0 / 1000.0;
 /// One wire unit of a position (0.001 mm) in metres.
