@@ -21,7 +21,8 @@
 #include "scrubplan/scene/depth_noise.hpp"
 #include "scrubplan/scene/subdivision.hpp"
 #include "scrubplan/scene/virtual_camera.hpp"
-#include "scrubplan/surface/normals.hpp"
+#include "scrubplan/surface/dense_normals.hpp"
+#include "scrubplan/surface/normal_error.hpp"
 
 #ifdef SCRUBPLAN_BENCH_HAVE_PCL
 #include <pcl/features/integral_image_normal.h>

@@ -26,6 +26,7 @@
 
 #include "real_data.hpp"
 #include "scrubplan/io/pcd.hpp"
+#include "scrubplan/surface/dense_normals.hpp"
 #include "scrubplan/surface/normals.hpp"
 #include "scrubplan/surface/region.hpp"
 #include "scrubplan/surface/scan_lines.hpp"

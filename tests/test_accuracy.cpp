@@ -12,7 +12,7 @@
 #include "scrubplan/scene/depth_noise.hpp"
 #include "scrubplan/scene/subdivision.hpp"
 #include "scrubplan/scene/virtual_camera.hpp"
-#include "scrubplan/surface/normals.hpp"
+#include "scrubplan/surface/normal_error.hpp"
 #include "support/back_scene.hpp"
 
 namespace {

@@ -1,5 +1,6 @@
-// Tests of scrubplan/surface/normals.hpp: dual triangulation (paper eq. 7–9) on scan-line grids and
-// organized clouds, the PCA baseline, and the error statistics — against analytic surfaces.
+// Tests of scrubplan/surface/normals.hpp, dense_normals.hpp and normal_error.hpp: dual
+// triangulation (paper eq. 7–9) on scan-line grids and organized clouds, the PCA baselines, and
+// the error statistics — against analytic surfaces.
 #include "scrubplan/surface/normals.hpp"
 
 #include <array>
@@ -11,6 +12,8 @@
 #include <vector>
 
 #include "scrubplan/math.hpp"
+#include "scrubplan/surface/dense_normals.hpp"
+#include "scrubplan/surface/normal_error.hpp"
 #include "support/analytic_scene.hpp"
 
 using scrubplan::GridNormalOptions;

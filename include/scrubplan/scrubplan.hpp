@@ -4,10 +4,13 @@
 #pragma once
 
 #include "scrubplan/error.hpp"
+#include "scrubplan/math.hpp"
 #include "scrubplan/version.hpp"
 
 #include "scrubplan/surface/camera.hpp"
 #include "scrubplan/surface/cloud.hpp"
+#include "scrubplan/surface/dense_normals.hpp"
+#include "scrubplan/surface/normal_error.hpp"
 #include "scrubplan/surface/normals.hpp"
 #include "scrubplan/surface/region.hpp"
 #include "scrubplan/surface/scan_lines.hpp"

@@ -7,7 +7,8 @@
 //     2. N scan lines with median filter, point spacing s, cubic interpolation and constant
 //        arc-length samples at step l (surface/scan_lines.hpp);
 //     3. normals at the samples by the paper's dual triangulation over neighbouring lines (or
-//        the PCA baseline), oriented toward the camera (surface/normals.hpp);
+//        the PCA baseline), oriented toward the camera (surface/normals.hpp; or read from the
+//        dense estimate over the cloud, surface/dense_normals.hpp);
 //     4. tool frames (K = −n, I along the tangent), the contour-angle threshold or the smooth
 //        mode, flange poses behind the contact point, RPY — all in the base frame through
 //        base_T_camera (frames/tool_frame.hpp).
@@ -27,6 +28,10 @@
 #include "scrubplan/frames/tool_frame.hpp"
 #include "scrubplan/surface/camera.hpp"
 #include "scrubplan/surface/cloud.hpp"
+#include "scrubplan/surface/dense_normals.hpp"
+// Not used here: for apps/scrubplan_plan.cpp, which grades the plan's normals with
+// compare_normals() and had it through this header (until it includes normal_error.hpp itself).
+#include "scrubplan/surface/normal_error.hpp"
 #include "scrubplan/surface/normals.hpp"
 #include "scrubplan/surface/region.hpp"
 #include "scrubplan/surface/scan_lines.hpp"

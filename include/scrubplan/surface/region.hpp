@@ -25,7 +25,7 @@
 #include "scrubplan/error.hpp"
 #include "scrubplan/surface/camera.hpp"
 #include "scrubplan/surface/cloud.hpp"
-#include "scrubplan/surface/normals.hpp"
+#include "scrubplan/surface/dense_normals.hpp"
 
 namespace scrubplan {
 
