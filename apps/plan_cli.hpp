@@ -26,7 +26,7 @@
 
 namespace scrubplan::app {
 
-constexpr double kPi = 3.14159265358979323846;
+using scrubplan::kPi;
 
 /// An app's failure: a scrubplan::Error (the one exception type) with its exit code and the
 /// word guarded_main() prints before it ("error", "unreachable"; empty: none).

@@ -20,7 +20,8 @@
 #include "scrubplan/plan/plan.hpp"
 #include "scrubplan/scene/default_scene.hpp"
 #include "scrubplan/scene/depth_noise.hpp"
-#include "scrubplan/surface/normals.hpp"
+#include "scrubplan/surface/dense_normals.hpp"
+#include "scrubplan/surface/normal_error.hpp"
 
 #ifdef SCRUBPLAN_BENCH_HAVE_PCL
 #include <pcl/features/integral_image_normal.h>

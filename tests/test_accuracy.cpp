@@ -15,7 +15,7 @@
 #include "scrubplan/plan/plan.hpp"
 #include "scrubplan/scene/default_scene.hpp"
 #include "scrubplan/scene/depth_noise.hpp"
-#include "scrubplan/surface/normals.hpp"
+#include "scrubplan/surface/normal_error.hpp"
 #include "support/back_scene.hpp"
 
 namespace {
