@@ -280,31 +280,10 @@ class SegmentedPlanner {
     const auto t0 = std::chrono::steady_clock::now();
     // After the first command: every other line's data points.
     if (last_q_) have_line(std::numeric_limits<std::size_t>::max());
-    // The next line with a usable geometry (dropping those that cannot be sampled, and those
-    // the arm reaches nowhere).
     std::optional<PathFrames<Scalar>> next_frames;
     if (!rest_of_line_) {
-      for (; have_line(cursor_); ++cursor_) {
-        if (!sample(cursor_)) continue;
-        next_frames = frames_of(cursor_);
-        if (next_frames->report.with_pose > 0) break;
-        const std::size_t out = next_frames->report.out_of_reach;
-        dropped_.push_back({double(lines_.lines[cursor_].level),
-                            out > 0 ? std::to_string(out) + " samples, all out of the arm's reach"
-                                    : std::string("no sample with a pose")});
-        next_frames.reset();
-      }
-      if (!next_frames) {
-        if (!last_q_ && trimmed_lines_ > 0) {
-          fail(SegmentedStatus::unreachable,
-               "no line within the arm's reach: every sample of " + std::to_string(trimmed_lines_) +
-                   " lines trimmed (" + std::to_string(trimmed_samples_) + " samples)");
-        } else if (!last_q_) {
-          fail(SegmentedStatus::no_lines,
-               "no line with a pose (" + std::to_string(dropped_.size()) + " dropped)");
-        }
-        return std::nullopt;
-      }
+      next_frames = next_line();
+      if (!next_frames) return std::nullopt;
     }
     const std::size_t i = rest_of_line_ ? cursor_ - 1 : cursor_++;
     PathFrames<Scalar> frames = rest_of_line_ ? std::move(*rest_of_line_) : std::move(*next_frames);
@@ -313,130 +292,14 @@ class SegmentedPlanner {
     MotionChunk<Scalar> chunk;
     chunk.line = i;
     chunk.segments = sampled_[i]->segments;
-    JointTrajectory<Scalar> tp;
-    // Which setpoints of `tp` this chunk keeps: [first, last).
-    enum class Keep { all, approach, after_approach, from_travel } keep = Keep::all;
     if (!last_q_) {
-      // Chunk 0: the start joints alone (the first air pose), the first command (a controller
-      // moves there with a planned move before streaming). The start branch: every IK solution
-      // of the first air pose, followed over the line's poses; the one with the smallest largest
-      // joint step wins (as time_parameterize judges its start candidates).
-      const PathSample<Scalar>* first_pose = nullptr;
-      for (const auto& smp : frames.samples) {
-        if (smp.has_pose) {
-          first_pose = &smp;
-          break;
-        }
-      }
-      if (!first_pose) {
-        fail(SegmentedStatus::unreachable, "line " + std::to_string(i) + ": no sample with a pose");
-        return std::nullopt;
-      }
-      const auto start = choose_start(frames, *first_pose, i);
-      if (!start) return std::nullopt;
-      Setpoint<Scalar> sp;
-      sp.t = 0;
-      sp.phase = Phase::approach;
-      sp.line = i;
-      sp.base_T_flange = at_press(*first_pose, -timing_.standoff, timing_.tool.tool_length);
-      sp.q = *start;
-      sp.press = -timing_.standoff;
-      chunk.setpoints.push_back(std::move(sp));
-      ++emitted_;
-      last_q_ = start_q_ = *start;
-      first_pose_ = *first_pose;
-      first_contact_ = first_pose->point;
-      rest_of_line_ = std::move(frames);
+      if (!first_command(chunk, frames, i)) return std::nullopt;
       return timed(std::move(chunk), t0, geometry);
-    } else if (first_pose_) {
-      // Chunk 1: the approach to line 0 from the start joints (setpoint 0 of its timing is
-      // chunk 0's setpoint, the same joints).
-      PathFrames<Scalar> one;
-      one.samples.push_back(*first_pose_);
-      one.report.samples = one.report.with_pose = 1;
-      first_pose_.reset();
-      const Vec q0 = *start_q_;
-      tp = time_parameterize(std::vector<PathFrames<Scalar>>{one}, ik_from(q0), arm_.limits(),
-                             timing_, std::vector<Vec>{q0}, fk(), scene());
-      keep = Keep::approach;
-      rest_of_line_ = std::move(frames);
-      if (tp.status == TimingStatus::ok &&
-          (tp.setpoints.empty() || (tp.setpoints[0].q - q0).cwiseAbs().maxCoeff() > Scalar(1e-9))) {
-        status_ = SegmentedStatus::discontinuous;
-        message_ =
-            "line " + std::to_string(i) + ": the approach does not start at the start joints";
-        return std::nullopt;
-      }
-    } else if (start_q_) {
-      // Chunk 2: the rest of line 0 (its scrub and retreat), from the same start.
-      const Vec q0 = *start_q_;
-      tp = time_parameterize(std::vector<PathFrames<Scalar>>{frames}, ik_from(q0), arm_.limits(),
-                             timing_, std::vector<Vec>{q0}, fk(), scene());
-      keep = Keep::after_approach;
-      start_q_.reset();
-    } else {
-      // From where the arm is: the previous line's last pose alone (its phases are cut off),
-      // the travel, then this line.
-      PathFrames<Scalar> from;
-      from.samples.push_back(last_sample_);
-      from.report.samples = from.report.with_pose = 1;
-      tp = time_parameterize(std::vector<PathFrames<Scalar>>{from, frames}, ik_from(*last_q_),
-                             arm_.limits(), timing_, {}, fk(), scene());
-      keep = Keep::from_travel;
     }
-    if (tp.status != TimingStatus::ok) {
-      status_ = tp.status == TimingStatus::unreachable     ? SegmentedStatus::unreachable
-                : tp.status == TimingStatus::discontinuous ? SegmentedStatus::discontinuous
-                : tp.status == TimingStatus::too_long      ? SegmentedStatus::too_long
-                : tp.status == TimingStatus::obstructed    ? SegmentedStatus::obstructed
-                                                           : SegmentedStatus::bad_press;
-      message_ = "line " + std::to_string(i) + ": " + tp.message;
-      return std::nullopt;
-    }
-    std::size_t first = 0, last = tp.setpoints.size();
-    const auto phase_at = [&](std::size_t k) { return tp.setpoints[k].phase; };
-    switch (keep) {
-      case Keep::all:
-        break;
-      case Keep::approach:
-        // The approach after its setpoint 0 (chunk 0). Both calls time it identically from
-        // t = 0, so chunk 2 picks up at the very next period of the same motion.
-        first = 1;
-        last = 0;
-        while (last < tp.setpoints.size() && phase_at(last) == Phase::approach) ++last;
-        last = std::max(last, first);
-        break;
-      case Keep::after_approach:
-        while (first < tp.setpoints.size() && phase_at(first) == Phase::approach) ++first;
-        break;
-      case Keep::from_travel:
-        // No travel: every piece of this line was skipped (the chunk has no setpoints).
-        while (first < tp.setpoints.size() && phase_at(first) != Phase::travel) ++first;
-        break;
-    }
-    // What this line's timing left out, and its pieces (in {from, line}: line 1; the approach
-    // alone, chunk 1, scrubs nothing: chunk 2 reports line 0).
-    if (keep != Keep::approach) {
-      const std::size_t own = keep == Keep::from_travel ? 1 : 0;
-      for (SkippedRange r : tp.skipped) {
-        if (r.line != own) continue;
-        r.line = i;
-        skipped_.push_back(r);
-      }
-      pieces_ += tp.pieces - std::min<std::size_t>(tp.pieces, own);
-    }
-    max_speed_ratio_ = std::max(max_speed_ratio_, tp.max_speed_ratio);
-    max_accel_ratio_ = std::max(max_accel_ratio_, tp.max_accel_ratio);
-    ik_calls_ += tp.ik_calls;
-    chunk.setpoints.reserve(last > first ? last - first : 0);
-    for (std::size_t k = first; k < last; ++k) {
-      Setpoint<Scalar> sp = std::move(tp.setpoints[k]);
-      sp.t = Scalar(emitted_) * timing_.period;
-      if (sp.line > 0 || last_q_) sp.line = i;  // time_parameterize numbered {from, line} 0, 1
-      chunk.setpoints.push_back(std::move(sp));
-      ++emitted_;
-    }
-    if (!chunk.setpoints.empty()) last_q_ = chunk.setpoints.back().q;
+    JointTrajectory<Scalar> tp;
+    Keep keep = Keep::all;
+    if (!time_chunk(frames, i, tp, keep)) return std::nullopt;
+    take_setpoints(tp, keep, i, chunk);
     // Where the arm is: the last sample the chunk retreats from (the end of its last piece).
     for (auto it = chunk.setpoints.rbegin(); it != chunk.setpoints.rend(); ++it) {
       if (it->phase == Phase::retreat && it->index < frames.samples.size()) {
@@ -484,6 +347,182 @@ class SegmentedPlanner {
   const ClearanceMap<Scalar>* clearance_map() { return scene().map; }
 
  private:
+  // Which setpoints of a chunk's timing (time_chunk) the chunk keeps.
+  enum class Keep {
+    all,
+    approach,        ///< chunk 1: the approach to line 0 after its setpoint 0
+    after_approach,  ///< chunk 2: line 0 after its approach
+    from_travel,     ///< a later chunk: from the travel to its line on
+  };
+
+  // The frames of the next line with a usable geometry (cursor_ on it), dropping those that
+  // cannot be sampled and those the arm reaches nowhere (reported in dropped_). nullopt when no
+  // line is left: the motion is complete, or (no first command yet) failed for want of a line.
+  std::optional<PathFrames<Scalar>> next_line() {
+    std::optional<PathFrames<Scalar>> next_frames;
+    for (; have_line(cursor_); ++cursor_) {
+      if (!sample(cursor_)) continue;
+      next_frames = frames_of(cursor_);
+      if (next_frames->report.with_pose > 0) break;
+      const std::size_t out = next_frames->report.out_of_reach;
+      dropped_.push_back({double(lines_.lines[cursor_].level),
+                          out > 0 ? std::to_string(out) + " samples, all out of the arm's reach"
+                                  : std::string("no sample with a pose")});
+      next_frames.reset();
+    }
+    if (!next_frames) {
+      if (!last_q_ && trimmed_lines_ > 0) {
+        fail(SegmentedStatus::unreachable, "no line within the arm's reach: every sample of " +
+                                               std::to_string(trimmed_lines_) + " lines trimmed (" +
+                                               std::to_string(trimmed_samples_) + " samples)");
+      } else if (!last_q_) {
+        fail(SegmentedStatus::no_lines,
+             "no line with a pose (" + std::to_string(dropped_.size()) + " dropped)");
+      }
+    }
+    return next_frames;
+  }
+
+  // Chunk 0 (line i = 0, `frames`): the start joints alone (the first air pose), the first
+  // command (a controller moves there with a planned move before streaming). The start branch:
+  // every IK solution of the first air pose, followed over the line's poses; the one with the
+  // smallest largest joint step wins (as time_parameterize judges its start candidates). Keeps
+  // the line's frames for chunks 1 and 2. false (the status set) without a start.
+  bool first_command(MotionChunk<Scalar>& chunk, PathFrames<Scalar>& frames, std::size_t i) {
+    const PathSample<Scalar>* first_pose = nullptr;
+    for (const auto& smp : frames.samples) {
+      if (smp.has_pose) {
+        first_pose = &smp;
+        break;
+      }
+    }
+    if (!first_pose) {
+      fail(SegmentedStatus::unreachable, "line " + std::to_string(i) + ": no sample with a pose");
+      return false;
+    }
+    const auto start = choose_start(frames, *first_pose, i);
+    if (!start) return false;
+    Setpoint<Scalar> sp;
+    sp.t = 0;
+    sp.phase = Phase::approach;
+    sp.line = i;
+    sp.base_T_flange = at_press(*first_pose, -timing_.standoff, timing_.tool.tool_length);
+    sp.q = *start;
+    sp.press = -timing_.standoff;
+    chunk.setpoints.push_back(std::move(sp));
+    ++emitted_;
+    last_q_ = start_q_ = *start;
+    first_pose_ = *first_pose;
+    first_contact_ = first_pose->point;
+    rest_of_line_ = std::move(frames);
+    return true;
+  }
+
+  // The timing of the chunk after the first command for line i (`frames`), and which of its
+  // setpoints the chunk keeps:
+  //   chunk 1  the approach to line 0 from the start joints (its setpoint 0 is chunk 0's, the
+  //            same joints); line 0's frames kept for chunk 2;
+  //   chunk 2  the rest of line 0 (its scrub and retreat), from the same start;
+  //   later    from where the arm is: the previous line's last pose alone (its phases are cut
+  //            off), the travel, then this line.
+  // false (the status set) where the timing fails.
+  bool time_chunk(PathFrames<Scalar>& frames, std::size_t i, JointTrajectory<Scalar>& tp,
+                  Keep& keep) {
+    if (first_pose_) {
+      PathFrames<Scalar> one;
+      one.samples.push_back(*first_pose_);
+      one.report.samples = one.report.with_pose = 1;
+      first_pose_.reset();
+      const Vec q0 = *start_q_;
+      tp = time_parameterize(std::vector<PathFrames<Scalar>>{one}, ik_from(q0), arm_.limits(),
+                             timing_, std::vector<Vec>{q0}, fk(), scene());
+      keep = Keep::approach;
+      rest_of_line_ = std::move(frames);
+      if (tp.status == TimingStatus::ok &&
+          (tp.setpoints.empty() || (tp.setpoints[0].q - q0).cwiseAbs().maxCoeff() > Scalar(1e-9))) {
+        status_ = SegmentedStatus::discontinuous;
+        message_ =
+            "line " + std::to_string(i) + ": the approach does not start at the start joints";
+        return false;
+      }
+    } else if (start_q_) {
+      const Vec q0 = *start_q_;
+      tp = time_parameterize(std::vector<PathFrames<Scalar>>{frames}, ik_from(q0), arm_.limits(),
+                             timing_, std::vector<Vec>{q0}, fk(), scene());
+      keep = Keep::after_approach;
+      start_q_.reset();
+    } else {
+      PathFrames<Scalar> from;
+      from.samples.push_back(last_sample_);
+      from.report.samples = from.report.with_pose = 1;
+      tp = time_parameterize(std::vector<PathFrames<Scalar>>{from, frames}, ik_from(*last_q_),
+                             arm_.limits(), timing_, {}, fk(), scene());
+      keep = Keep::from_travel;
+    }
+    if (tp.status != TimingStatus::ok) {
+      status_ = tp.status == TimingStatus::unreachable     ? SegmentedStatus::unreachable
+                : tp.status == TimingStatus::discontinuous ? SegmentedStatus::discontinuous
+                : tp.status == TimingStatus::too_long      ? SegmentedStatus::too_long
+                : tp.status == TimingStatus::obstructed    ? SegmentedStatus::obstructed
+                                                           : SegmentedStatus::bad_press;
+      message_ = "line " + std::to_string(i) + ": " + tp.message;
+      return false;
+    }
+    return true;
+  }
+
+  // Moves the setpoints `keep` selects from `tp` (line i's timing) into `chunk`, renumbered in
+  // time after those emitted so far (one period apart), and adds what the timing left out, its
+  // pieces and figures to the planner's totals.
+  void take_setpoints(JointTrajectory<Scalar>& tp, Keep keep, std::size_t i,
+                      MotionChunk<Scalar>& chunk) {
+    // Which setpoints of `tp` this chunk keeps: [first, last).
+    std::size_t first = 0, last = tp.setpoints.size();
+    const auto phase_at = [&](std::size_t k) { return tp.setpoints[k].phase; };
+    switch (keep) {
+      case Keep::all:
+        break;
+      case Keep::approach:
+        // The approach after its setpoint 0 (chunk 0). Both calls time it identically from
+        // t = 0, so chunk 2 picks up at the very next period of the same motion.
+        first = 1;
+        last = 0;
+        while (last < tp.setpoints.size() && phase_at(last) == Phase::approach) ++last;
+        last = std::max(last, first);
+        break;
+      case Keep::after_approach:
+        while (first < tp.setpoints.size() && phase_at(first) == Phase::approach) ++first;
+        break;
+      case Keep::from_travel:
+        // No travel: every piece of this line was skipped (the chunk has no setpoints).
+        while (first < tp.setpoints.size() && phase_at(first) != Phase::travel) ++first;
+        break;
+    }
+    // What this line's timing left out, and its pieces (in {from, line}: line 1; the approach
+    // alone, chunk 1, scrubs nothing: chunk 2 reports line 0).
+    if (keep != Keep::approach) {
+      const std::size_t own = keep == Keep::from_travel ? 1 : 0;
+      for (SkippedRange r : tp.skipped) {
+        if (r.line != own) continue;
+        r.line = i;
+        skipped_.push_back(r);
+      }
+      pieces_ += tp.pieces - std::min<std::size_t>(tp.pieces, own);
+    }
+    max_speed_ratio_ = std::max(max_speed_ratio_, tp.max_speed_ratio);
+    max_accel_ratio_ = std::max(max_accel_ratio_, tp.max_accel_ratio);
+    ik_calls_ += tp.ik_calls;
+    chunk.setpoints.reserve(last > first ? last - first : 0);
+    for (std::size_t k = first; k < last; ++k) {
+      Setpoint<Scalar> sp = std::move(tp.setpoints[k]);
+      sp.t = Scalar(emitted_) * timing_.period;
+      if (sp.line > 0 || last_q_) sp.line = i;  // time_parameterize numbered {from, line} 0, 1
+      chunk.setpoints.push_back(std::move(sp));
+      ++emitted_;
+    }
+    if (!chunk.setpoints.empty()) last_q_ = chunk.setpoints.back().q;
+  }
+
   static double seconds_since(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   }
