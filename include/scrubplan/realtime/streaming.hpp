@@ -387,116 +387,11 @@ class Stream {
       detail::require(!job_done_, "Stream::run: once per Stream");
     }
     StreamReport r;
-    std::atomic<bool> producer_done{false};
-    std::atomic<std::size_t> produced{0};
+    Session ss(t0, r);
     std::exception_ptr producer_error;
-    // Where the producer runs (start_spin: the streaming thread spins only on another CPU).
-    std::atomic<int> producer_cpu{detail::current_cpu()};
     // The streaming thread's session, handed to it first: its wake-up overlaps the producer's
     // first chunk.
-    std::function<void()> session([&] {
-      r.session_start = std::chrono::duration<double>(clock::now() - t0).count();
-      const auto period = detail::steady_duration(o_.period);
-      // Room for 2^16 periods' lateness (11 min at 10 ms), its first page touched, before the
-      // first send: no allocation (the thread's first: a fresh malloc arena) and no page fault
-      // (12–14 µs on a VM) between the first push and its send.
-      std::vector<double> late;
-      late.reserve(std::size_t(1) << 16);
-      late.push_back(0);
-      late.clear();
-      std::optional<SinkError> err;
-      const auto spin = detail::steady_duration(o_.spin);
-      const auto start_spin = detail::steady_duration(o_.start_spin, 1.0);
-      RealtimeScope rt(o_.realtime_priority);
-      r.realtime = rt.active;
-      r.realtime_asked = o_.realtime_priority > 0;
-      if (!rt.active) {
-        r.short_slice =
-            o_.scheduler_slice > 0 && detail::request_scheduler_slice(o_.scheduler_slice);
-        r.fine_timer_slack = o_.fine_timer_slack && detail::set_fine_timer_slack();
-      }
-      bool started = false;
-      clock::time_point first{}, deadline{};
-      Item item;
-      for (;;) {
-        if (cancel_.load(std::memory_order_acquire)) {
-          r.status = StreamStatus::cancelled;
-          r.message = "cancelled";
-          break;
-        }
-        const bool done = producer_done.load(std::memory_order_acquire);
-        if (!started) {
-          if (queue_.size() >= o_.start_after || (done && !queue_.empty())) {
-            started = true;
-            first = deadline = clock::now();
-          } else if (done) {
-            break;  // nothing to send
-          } else {
-            // Spin on another CPU than the producer's; on its CPU, sleep: spinning there would
-            // take the CPU from the planning it waits for (under SCHED_FIFO, all of it).
-            const int cpu = detail::current_cpu();
-            if (cpu >= 0 && cpu != producer_cpu.load(std::memory_order_relaxed) &&
-                clock::now() - t0 < start_spin) {
-              detail::cpu_relax();
-            } else {
-              std::this_thread::sleep_for(std::chrono::microseconds(50));
-            }
-            continue;
-          }
-        } else {
-          std::this_thread::sleep_until(deadline - spin);
-          while (clock::now() < deadline) {
-          }
-        }
-        const auto now = clock::now();
-        r.max_queue_depth = std::max(r.max_queue_depth, queue_.size());
-        if (queue_.try_pop(item)) {
-          late.push_back(std::chrono::duration<double>(now - deadline).count());
-          if (r.sent == 0)
-            r.time_to_first_command = std::chrono::duration<double>(now - t0).count();
-          err = sink_.send(item.index, item.q);
-          if (err) break;
-          // The first send may block (a sink that moves the arm to the start first): the periods
-          // count from its return.
-          if (r.sent == 0) deadline = clock::now();
-          ++r.sent;
-          // A send that left more than half a period late: re-anchor, so that the next setpoint
-          // still follows it by a period (the motion is stretched, never compressed).
-          if (now - deadline > period / 2) {
-            deadline = clock::now();
-            ++r.slips;
-          }
-          sent_.store(r.sent, std::memory_order_release);
-        } else if (producer_done.load(std::memory_order_acquire) && queue_.empty()) {
-          break;  // everything sent
-        } else {
-          ++r.underruns;
-        }
-        ++r.periods;
-        err = sink_.poll();
-        if (err) break;
-        deadline += period;
-      }
-      if (started) r.stream_time = std::chrono::duration<double>(clock::now() - first).count();
-      if (!err && r.status == StreamStatus::ok && r.sent > 0) err = sink_.finish(o_.finish_timeout);
-      if (err && cancel_.load(std::memory_order_acquire)) {  // a send interrupted by cancel()
-        r.status = StreamStatus::cancelled;
-        r.message = "cancelled (" + err->message + ")";
-      } else if (err) {
-        r.status = StreamStatus::sink_failed;
-        r.message = err->message;
-        r.controller_code = err->code;
-      }
-      const bool failed = r.status != StreamStatus::ok;
-      stopping_.store(true, std::memory_order_release);
-      // Before the stop: a reconnect to stop may reset the sink's acknowledgement counters.
-      r.acknowledged = std::min(sink_.acknowledged(), r.sent);
-      if (failed) {  // also with nothing sent: the first send may have moved the arm
-        r.stop_sent = true;
-        r.stop_confirmed = sink_.stop();
-      }
-      r.lateness = duration_stats(late);
-    });
+    std::function<void()> session([this, &ss] { stream_session(ss); });
     {
       std::lock_guard<std::mutex> lock(m_);
       job_ = &session;
@@ -506,14 +401,14 @@ class Stream {
     // The producer: this thread.
     double waiting = 0;
     const auto push = [&](const Joints& q) {
-      Item item{produced.load(std::memory_order_relaxed), q};
+      Item item{ss.produced.load(std::memory_order_relaxed), q};
       if (!item.q.allFinite()) {
         throw Error("Stream: the producer pushed a non-finite setpoint (index " +
                     std::to_string(item.index) + ")");
       }
       // Only the first send's wait reads it.
       if (sent_.load(std::memory_order_relaxed) == 0) {
-        producer_cpu.store(detail::current_cpu(), std::memory_order_relaxed);
+        ss.producer_cpu.store(detail::current_cpu(), std::memory_order_relaxed);
       }
       const auto w0 = clock::now();
       while (!queue_.try_push(item)) {
@@ -521,7 +416,7 @@ class Stream {
         std::this_thread::sleep_for(std::chrono::microseconds(50));
       }
       waiting += std::chrono::duration<double>(clock::now() - w0).count();
-      produced.fetch_add(1, std::memory_order_release);
+      ss.produced.fetch_add(1, std::memory_order_release);
       return !stopping_.load(std::memory_order_acquire);
     };
     try {
@@ -531,13 +426,13 @@ class Stream {
     }
     const double wall = std::chrono::duration<double>(clock::now() - t0).count();
     const double busy = wall - waiting;
-    producer_done.store(true, std::memory_order_release);
+    ss.producer_done.store(true, std::memory_order_release);
     {
       std::unique_lock<std::mutex> lock(m_);
       cv_.wait(lock, [this] { return job_done_; });
       job_ = nullptr;  // `session` ends with this call
     }
-    r.produced = produced.load(std::memory_order_acquire);
+    r.produced = ss.produced.load(std::memory_order_acquire);
     r.producer_busy = busy;
     r.producer_wall = wall;
     if (producer_error && r.status == StreamStatus::ok) {
@@ -556,6 +451,129 @@ class Stream {
   }
 
  private:
+  // What run() shares with its session on the streaming thread.
+  struct Session {
+    std::chrono::steady_clock::time_point t0;  ///< run()'s start
+    StreamReport& r;                           ///< filled by both, the producer's part last
+    std::atomic<bool> producer_done{false};
+    std::atomic<std::size_t> produced{0};
+    /// Where the producer runs (start_spin: the streaming thread spins only on another CPU).
+    std::atomic<int> producer_cpu{detail::current_cpu()};
+    Session(std::chrono::steady_clock::time_point start, StreamReport& report)
+        : t0(start), r(report) {}
+  };
+
+  // The streaming thread's session of run() (see the file comment): waits for start_after
+  // setpoints (or the producer's end), sends one setpoint per period at absolute deadlines,
+  // polls the sink, and ends once everything produced is sent, or at a failure or cancel (then
+  // it stops the sink). Fills ss.r but for the producer's figures.
+  void stream_session(Session& ss) {
+    using clock = std::chrono::steady_clock;
+    const auto t0 = ss.t0;
+    StreamReport& r = ss.r;
+    const std::atomic<bool>& producer_done = ss.producer_done;
+    const std::atomic<int>& producer_cpu = ss.producer_cpu;
+    r.session_start = std::chrono::duration<double>(clock::now() - t0).count();
+    const auto period = detail::steady_duration(o_.period);
+    // Room for 2^16 periods' lateness (11 min at 10 ms), its first page touched, before the
+    // first send: no allocation (the thread's first: a fresh malloc arena) and no page fault
+    // (12–14 µs on a VM) between the first push and its send.
+    std::vector<double> late;
+    late.reserve(std::size_t(1) << 16);
+    late.push_back(0);
+    late.clear();
+    std::optional<SinkError> err;
+    const auto spin = detail::steady_duration(o_.spin);
+    const auto start_spin = detail::steady_duration(o_.start_spin, 1.0);
+    RealtimeScope rt(o_.realtime_priority);
+    r.realtime = rt.active;
+    r.realtime_asked = o_.realtime_priority > 0;
+    if (!rt.active) {
+      r.short_slice = o_.scheduler_slice > 0 && detail::request_scheduler_slice(o_.scheduler_slice);
+      r.fine_timer_slack = o_.fine_timer_slack && detail::set_fine_timer_slack();
+    }
+    bool started = false;
+    clock::time_point first{}, deadline{};
+    Item item;
+    for (;;) {
+      if (cancel_.load(std::memory_order_acquire)) {
+        r.status = StreamStatus::cancelled;
+        r.message = "cancelled";
+        break;
+      }
+      const bool done = producer_done.load(std::memory_order_acquire);
+      if (!started) {
+        if (queue_.size() >= o_.start_after || (done && !queue_.empty())) {
+          started = true;
+          first = deadline = clock::now();
+        } else if (done) {
+          break;  // nothing to send
+        } else {
+          // Spin on another CPU than the producer's; on its CPU, sleep: spinning there would
+          // take the CPU from the planning it waits for (under SCHED_FIFO, all of it).
+          const int cpu = detail::current_cpu();
+          if (cpu >= 0 && cpu != producer_cpu.load(std::memory_order_relaxed) &&
+              clock::now() - t0 < start_spin) {
+            detail::cpu_relax();
+          } else {
+            std::this_thread::sleep_for(std::chrono::microseconds(50));
+          }
+          continue;
+        }
+      } else {
+        std::this_thread::sleep_until(deadline - spin);
+        while (clock::now() < deadline) {
+        }
+      }
+      const auto now = clock::now();
+      r.max_queue_depth = std::max(r.max_queue_depth, queue_.size());
+      if (queue_.try_pop(item)) {
+        late.push_back(std::chrono::duration<double>(now - deadline).count());
+        if (r.sent == 0) r.time_to_first_command = std::chrono::duration<double>(now - t0).count();
+        err = sink_.send(item.index, item.q);
+        if (err) break;
+        // The first send may block (a sink that moves the arm to the start first): the periods
+        // count from its return.
+        if (r.sent == 0) deadline = clock::now();
+        ++r.sent;
+        // A send that left more than half a period late: re-anchor, so that the next setpoint
+        // still follows it by a period (the motion is stretched, never compressed).
+        if (now - deadline > period / 2) {
+          deadline = clock::now();
+          ++r.slips;
+        }
+        sent_.store(r.sent, std::memory_order_release);
+      } else if (producer_done.load(std::memory_order_acquire) && queue_.empty()) {
+        break;  // everything sent
+      } else {
+        ++r.underruns;
+      }
+      ++r.periods;
+      err = sink_.poll();
+      if (err) break;
+      deadline += period;
+    }
+    if (started) r.stream_time = std::chrono::duration<double>(clock::now() - first).count();
+    if (!err && r.status == StreamStatus::ok && r.sent > 0) err = sink_.finish(o_.finish_timeout);
+    if (err && cancel_.load(std::memory_order_acquire)) {  // a send interrupted by cancel()
+      r.status = StreamStatus::cancelled;
+      r.message = "cancelled (" + err->message + ")";
+    } else if (err) {
+      r.status = StreamStatus::sink_failed;
+      r.message = err->message;
+      r.controller_code = err->code;
+    }
+    const bool failed = r.status != StreamStatus::ok;
+    stopping_.store(true, std::memory_order_release);
+    // Before the stop: a reconnect to stop may reset the sink's acknowledgement counters.
+    r.acknowledged = std::min(sink_.acknowledged(), r.sent);
+    if (failed) {  // also with nothing sent: the first send may have moved the arm
+      r.stop_sent = true;
+      r.stop_confirmed = sink_.stop();
+    }
+    r.lateness = duration_stats(late);
+  }
+
   struct Item {
     std::size_t index = 0;
     Joints q = Joints::Zero();
