@@ -9,10 +9,11 @@
 
 #include "scrubplan/arm/arm.hpp"
 #include "scrubplan/frames/pose.hpp"
+#include "scrubplan/math.hpp"
 
 int main() {
   const auto arm = scrubplan::Arm<double>::from_rm65(scrubplan::rm65::rm65_b());
-  const Eigen::Matrix3d down = scrubplan::rpy_to_rotation(M_PI, 0.0, 0.0);  // tool z down
+  const Eigen::Matrix3d down = scrubplan::rpy_to_rotation(scrubplan::kPi, 0.0, 0.0);  // tool z down
   std::optional<Eigen::VectorXd> previous;
   Eigen::VectorXd first, last;
   double worst_position = 0, worst_angle = 0, largest_step = 0;
@@ -35,7 +36,8 @@ int main() {
     previous = q;
   }
   std::printf("%s: %d poses over 0.20 m; joint travel J1 %.2f deg, largest step %.3f deg\n",
-              arm.name().c_str(), n, (last[0] - first[0]) * 180 / M_PI, largest_step * 180 / M_PI);
+              arm.name().c_str(), n, (last[0] - first[0]) * 180 / scrubplan::kPi,
+              largest_step * 180 / scrubplan::kPi);
   std::printf("FK(IK(pose)) error: max %.2e m, %.2e rad\n", worst_position, worst_angle);
   return worst_position < 1e-9 && worst_angle < 1e-9 && largest_step < 0.1 ? 0 : 1;
 }

@@ -12,6 +12,7 @@
 #include <utility>
 
 #include "scrubplan/io/frame_source.hpp"
+#include "scrubplan/math.hpp"
 #include "scrubplan/plan/plan.hpp"
 #include "scrubplan/scene/default_scene.hpp"
 #include "scrubplan/scene/depth_noise.hpp"
@@ -137,8 +138,8 @@ TEST_CASE("the default tool orientation keeps the axis near the true normal on n
           if (!n_true.allFinite()) continue;
           if (n_true.dot(-s.point) < 0) n_true = -n_true;  // outward: toward the camera
           const Eigen::Vector3d axis = s.base_T_tool.linear().col(2);
-          const double deg =
-              std::acos(std::clamp(axis.dot(-n_true.normalized()), -1.0, 1.0)) * 180.0 / M_PI;
+          const double deg = std::acos(std::clamp(axis.dot(-n_true.normalized()), -1.0, 1.0)) *
+                             180.0 / scrubplan::kPi;
           sum += deg;
           worst = std::max(worst, deg);
           ++n;

@@ -444,7 +444,8 @@ struct Scene {
   TimingOptions<double> timing;
 };
 
-// The default scene on the RM-65-B, with the options scrubplan-plan --robot uses.
+// The default scene on the RM-65-B, with the options scrubplan-plan --robot used before issue 23
+// (smooth over ±10 samples; the apps now average ±2).
 Scene robot_scene(std::size_t lines) {
   const auto& back = test::back_scene();
   Scene s;
