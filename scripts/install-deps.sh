@@ -17,6 +17,7 @@ PACKAGES=(
   libreaderwriterqueue-dev # bench/: the SPSC queue peer (header-only)
   python3 python3-scipy python3-numpy   # the SciPy reference test
   clang-format             # the formatting gate
+  pmccabe                  # the function-length gate (tests/check_structure.py)
   clang-14 libclang-rt-14-dev   # fuzz/: libFuzzer targets (scripts/fuzz.sh, the fuzz preset)
 )
 missing=()

@@ -216,6 +216,18 @@ if(SCRUBPLAN_CLANG_FORMAT)
 else()
   message(WARNING "scrubplan: clang-format not found; the formatting gate is not registered")
 endif()
+# ---- structure gate: no function over 150 lines in include/, src/, apps/ (pmccabe) -------------
+# tests/check_structure.py also measures the apps' line budget and detail:: outside the library
+# (`python3 tests/check_structure.py apps|detail .`), not gated yet (issue 23).
+find_program(SCRUBPLAN_PMCCABE NAMES pmccabe)
+find_package(Python3 COMPONENTS Interpreter)
+if(SCRUBPLAN_PMCCABE AND Python3_Interpreter_FOUND)
+  add_test(NAME format.function_length COMMAND Python3::Interpreter
+    ${CMAKE_CURRENT_SOURCE_DIR}/check_structure.py functions ${PROJECT_SOURCE_DIR})
+  set_tests_properties(format.function_length PROPERTIES LABELS format)
+else()
+  message(WARNING "scrubplan: pmccabe not found; the function-length gate is not registered")
+endif()
 scrubplan_add_test(test_io_depth_image scrubplan::io TIFF::TIFF ZLIB::ZLIB)
 scrubplan_add_test(test_io_intrinsics scrubplan::io)
 scrubplan_add_test(test_io_obj scrubplan::io)
@@ -271,7 +283,9 @@ if(TARGET scrubplan-plan)
   # by the J1 axis, where the joint speeds hold the tool almost still — a clear failure, not a
   # motion of unbounded length (which once ran out of memory).
   scrubplan_plan_test(app.plan.depth_tiff_robot_too_long 3
-    "-DARGS=--depth|${_d}/frame_20121214T142256.332395_depth.tiff|--intrinsics|${_d}/frame_20121214T142256.332395.xml|--robot|rm65-b|--out|${_plan_dir}/tiff_robot.csv"
+    # ±10 samples of smoothing (the default before issue 23) make this frame's motion too long
+    # (> 1 h); the default ±2 plans it in 303 s (app.run.dry_run_depth's baseline).
+    "-DARGS=--depth|${_d}/frame_20121214T142256.332395_depth.tiff|--intrinsics|${_d}/frame_20121214T142256.332395.xml|--robot|rm65-b|--smooth-window|10|--out|${_plan_dir}/tiff_robot.csv"
     "-DEXPECT_STDERR=unreachable: RM65-B: the motion would take [0-9.e+]+ s \\(more than max_duration")
   scrubplan_plan_test(app.plan.help 0 "-DARGS=--help" "-DEXPECT_STDOUT=metres")
   scrubplan_plan_test(app.plan.missing_cloud 2
@@ -554,7 +568,7 @@ if(TARGET scrubplan-run AND TARGET rm65-sim)
   # A depth image planned from itself (the segmented planner on its DepthView); the baseline on
   # this placement fails as too long (see app.plan.depth_tiff_robot_too_long), reported in Table 1.
   scrubplan_run_test(app.run.dry_run_depth 0
-    "-DARGS=--camera|file:${_d}/frame_20121214T142256.332395_depth.tiff|--intrinsics|${_d}/frame_20121214T142256.332395.xml|--dry-run"
+    "-DARGS=--camera|file:${_d}/frame_20121214T142256.332395_depth.tiff|--intrinsics|${_d}/frame_20121214T142256.332395.xml|--dry-run|--smooth-window|10"
     "-DEXPECT_STDOUT=planned from the 16-bit depth image itself.*time to first command.*plan everything first failed: the motion would take")
   scrubplan_run_test(app.run.unreachable 3
     "-DARGS=--dry-run|--lines|6|--base-T-camera|${_plan_dir}/far_pose.json"
