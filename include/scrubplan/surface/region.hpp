@@ -304,6 +304,9 @@ class AutoRegionRows {
                 "AutoRegionRows: the source is a PointCloud<Scalar> or a DepthView<Scalar>");
 
  public:
+  /// The lattice work, in the steps below (private): the checks, the candidate nodes, their
+  /// incidence test, the edges between them, the nearest component, its erosion, then the first
+  /// and the last row of the region.
   /// @throws scrubplan::Error as auto_region().
   AutoRegionRows(const Source& cloud, const AutoRegionOptions<Scalar>& o = {}) : cloud_(cloud) {
     configure(o);
