@@ -310,26 +310,22 @@ class AutoRegionRows {
   /// @throws scrubplan::Error as auto_region().
   AutoRegionRows(const Source& cloud, const AutoRegionOptions<Scalar>& o = {}) : cloud_(cloud) {
     configure(o);
-    std::vector<std::uint8_t> candidate;
-    const NodeWindow win = candidate_nodes(o, candidate);
+    const Candidates c = candidate_nodes(o);
+    const NodeWindow& win = c.win;
     if (win.a1 <= win.a0) {
       message_ = "auto_region: no valid point within the depth range" +
                  std::string(o.box ? " and the box" : "");
       return;
     }
-    std::vector<std::uint8_t> usable;
-    std::vector<Scalar> depth;
-    incidence_test(o, win, candidate, usable, depth);
-    std::vector<std::uint8_t> right, down;
-    link_nodes(o, win, usable, right, down);
-    std::vector<std::int32_t> label;
-    const std::int32_t best = nearest_component(o, win, usable, right, down, depth, label);
-    if (best < 0) {
+    NodeTests n = incidence_test(o, win, c.node);
+    const NodeEdges e = link_nodes(o, win, n.usable);
+    const Components k = nearest_component(o, win, n.usable, e.right, e.down, n.depth);
+    if (k.best < 0) {
       message_ = "auto_region: no connected camera-facing surface of at least " +
                  std::to_string(o.min_pixels) + " pixels";
       return;
     }
-    keep_eroded(o, win, label, best, std::move(depth));
+    keep_eroded(o, win, k.label, k.best, std::move(n.depth));
     prepare_fill();
     fill_first_and_last_rows(o);
   }
@@ -461,6 +457,24 @@ class AutoRegionRows {
     std::size_t w() const { return a1 - a0; }
     std::size_t h() const { return b1 - b0; }
   };
+  // The steps' results. (Each step fills vectors of its own, allocated there, and moves them
+  // out: the compiler then knows that their bytes alias nothing else, the members in particular,
+  // which a vector passed in by reference could.)
+  struct Candidates {
+    NodeWindow win;
+    std::vector<std::uint8_t> node;  // A × B, 1 = the node passes the cheap tests
+  };
+  struct NodeTests {
+    std::vector<std::uint8_t> usable;  // the window's nodes, 1 = passes the incidence test
+    std::vector<Scalar> depth;         // their z (0 where no normal)
+  };
+  struct NodeEdges {
+    std::vector<std::uint8_t> right, down;
+  };
+  struct Components {
+    std::vector<std::int32_t> label;  // component of each window node, −1 = none
+    std::int32_t best = -1;           // the nearest candidate's label, −1 = none
+  };
 
   // Checks the cloud and the options (auto_region()'s errors, in its order) and keeps what the
   // tests need: the stride, the depth range and jump, the box.
@@ -508,15 +522,14 @@ class AutoRegionRows {
   // tests) and the window of the candidates; the rest works on that window only. A depth view
   // knows its camera: only the nodes whose pixels the crop box can project to are read (the
   // others cannot pass the box test).
-  NodeWindow candidate_nodes(const AutoRegionOptions<Scalar>& o,
-                             std::vector<std::uint8_t>& candidate) const {
+  Candidates candidate_nodes(const AutoRegionOptions<Scalar>& o) const {
     const std::size_t W = cloud_.width, H = cloud_.height, s = s_;
     NodeWindow win;
     win.A = (W + s - 1) / s;
     win.B = (H + s - 1) / s;
     const std::size_t A = win.A, B = win.B;
     std::size_t ba0 = A, bb0 = B, ba1 = 0, bb1 = 0;
-    candidate.assign(A * B, 0);
+    std::vector<std::uint8_t> candidate(A * B, 0);
     PixelRect scan{0, 0, A, B};
     if constexpr (kDepth) {
       if (has_box_) scan = detail::box_nodes(cloud_.intrinsics(), *o.box, o.box_frame_T_camera, s);
@@ -537,16 +550,15 @@ class AutoRegionRows {
     win.b0 = bb0;
     win.a1 = ba1;
     win.b1 = bb1;
-    return win;
+    return Candidates{win, std::move(candidate)};
   }
 
   // Incidence at the window's candidate nodes: `usable` (bw × bh) where the angle between the
   // normal and the direction back to the camera (−p) is at most max_incidence; cos(incidence) =
   // |p·n| / (|p| |n|) ≥ cos_max, squared: no square roots, and the orientation of n does not
   // matter. `depth` keeps the window's z contiguous (0 where the node has no normal).
-  void incidence_test(const AutoRegionOptions<Scalar>& o, const NodeWindow& win,
-                      const std::vector<std::uint8_t>& candidate, std::vector<std::uint8_t>& usable,
-                      std::vector<Scalar>& depth) const {
+  NodeTests incidence_test(const AutoRegionOptions<Scalar>& o, const NodeWindow& win,
+                           const std::vector<std::uint8_t>& candidate) const {
     using Point = Eigen::Matrix<Scalar, 3, 1>;
     const Source& cloud = cloud_;
     const std::size_t W = cloud.width, H = cloud.height, s = s_;
@@ -557,8 +569,8 @@ class AutoRegionRows {
     no.max_depth_jump_rel = o.max_depth_jump_rel;
     const Scalar cos_max = std::cos(o.max_incidence), cos2_max = cos_max * cos_max;
     const auto nr = static_cast<std::size_t>(o.normal_radius);
-    usable.assign(bw * bh, 0);
-    depth.assign(bw * bh, Scalar(0));
+    std::vector<std::uint8_t> usable(bw * bh, 0);
+    std::vector<Scalar> depth(bw * bh, Scalar(0));
     for (std::size_t b = 0, k = 0; b < bh; ++b) {
       for (std::size_t a = 0; a < bw; ++a, ++k) {
         if (!candidate[(bb0 + b) * A + ba0 + a]) continue;
@@ -578,14 +590,14 @@ class AutoRegionRows {
         depth[k] = p.z();
       }
     }
+    return NodeTests{std::move(usable), std::move(depth)};
   }
 
   // The lattice edges: right[k] / down[k] = 1 when node k and its right / downward neighbour
   // are both usable and every pixel step between them is valid, in range and within the jump.
   // (The last column's right and the last row's down stay 0.)
-  void link_nodes(const AutoRegionOptions<Scalar>& o, const NodeWindow& win,
-                  const std::vector<std::uint8_t>& usable, std::vector<std::uint8_t>& right,
-                  std::vector<std::uint8_t>& down) const {
+  NodeEdges link_nodes(const AutoRegionOptions<Scalar>& o, const NodeWindow& win,
+                       const std::vector<std::uint8_t>& usable) const {
     using Point = Eigen::Matrix<Scalar, 3, 1>;
     const Source& cloud = cloud_;
     const std::size_t W = cloud.width, s = s_;
@@ -609,8 +621,7 @@ class AutoRegionRows {
       }
       return true;
     };
-    right.assign(usable.size(), 0);
-    down.assign(usable.size(), 0);
+    std::vector<std::uint8_t> right(usable.size(), 0), down(usable.size(), 0);
     for (std::size_t b = 0, k = 0; b < bh; ++b) {
       for (std::size_t a = 0; a < bw; ++a, ++k) {
         if (!usable[k]) continue;
@@ -619,6 +630,7 @@ class AutoRegionRows {
         if (b + 1 < bh && usable[k + bw]) down[k] = chain(i, W) ? 1 : 0;
       }
     }
+    return NodeEdges{std::move(right), std::move(down)};
   }
 
   // The pixels of each window node's cell (s² but at the image's last row and column, and the
@@ -641,20 +653,19 @@ class AutoRegionRows {
     return cell_area;
   }
 
-  // Labels the connected components of the usable nodes (`label`, −1 = none) and returns the
-  // nearest candidate's label: the smallest median node depth among the components of at least
+  // Labels the connected components of the usable nodes (−1 = none) and finds the nearest
+  // candidate: the smallest median node depth among the components of at least
   // min_pixels (that contain the seed, if any); −1 when there is none. Counts the candidates
   // (components_) and keeps the chosen median (median_depth_).
-  std::int32_t nearest_component(const AutoRegionOptions<Scalar>& o, const NodeWindow& win,
-                                 const std::vector<std::uint8_t>& usable,
-                                 const std::vector<std::uint8_t>& right,
-                                 const std::vector<std::uint8_t>& down,
-                                 const std::vector<Scalar>& depth,
-                                 std::vector<std::int32_t>& label) {
+  Components nearest_component(const AutoRegionOptions<Scalar>& o, const NodeWindow& win,
+                               const std::vector<std::uint8_t>& usable,
+                               const std::vector<std::uint8_t>& right,
+                               const std::vector<std::uint8_t>& down,
+                               const std::vector<Scalar>& depth) {
     const std::size_t s = s_, A = win.A, B = win.B, bw = win.w();
     const std::size_t ba0 = win.a0, bb0 = win.b0, ba1 = win.a1, bb1 = win.b1;
     const std::vector<std::uint32_t> cell_area = cell_areas(win);
-    label.assign(usable.size(), -1);
+    std::vector<std::int32_t> label(usable.size(), -1);
     std::vector<std::size_t> queue;
     std::int32_t best_label = -1;
     double best_depth = 0;
@@ -704,7 +715,7 @@ class AutoRegionRows {
       }
     }
     if (best_label >= 0) median_depth_ = best_depth;
-    return best_label;
+    return Components{std::move(label), best_label};
   }
 
   // The chosen component's nodes, eroded in the window (outside it the mask is 0, as at the
