@@ -13,6 +13,7 @@ import pathlib
 import re
 import subprocess
 import sys
+import tempfile
 
 MAX_FUNCTION = 150
 MAX_APP_FILE = 250
@@ -26,26 +27,54 @@ def sources(root, folders, suffixes=(".hpp", ".cpp")):
                 yield p
 
 
-def functions(root):
-    files = [str(p) for p in sources(root, ["include", "src", "apps"])]
-    out = subprocess.run(["pmccabe", "-v"] + files, capture_output=True, text=True, check=False)
-    worst, bad = [], []
+# pmccabe does not parse C++17 nested namespace definitions (`namespace a::b {`): it skips or
+# merges the functions inside. Each file is measured from a copy with such names joined
+# (`namespace a__b {`: the same lines, the same braces).
+NESTED = re.compile(r"namespace\s+([A-Za-z_][\w]*(?:::[A-Za-z_]\w*)+)\s*\{")
+
+
+def measure(path, tmp):
+    text = NESTED.sub(lambda m: "namespace " + m.group(1).replace("::", "__") + " {",
+                      path.read_text())
+    copy = pathlib.Path(tmp) / path.name
+    copy.write_text(text)
+    out = subprocess.run(["pmccabe", "-v", str(copy)], capture_output=True, text=True,
+                         check=False)
+    if out.returncode != 0 and not out.stdout:
+        return None  # pmccabe could not parse the file
+    rows = []
     for line in out.stdout.splitlines():
         cols = line.split("\t")
         if len(cols) < 6 or not cols[4].strip().isdigit():
             continue
-        n = int(cols[4])
-        where = cols[5].strip().replace(str(root) + "/", "")
-        worst.append((n, where))
-        if n > MAX_FUNCTION:
-            bad.append((n, where))
+        name = cols[5].strip().split(": ", 1)[-1]
+        rows.append((int(cols[4]), f"{path}({cols[3].strip()}): {name}"))
+    return rows
+
+
+def functions(root):
+    files = list(sources(root, ["include", "src", "apps"]))
+    worst, bad, unparsed = [], [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for p in files:
+            rows = measure(p, tmp)
+            if rows is None:
+                unparsed.append(str(p.relative_to(root)))
+                continue
+            for n, where in rows:
+                where = where.replace(str(root) + "/", "")
+                worst.append((n, where))
+                if n > MAX_FUNCTION:
+                    bad.append((n, where))
     worst.sort(reverse=True)
     print(f"functions: {len(worst)} measured in {len(files)} files; the longest:")
     for n, where in worst[:5]:
         print(f"  {n:5d} lines  {where}")
     for n, where in bad:
         print(f"OVER {MAX_FUNCTION}: {n} lines  {where}")
-    return not bad
+    for f in unparsed:
+        print(f"NOT PARSED by pmccabe: {f}")
+    return not bad and not unparsed
 
 
 def apps(root):

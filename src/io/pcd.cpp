@@ -11,6 +11,7 @@
 #include <cstring>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <system_error>
 
 #include "cloud_text.hpp"
@@ -45,14 +46,102 @@ struct Layout {
 constexpr std::array<const char*, 6> kRoleNames{
     {"x", "y", "z", "normal_x", "normal_y", "normal_z"}};
 
+// The FIELDS, SIZE, TYPE and COUNT lines as read (their values and line numbers; 0: absent).
+struct FieldLines {
+  std::vector<std::string_view> names, sizes, types, counts;
+  std::size_t line_fields = 0, line_size = 0, line_type = 0, line_count = 0;
+};
+
+// The fields of the header (out.header.fields, point_step, out.role) from its field lines.
+// nullopt, or the failure.
+std::optional<Result<Layout>> parse_fields(std::string_view source, const FieldLines& lines,
+                                           Layout& out) {
+  using R = Result<Layout>;
+  PcdHeader& h = out.header;
+  const auto& [names, sizes, types, counts, line_fields, line_size, line_type, line_count] = lines;
+  if (line_fields == 0) return R::failure(at(source) + "no FIELDS line");
+  if (line_size == 0) return R::failure(at(source) + "no SIZE line");
+  if (line_type == 0) return R::failure(at(source) + "no TYPE line");
+  const std::size_t nf = names.size();
+  const auto length_check = [&](const std::vector<std::string_view>& v, std::size_t ln,
+                                const char* what) -> std::string {
+    if (v.size() == nf) return {};
+    return at_line(source, ln) + what + " has " + std::to_string(v.size()) + " values for " +
+           std::to_string(nf) + " FIELDS";
+  };
+  for (const auto& e :
+       {length_check(sizes, line_size, "SIZE"), length_check(types, line_type, "TYPE"),
+        line_count ? length_check(counts, line_count, "COUNT") : std::string()}) {
+    if (!e.empty()) return R::failure(e);
+  }
+  h.fields.resize(nf);
+  std::size_t step = 0;
+  for (std::size_t i = 0; i < nf; ++i) {
+    PcdField& f = h.fields[i];
+    f.name = std::string(names[i]);
+    if (!parse_size(sizes[i], f.size) ||
+        !(f.size == 1 || f.size == 2 || f.size == 4 || f.size == 8)) {
+      return R::failure(at_line(source, line_size) + "SIZE '" + clip(sizes[i]) + "' of field " +
+                        clip(f.name) + " is not 1, 2, 4 or 8");
+    }
+    if (types[i].size() != 1 || !(types[i][0] == 'F' || types[i][0] == 'I' || types[i][0] == 'U')) {
+      return R::failure(at_line(source, line_type) + "unknown TYPE '" + clip(types[i]) +
+                        "' of field " + clip(f.name) + " (expected F, I or U)");
+    }
+    f.type = types[i][0];
+    if (f.type == 'F' && f.size != 4 && f.size != 8) {
+      return R::failure(at_line(source, line_size) + "float field " + clip(f.name) + " has SIZE " +
+                        std::to_string(f.size) + " (expected 4 or 8)");
+    }
+    if (line_count != 0) {
+      if (!parse_size(counts[i], f.count) || f.count == 0 || f.count > kMaxCount) {
+        return R::failure(at_line(source, line_count) + "COUNT '" + clip(counts[i]) +
+                          "' of field " + clip(f.name) + " is not in 1.." +
+                          std::to_string(kMaxCount));
+      }
+    }
+    f.offset = step;
+    step += f.size * f.count;
+    if (step > kMaxPointStep) {
+      return R::failure(at_line(source, line_fields) + "a point record exceeds " +
+                        std::to_string(kMaxPointStep) + " bytes");
+    }
+    for (std::size_t r = 0; r < kRoleNames.size(); ++r) {
+      if (f.name != kRoleNames[r]) continue;
+      if (out.role[r] >= 0) {
+        return R::failure(at_line(source, line_fields) + "field " + f.name + " appears twice");
+      }
+      if (f.type != 'F' || f.count != 1) {
+        return R::failure(at_line(source, line_type) + "field " + f.name +
+                          " must be TYPE F (SIZE 4 or 8) with COUNT 1, got TYPE " + f.type +
+                          " COUNT " + std::to_string(f.count));
+      }
+      out.role[r] = static_cast<int>(i);
+    }
+  }
+  h.point_step = step;
+  for (std::size_t r = 0; r < 3; ++r) {
+    if (out.role[r] < 0) {
+      return R::failure(at_line(source, line_fields) + "no field " + kRoleNames[r] +
+                        " (x, y and z are required)");
+    }
+  }
+  if (out.role[3] < 0 || out.role[4] < 0 || out.role[5] < 0) {
+    out.role[3] = out.role[4] = out.role[5] = -1;  // partial normals: skipped like any field
+  }
+
+  return std::nullopt;
+}
+
 Result<Layout> parse_header_impl(std::string_view bytes, std::string_view source) {
   using R = Result<Layout>;
   Layout out;
   PcdHeader& h = out.header;
 
   std::vector<std::string_view> tok;
-  std::vector<std::string_view> names, sizes, types, counts;
-  std::size_t line_fields = 0, line_size = 0, line_type = 0, line_count = 0, line_dims = 0;
+  FieldLines lines;
+  auto& [names, sizes, types, counts, line_fields, line_size, line_type, line_count] = lines;
+  std::size_t line_dims = 0;
   bool seen_width = false, seen_height = false, seen_points = false, seen_view = false;
   bool seen_version = false, seen_data = false;
   std::size_t points = 0;
@@ -138,77 +227,7 @@ Result<Layout> parse_header_impl(std::string_view bytes, std::string_view source
   h.data_offset = pos;
   out.first_data_line = line_no + 1;
 
-  // Fields.
-  if (line_fields == 0) return R::failure(at(source) + "no FIELDS line");
-  if (line_size == 0) return R::failure(at(source) + "no SIZE line");
-  if (line_type == 0) return R::failure(at(source) + "no TYPE line");
-  const std::size_t nf = names.size();
-  const auto length_check = [&](const std::vector<std::string_view>& v, std::size_t ln,
-                                const char* what) -> std::string {
-    if (v.size() == nf) return {};
-    return at_line(source, ln) + what + " has " + std::to_string(v.size()) + " values for " +
-           std::to_string(nf) + " FIELDS";
-  };
-  for (const auto& e :
-       {length_check(sizes, line_size, "SIZE"), length_check(types, line_type, "TYPE"),
-        line_count ? length_check(counts, line_count, "COUNT") : std::string()}) {
-    if (!e.empty()) return R::failure(e);
-  }
-  h.fields.resize(nf);
-  std::size_t step = 0;
-  for (std::size_t i = 0; i < nf; ++i) {
-    PcdField& f = h.fields[i];
-    f.name = std::string(names[i]);
-    if (!parse_size(sizes[i], f.size) ||
-        !(f.size == 1 || f.size == 2 || f.size == 4 || f.size == 8)) {
-      return R::failure(at_line(source, line_size) + "SIZE '" + clip(sizes[i]) + "' of field " +
-                        clip(f.name) + " is not 1, 2, 4 or 8");
-    }
-    if (types[i].size() != 1 || !(types[i][0] == 'F' || types[i][0] == 'I' || types[i][0] == 'U')) {
-      return R::failure(at_line(source, line_type) + "unknown TYPE '" + clip(types[i]) +
-                        "' of field " + clip(f.name) + " (expected F, I or U)");
-    }
-    f.type = types[i][0];
-    if (f.type == 'F' && f.size != 4 && f.size != 8) {
-      return R::failure(at_line(source, line_size) + "float field " + clip(f.name) + " has SIZE " +
-                        std::to_string(f.size) + " (expected 4 or 8)");
-    }
-    if (line_count != 0) {
-      if (!parse_size(counts[i], f.count) || f.count == 0 || f.count > kMaxCount) {
-        return R::failure(at_line(source, line_count) + "COUNT '" + clip(counts[i]) +
-                          "' of field " + clip(f.name) + " is not in 1.." +
-                          std::to_string(kMaxCount));
-      }
-    }
-    f.offset = step;
-    step += f.size * f.count;
-    if (step > kMaxPointStep) {
-      return R::failure(at_line(source, line_fields) + "a point record exceeds " +
-                        std::to_string(kMaxPointStep) + " bytes");
-    }
-    for (std::size_t r = 0; r < kRoleNames.size(); ++r) {
-      if (f.name != kRoleNames[r]) continue;
-      if (out.role[r] >= 0) {
-        return R::failure(at_line(source, line_fields) + "field " + f.name + " appears twice");
-      }
-      if (f.type != 'F' || f.count != 1) {
-        return R::failure(at_line(source, line_type) + "field " + f.name +
-                          " must be TYPE F (SIZE 4 or 8) with COUNT 1, got TYPE " + f.type +
-                          " COUNT " + std::to_string(f.count));
-      }
-      out.role[r] = static_cast<int>(i);
-    }
-  }
-  h.point_step = step;
-  for (std::size_t r = 0; r < 3; ++r) {
-    if (out.role[r] < 0) {
-      return R::failure(at_line(source, line_fields) + "no field " + kRoleNames[r] +
-                        " (x, y and z are required)");
-    }
-  }
-  if (out.role[3] < 0 || out.role[4] < 0 || out.role[5] < 0) {
-    out.role[3] = out.role[4] = out.role[5] = -1;  // partial normals: skipped like any field
-  }
+  if (auto e = parse_fields(source, lines, out)) return std::move(*e);
 
   // Dimensions.
   if (!seen_width && !seen_height) {
